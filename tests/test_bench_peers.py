@@ -1,0 +1,117 @@
+"""The benchmark peers in ``benches/`` must stay correct, or their speeds mean nothing.
+
+Each available peer is checked against scipy's DOP853 at rtol 1e-10 on a handful of
+trajectories: four rows of the benchmark workload plus the two reference scenarios of the
+model specification (theta3 unknown, which diverges in under a second, and theta3 known,
+which regulates) and one more diverging row, so that status detection is exercised too.
+The accuracy bounds are the runner's own gates. The numba and JAX parts are skipped when
+those packages are missing; their compilation is most of this file's run time.
+"""
+
+from __future__ import annotations
+
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "benches"))
+
+import peer_numpy  # noqa: E402
+import peer_scipy  # noqa: E402
+import run  # noqa: E402
+import workload as wl  # noqa: E402
+
+
+def _cases() -> wl.Workload:
+    base = wl.make_workload(4)
+    theta = np.vstack([base.theta, [[0.1, 0.2, 0.3], [0.1, 0.2, 0.3], [0.5, 0.5, 0.5]]])
+    x0 = np.vstack([base.x0, [[0.5, 0.0, 0.0], [0.5, 0.0, 0.0], [-0.5, 0.5, 0.0]]])
+    theta_hat0 = np.vstack([base.theta_hat0, [[0.0, 0.0, 0.0], [0.0, 0.0, 0.3], [0.0, 0.0, 0.0]]])
+    return wl.Workload(theta, x0, theta_hat0)
+
+
+EXPECTED_STATUS = [0, 0, 0, 0, 1, 0, 1]
+
+
+@pytest.fixture(scope="module")
+def cases() -> wl.Workload:
+    return _cases()
+
+
+@pytest.fixture(scope="module")
+def reference(cases: wl.Workload) -> wl.PeerResult:
+    return peer_scipy.reference(cases)
+
+
+def _assert_agrees(res: wl.PeerResult, ref: wl.PeerResult, family: str) -> None:
+    np.testing.assert_array_equal(res.status, ref.status)
+    ok = ref.status == wl.Status.OK
+    err = np.max(np.abs(res.state_final[ok] - ref.state_final[ok]))
+    assert err <= run.ACCURACY_GATE[family], err
+    np.testing.assert_array_equal(res.t_reached[ok], wl.T_FINAL)
+    # A diverged row stops within one step of the reference's crossing time.
+    div = ~ok
+    assert np.all(np.abs(res.t_reached[div] - ref.t_reached[div]) < 2e-3)
+    assert np.all(res.n_rhs > 0)
+
+
+def test_workload_is_the_specified_draw() -> None:
+    w = wl.make_workload(5)
+    u = np.random.default_rng(12345).random((5, 5))
+    np.testing.assert_array_equal(w.theta, 0.5 * u[:, :3])
+    np.testing.assert_array_equal(w.x0[:, :2], u[:, 3:] - 0.5)
+    np.testing.assert_array_equal(w.x0[:, 2], 0.0)
+    np.testing.assert_array_equal(w.theta_hat0[:, :2], 0.0)
+    np.testing.assert_array_equal(w.theta_hat0[:, 2], w.theta[:, 2])
+    # A smaller batch is a prefix of a larger one.
+    np.testing.assert_array_equal(wl.make_workload(3).y0, w.y0[:3])
+    assert wl.rk4_step_count() == 20_000
+    assert wl.rk4_step_count(1.0005, 1e-3) == 1001
+
+
+def test_reference_statuses(reference: wl.PeerResult) -> None:
+    # The model specification: theta3 unknown diverges in under a second, known regulates.
+    np.testing.assert_array_equal(reference.status, EXPECTED_STATUS)
+    assert reference.t_reached[4] < 1.0
+
+
+def test_scipy_rk45_agrees(cases: wl.Workload, reference: wl.PeerResult) -> None:
+    _assert_agrees(peer_scipy.solve(cases), reference, "dopri5")
+
+
+def test_numpy_rk4_agrees(cases: wl.Workload, reference: wl.PeerResult) -> None:
+    res = peer_numpy.rk4(cases)
+    _assert_agrees(res, reference, "rk4")
+    ok = reference.status == wl.Status.OK
+    np.testing.assert_array_equal(res.n_rhs[ok], 4 * 20_000)
+
+
+def test_numba_agrees(cases: wl.Workload, reference: wl.PeerResult) -> None:
+    pytest.importorskip("numba")
+    import peer_numba
+
+    rk4 = peer_numba.rk4(cases)
+    _assert_agrees(rk4, reference, "rk4")
+    # Same RK4 arithmetic as the numpy peer, so the two agree to rounding.
+    np.testing.assert_allclose(rk4.state_final, peer_numpy.rk4(cases).state_final, atol=1e-12)
+
+    dp = peer_numba.dopri5(cases)
+    _assert_agrees(dp, reference, "dopri5")
+    # scipy's RK45 is the same Dormand-Prince pair with the same controller, norm and initial
+    # step; only the end-of-interval rule differs (worth at most one step).
+    rk45 = peer_scipy.solve(cases)
+    assert np.all(np.abs(dp.n_rhs - rk45.n_rhs) <= 6)
+    ok = reference.status == wl.Status.OK
+    np.testing.assert_allclose(dp.state_final[ok], rk45.state_final[ok], atol=1e-9)
+
+
+def test_jax_agrees(cases: wl.Workload, reference: wl.PeerResult) -> None:
+    pytest.importorskip("jax")
+    pytest.importorskip("diffrax")
+    import peer_jax
+
+    _assert_agrees(peer_jax.dopri5(cases), reference, "dopri5")
+    counted, estimated = peer_jax.count_rhs_once(cases.theta[0], cases.y0[0], t_final=0.5)
+    assert counted == estimated
