@@ -1,0 +1,106 @@
+//! Immersion-and-Invariance adaptive controller (model specification §2).
+//!
+//! Adjustment functions β1 = k1·x1³, β2 = k2·x2³, β3 = 0; the estimate of θ is θ̂ + β(x).
+//! The two laws differ in one term only: the paper differentiates x2²·(θ̂2 + β2) as if θ̂2 were
+//! absent, which drops 2·x2·θ̂2·f̂2/D0 from the cancellation.
+
+use super::{Action, Controller, Singular};
+use crate::error::{positive, CoreError};
+use crate::plant::{Constants, Trig};
+use crate::{State, Vec3, SINGULAR_EPS};
+
+/// Design gains of the I&I controller (paper: δ = k1 = k2 = 1).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IiGains {
+    /// Convergence rate of the off-manifold coordinate: ζ' = −δ·ζ.
+    pub delta: f64,
+    /// Gain of β1 = k1·x1³.
+    pub k1: f64,
+    /// Gain of β2 = k2·x2³.
+    pub k2: f64,
+}
+
+impl Default for IiGains {
+    fn default() -> Self {
+        IiGains {
+            delta: 1.0,
+            k1: 1.0,
+            k2: 1.0,
+        }
+    }
+}
+
+impl IiGains {
+    pub fn validate(&self) -> Result<(), CoreError> {
+        positive("gains.delta", self.delta)?;
+        positive("gains.k1", self.k1)?;
+        positive("gains.k2", self.k2)
+    }
+}
+
+/// Which of the two published forms of the control law.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum IiLaw {
+    /// ζ' = −δ·ζ holds exactly when the estimates are exact ("ii").
+    Corrected,
+    /// The final law as printed at the end of the paper's section 3.4 ("ii_paper").
+    Paper,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct IiController {
+    gains: IiGains,
+    law: IiLaw,
+}
+
+impl IiController {
+    pub fn new(gains: IiGains, law: IiLaw) -> Self {
+        IiController { gains, law }
+    }
+
+    #[inline(always)]
+    fn beta(&self, s: &State) -> Vec3 {
+        Vec3::new(
+            self.gains.k1 * s[0].powi(3),
+            self.gains.k2 * s[1].powi(3),
+            0.0,
+        )
+    }
+}
+
+impl Controller for IiController {
+    #[inline(always)]
+    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
+        let IiGains { delta, k1, k2 } = self.gains;
+        let (x1, x2, x3) = (s[0], s[1], s[2]);
+        let (x1sq, x2sq) = (x1 * x1, x2 * x2);
+        let gain = 1.0 + s[5] * x3 * x3;
+        if gain.is_nan() || gain <= SINGULAR_EPS {
+            return Err(Singular);
+        }
+        let est1 = s[3] + k1 * x1sq * x1;
+        let est2 = s[4] + k2 * x2sq * x2;
+        let f1 = x2 + x1sq * est1 + 0.2 * trig.s01;
+        let f2 = k.d0 * x3 + x2sq * est2 - k.b0 * x2 - k.n0 * trig.s1;
+        let zeta = x3 + x2sq * est2 / k.d0;
+        // ∂(x2²·(θ̂2 + β2))/∂x2 without its β2' part, which cancels against the estimator.
+        let dterm = match self.law {
+            IiLaw::Corrected => x2 * est2,
+            IiLaw::Paper => k2 * x2sq * x2sq,
+        };
+        let u = (-delta * zeta + k.km0 * x2 + k.h0 * x3 - 2.0 / k.d0 * dterm * f2) / (k.m0 * gain);
+        Ok(Action {
+            u,
+            theta_hat_dot: Vec3::new(-3.0 * k1 * x1sq * f1, -3.0 * k2 * x2sq * f2, 0.0),
+        })
+    }
+
+    fn lyapunov(&self, _k: &Constants, s: &State, theta: &Vec3) -> f64 {
+        let z = self.estimate(s) - theta;
+        0.5 * z.norm_squared()
+    }
+
+    fn estimate(&self, s: &State) -> Vec3 {
+        Vec3::new(s[3], s[4], s[5]) + self.beta(s)
+    }
+}

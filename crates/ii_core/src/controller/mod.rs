@@ -1,0 +1,142 @@
+//! Controllers: a control law `u(s)` and an estimator `θ̂'(s, u)` over the closed-loop state.
+//!
+//! A controller is an immutable set of gains; all its memory (the estimates θ̂) lives in the
+//! state vector. A new controller is a new file implementing [`Controller`] plus one arm in
+//! [`ControllerSpec`].
+
+mod bs;
+mod ii;
+
+pub use bs::{BsController, BsGains};
+pub use ii::{IiController, IiGains, IiLaw};
+
+use crate::error::CoreError;
+use crate::plant::{Constants, Trig};
+use crate::{State, Vec3};
+
+/// The input gain `1 + θ̂3·x3²` is at or below [`crate::SINGULAR_EPS`]: no finite `u` exists.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Singular;
+
+/// What a controller computes at one state.
+#[derive(Clone, Copy, Debug)]
+pub struct Action {
+    /// Motor voltage.
+    pub u: f64,
+    /// Time derivative of the estimates θ̂.
+    pub theta_hat_dot: Vec3,
+}
+
+pub trait Controller: Sync + Send {
+    /// The control and the estimator's update at state `s`. `trig` holds the sines of `s[0]`.
+    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular>;
+
+    /// The controller's Lyapunov function at `s` for true parameters `theta`.
+    fn lyapunov(&self, k: &Constants, s: &State, theta: &Vec3) -> f64;
+
+    /// The controller's estimate of θ at `s` (θ̂ + β(x) for I&I, θ̂ for backstepping).
+    fn estimate(&self, s: &State) -> Vec3;
+}
+
+/// Which controller to run, with its gains: the user's choice, matched once per batch.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum ControllerSpec {
+    /// Re-derived I&I law ("ii").
+    Ii(IiGains),
+    /// The I&I law as printed in the paper ("ii_paper").
+    IiPaper(IiGains),
+    /// Adaptive backstepping with tuning functions ("bs").
+    Bs(BsGains),
+}
+
+impl ControllerSpec {
+    /// The controller named `name` ("ii", "ii_paper" or "bs") with default gains.
+    pub fn by_name(name: &str) -> Result<Self, CoreError> {
+        match name {
+            "ii" => Ok(ControllerSpec::Ii(IiGains::default())),
+            "ii_paper" => Ok(ControllerSpec::IiPaper(IiGains::default())),
+            "bs" => Ok(ControllerSpec::Bs(BsGains::default())),
+            other => Err(CoreError::arg(
+                "controller",
+                format!(
+                    "unknown controller {other:?}; expected one of \"ii\", \"ii_paper\", \"bs\""
+                ),
+            )),
+        }
+    }
+
+    pub fn validate(&self) -> Result<(), CoreError> {
+        match self {
+            ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g.validate(),
+            ControllerSpec::Bs(g) => g.validate(),
+        }
+    }
+}
+
+/// Calls `f` with the concrete controller of `spec`, so that code generic over
+/// [`Controller`] is monomorphised once per controller and the step loop has no dynamic dispatch.
+#[macro_export]
+macro_rules! with_controller {
+    ($spec:expr, |$c:ident| $body:expr) => {
+        match $spec {
+            $crate::ControllerSpec::Ii(g) => {
+                let $c =
+                    $crate::controller::IiController::new(g, $crate::controller::IiLaw::Corrected);
+                $body
+            }
+            $crate::ControllerSpec::IiPaper(g) => {
+                let $c = $crate::controller::IiController::new(g, $crate::controller::IiLaw::Paper);
+                $body
+            }
+            $crate::ControllerSpec::Bs(g) => {
+                let $c = $crate::controller::BsController::new(g);
+                $body
+            }
+        }
+    };
+}
+
+impl ControllerSpec {
+    /// The controller `name` with gains given as plain numbers: `(delta, k1, k2)` for the I&I
+    /// laws, `(c1, c2, c3, gamma1, gamma2, gamma3, theta3_min)` for backstepping; `None` for the
+    /// defaults.
+    pub fn from_values(name: &str, gains: Option<&[f64]>) -> Result<Self, CoreError> {
+        let spec = Self::by_name(name)?;
+        let Some(g) = gains else { return Ok(spec) };
+        let expect = |n: usize| {
+            if g.len() == n {
+                Ok(())
+            } else {
+                Err(CoreError::arg(
+                    "gains",
+                    format!("controller {name:?} takes {n} gain values, got {}", g.len()),
+                ))
+            }
+        };
+        let spec = match spec {
+            ControllerSpec::Ii(_) | ControllerSpec::IiPaper(_) => {
+                expect(3)?;
+                let ii = IiGains {
+                    delta: g[0],
+                    k1: g[1],
+                    k2: g[2],
+                };
+                if matches!(spec, ControllerSpec::Ii(_)) {
+                    ControllerSpec::Ii(ii)
+                } else {
+                    ControllerSpec::IiPaper(ii)
+                }
+            }
+            ControllerSpec::Bs(_) => {
+                expect(7)?;
+                ControllerSpec::Bs(BsGains {
+                    c: [g[0], g[1], g[2]],
+                    gamma: [g[3], g[4], g[5]],
+                    theta3_min: g[6],
+                })
+            }
+        };
+        spec.validate()?;
+        Ok(spec)
+    }
+}

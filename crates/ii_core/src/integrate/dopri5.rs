@@ -1,0 +1,336 @@
+//! Dormand–Prince 5(4) with embedded error control and the 4th-order continuous extension
+//! (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4–II.6).
+
+use super::{all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, StepView};
+use crate::Status;
+use nalgebra::SVector;
+
+/// The Butcher tableau, published so that tests can check its order conditions.
+pub mod tableau {
+    pub const C: [f64; 7] = [0.0, 1.0 / 5.0, 3.0 / 10.0, 4.0 / 5.0, 8.0 / 9.0, 1.0, 1.0];
+    pub const A: [[f64; 6]; 7] = [
+        [0.0; 6],
+        [1.0 / 5.0, 0.0, 0.0, 0.0, 0.0, 0.0],
+        [3.0 / 40.0, 9.0 / 40.0, 0.0, 0.0, 0.0, 0.0],
+        [44.0 / 45.0, -56.0 / 15.0, 32.0 / 9.0, 0.0, 0.0, 0.0],
+        [
+            19372.0 / 6561.0,
+            -25360.0 / 2187.0,
+            64448.0 / 6561.0,
+            -212.0 / 729.0,
+            0.0,
+            0.0,
+        ],
+        [
+            9017.0 / 3168.0,
+            -355.0 / 33.0,
+            46732.0 / 5247.0,
+            49.0 / 176.0,
+            -5103.0 / 18656.0,
+            0.0,
+        ],
+        [
+            35.0 / 384.0,
+            0.0,
+            500.0 / 1113.0,
+            125.0 / 192.0,
+            -2187.0 / 6784.0,
+            11.0 / 84.0,
+        ],
+    ];
+    /// 5th-order weights (the last row of A: the method is FSAL).
+    pub const B: [f64; 7] = [
+        35.0 / 384.0,
+        0.0,
+        500.0 / 1113.0,
+        125.0 / 192.0,
+        -2187.0 / 6784.0,
+        11.0 / 84.0,
+        0.0,
+    ];
+    /// Embedded 4th-order weights.
+    pub const BHAT: [f64; 7] = [
+        5179.0 / 57600.0,
+        0.0,
+        7571.0 / 16695.0,
+        393.0 / 640.0,
+        -92097.0 / 339200.0,
+        187.0 / 2100.0,
+        1.0 / 40.0,
+    ];
+    /// `B − BHAT`, as exact fractions.
+    pub const E: [f64; 7] = [
+        71.0 / 57600.0,
+        0.0,
+        -71.0 / 16695.0,
+        71.0 / 1920.0,
+        -17253.0 / 339200.0,
+        22.0 / 525.0,
+        -1.0 / 40.0,
+    ];
+    /// Coefficients of the continuous extension (Hairer's `d`).
+    pub const D: [f64; 7] = [
+        -12715105075.0 / 11282082432.0,
+        0.0,
+        87487479700.0 / 32700410799.0,
+        -10690763975.0 / 1880347072.0,
+        701980252875.0 / 199316789632.0,
+        -1453857185.0 / 822651844.0,
+        69997945.0 / 29380423.0,
+    ];
+}
+
+use tableau::{A, D, E};
+
+const SAFETY: f64 = 0.9;
+const FAC_MIN: f64 = 0.2;
+const FAC_MAX: f64 = 10.0;
+
+/// Dormand–Prince 5(4) with error tolerance `rtol`, `atol` and a floor on the step.
+#[derive(Clone, Copy, Debug)]
+pub struct Dopri5 {
+    pub rtol: f64,
+    pub atol: f64,
+    /// Steps shorter than `max(min_step, 16·ε·|t|)` end the trajectory (STEP_TOO_SMALL).
+    pub min_step: f64,
+    /// Initial step; `None` for the automatic choice.
+    pub h0: Option<f64>,
+}
+
+impl Dopri5 {
+    pub fn new(rtol: f64, atol: f64) -> Self {
+        Dopri5 {
+            rtol,
+            atol,
+            min_step: 0.0,
+            h0: None,
+        }
+    }
+
+    /// RMS norm of `v` scaled by `atol + rtol·|w|` over the first `dim` components.
+    #[inline(always)]
+    fn norm<const N: usize>(&self, v: &SVector<f64, N>, w: &SVector<f64, N>, dim: usize) -> f64 {
+        let mut acc = 0.0;
+        for i in 0..dim {
+            let sc = self.atol + self.rtol * w[i].abs();
+            let r = v[i] / sc;
+            acc += r * r;
+        }
+        (acc / dim as f64).sqrt()
+    }
+
+    /// Hairer's starting step: makes the first explicit-Euler step's error about `tol`.
+    fn initial_step<const N: usize, S: OdeSystem<N>>(
+        &self,
+        sys: &S,
+        t0: f64,
+        y0: &SVector<f64, N>,
+        f0: &SVector<f64, N>,
+        span: f64,
+        c: &mut Counters,
+    ) -> f64 {
+        let dim = S::ERR_DIM;
+        let d0 = self.norm(y0, y0, dim);
+        let d1 = self.norm(f0, y0, dim);
+        let h0 = if d0 < 1e-5 || d1 < 1e-5 {
+            1e-6
+        } else {
+            0.01 * d0 / d1
+        };
+        let h0 = h0.min(span);
+        let y1 = y0 + f0 * h0;
+        c.n_rhs += 1;
+        let d2 = match sys.rhs(t0 + h0, &y1) {
+            Ok(f1) => self.norm(&(f1 - f0), y0, dim) / h0,
+            Err(_) => f64::INFINITY,
+        };
+        let dmax = d1.max(d2);
+        let h1 = if dmax <= 1e-15 || !dmax.is_finite() {
+            (h0 * 1e-3).max(1e-6)
+        } else {
+            (0.01 / dmax).powf(1.0 / 5.0)
+        };
+        (100.0 * h0).min(h1).min(span)
+    }
+}
+
+/// The DOPRI5 continuous extension at `s ∈ [0, 1]` of a step of length `h`.
+#[inline]
+pub(super) fn dense<const N: usize>(
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    k: &[SVector<f64, N>; 7],
+    h: f64,
+    s: f64,
+) -> SVector<f64, N> {
+    let r2 = y1 - y0;
+    let r3 = k[0] * h - r2;
+    let r4 = r2 - k[6] * h - r3;
+    let r5 =
+        (k[0] * D[0] + k[2] * D[2] + k[3] * D[3] + k[4] * D[4] + k[5] * D[5] + k[6] * D[6]) * h;
+    let s1 = 1.0 - s;
+    y0 + (r2 + (r3 + (r4 + r5 * s1) * s) * s1) * s
+}
+
+/// Why the last attempt was rejected, to name the status if the step then collapses.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Fault {
+    Accuracy,
+    Singular,
+    NonFinite,
+}
+
+impl Integrator for Dopri5 {
+    fn integrate<const N: usize, S: OdeSystem<N>, O: Observer<N>>(
+        &self,
+        sys: &S,
+        t0: f64,
+        y0: SVector<f64, N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        let mut c = Counters::default();
+        let mut y = y0;
+        c.n_rhs += 1;
+        let Ok(f0) = sys.rhs(t0, &y) else {
+            return c.outcome(Status::SingularInput, t0, y);
+        };
+        if let Some(out) = c.flow(obs.start(t0, &y, &f0), t0, y) {
+            return out;
+        }
+        let span = t_final - t0;
+        let mut h = match self.h0 {
+            Some(h) => h.min(span),
+            None => self.initial_step(sys, t0, &y, &f0, span, &mut c),
+        };
+        let mut k = [f0; 7];
+        let mut t = t0;
+        let mut last_rejected = false;
+        let mut fault = Fault::Accuracy;
+        while t < t_final {
+            if c.n_steps + c.n_rejected >= max_steps {
+                return c.outcome(Status::MaxSteps, t, y);
+            }
+            let h_min = self.min_step.max(16.0 * f64::EPSILON * t.abs());
+            let last = t + 1.01 * h >= t_final;
+            if last {
+                h = t_final - t;
+            }
+            if h < h_min || !h.is_finite() {
+                let status = match fault {
+                    Fault::Singular => Status::SingularInput,
+                    Fault::NonFinite => Status::NonFinite,
+                    Fault::Accuracy => Status::StepTooSmall,
+                };
+                return c.outcome(status, t, y);
+            }
+            let t1 = if last { t_final } else { t + h };
+
+            // Stages 2..7; stage 7 is f at the new point (first stage of the next step).
+            let attempt = (|| {
+                let mut n = 0u64;
+                macro_rules! stage {
+                    ($i:expr, $acc:expr) => {{
+                        n += 1;
+                        sys.rhs(t + tableau::C[$i] * h, &(y + $acc * h))
+                    }};
+                }
+                k[1] = stage!(1, k[0] * A[1][0]).map_err(|e| (e, n))?;
+                k[2] = stage!(2, k[0] * A[2][0] + k[1] * A[2][1]).map_err(|e| (e, n))?;
+                k[3] = stage!(3, k[0] * A[3][0] + k[1] * A[3][1] + k[2] * A[3][2])
+                    .map_err(|e| (e, n))?;
+                k[4] = stage!(
+                    4,
+                    k[0] * A[4][0] + k[1] * A[4][1] + k[2] * A[4][2] + k[3] * A[4][3]
+                )
+                .map_err(|e| (e, n))?;
+                k[5] = stage!(
+                    5,
+                    k[0] * A[5][0]
+                        + k[1] * A[5][1]
+                        + k[2] * A[5][2]
+                        + k[3] * A[5][3]
+                        + k[4] * A[5][4]
+                )
+                .map_err(|e| (e, n))?;
+                let y1 = y
+                    + (k[0] * A[6][0]
+                        + k[2] * A[6][2]
+                        + k[3] * A[6][3]
+                        + k[4] * A[6][4]
+                        + k[5] * A[6][5])
+                        * h;
+                n += 1;
+                k[6] = sys.rhs(t1, &y1).map_err(|e| (e, n))?;
+                Ok((y1, n))
+            })();
+            let (y1, n) = match attempt {
+                Ok(v) => v,
+                Err((_, n)) => {
+                    c.n_rhs += n;
+                    c.n_rejected += 1;
+                    fault = Fault::Singular;
+                    last_rejected = true;
+                    h *= FAC_MIN;
+                    continue;
+                }
+            };
+            c.n_rhs += n;
+            let err_vec =
+                (k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6])
+                    * h;
+            let err = {
+                let mut acc = 0.0;
+                for i in 0..S::ERR_DIM {
+                    let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
+                    let r = err_vec[i] / sc;
+                    acc += r * r;
+                }
+                (acc / S::ERR_DIM as f64).sqrt()
+            };
+            if !err.is_finite() || !all_finite(&y1) || !all_finite(&k[6]) {
+                c.n_rejected += 1;
+                fault = Fault::NonFinite;
+                last_rejected = true;
+                h *= FAC_MIN;
+                continue;
+            }
+            if err > 1.0 {
+                c.n_rejected += 1;
+                fault = Fault::Accuracy;
+                last_rejected = true;
+                h *= (SAFETY * err.powf(-0.2)).max(FAC_MIN);
+                continue;
+            }
+
+            c.n_steps += 1;
+            let view = StepView {
+                t0: t,
+                t1,
+                y0: &y,
+                y1: &y1,
+                f0: &k[0],
+                f1: &k[6],
+                dense: Dense::Dopri5(&k),
+            };
+            let flow = obs.step(&view);
+            t = t1;
+            y = y1;
+            k[0] = k[6];
+            if let Some(out) = c.flow(flow, t, y) {
+                return out;
+            }
+            let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
+            let fac = if err == 0.0 {
+                fac_max
+            } else {
+                (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, fac_max)
+            };
+            h *= fac;
+            last_rejected = false;
+            fault = Fault::Accuracy;
+        }
+        c.outcome(Status::Ok, t, y)
+    }
+}

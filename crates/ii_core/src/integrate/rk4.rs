@@ -1,0 +1,100 @@
+//! Classic fourth-order Runge–Kutta with a fixed step.
+
+use super::{all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, StepView};
+use crate::controller::Singular;
+use crate::Status;
+use nalgebra::SVector;
+
+/// Classic RK4 with step `dt`; the last step is shortened to land on `t_final`.
+#[derive(Clone, Copy, Debug)]
+pub struct Rk4 {
+    pub dt: f64,
+}
+
+impl Rk4 {
+    /// Number of steps to cover `span`: `span/dt` rounded up, where a ratio within rounding of
+    /// an integer counts as that integer (so `t_final = 20, dt = 1e-3` is 20 000 steps, not 20 001).
+    pub fn n_steps(&self, span: f64) -> u64 {
+        let r = span / self.dt;
+        let n = r.round();
+        let n = if (r - n).abs() <= 1e-9 * n.max(1.0) {
+            n
+        } else {
+            r.ceil()
+        };
+        (n as u64).max(1)
+    }
+}
+
+impl Integrator for Rk4 {
+    fn integrate<const N: usize, S: OdeSystem<N>, O: Observer<N>>(
+        &self,
+        sys: &S,
+        t0: f64,
+        y0: SVector<f64, N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        let mut c = Counters::default();
+        let mut y = y0;
+        c.n_rhs += 1;
+        let Ok(mut f) = sys.rhs(t0, &y) else {
+            return c.outcome(Status::SingularInput, t0, y);
+        };
+        if let Some(out) = c.flow(obs.start(t0, &y, &f), t0, y) {
+            return out;
+        }
+        let n = self.n_steps(t_final - t0);
+        let mut t = t0;
+        for i in 1..=n {
+            if c.n_steps >= max_steps {
+                return c.outcome(Status::MaxSteps, t, y);
+            }
+            // Times from the step index, not by accumulation, so the grid does not drift.
+            let t1 = if i == n {
+                t_final
+            } else {
+                t0 + i as f64 * self.dt
+            };
+            let h = t1 - t;
+            c.n_rhs += 4;
+            let stages: Result<_, Singular> = (|| {
+                let k2 = sys.rhs(t + 0.5 * h, &(y + f * (0.5 * h)))?;
+                let k3 = sys.rhs(t + 0.5 * h, &(y + k2 * (0.5 * h)))?;
+                let k4 = sys.rhs(t1, &(y + k3 * h))?;
+                let y1 = y + (f + (k2 + k3) * 2.0 + k4) * (h / 6.0);
+                Ok((y1, sys.rhs(t1, &y1)))
+            })();
+            let (y1, f1) = match stages {
+                Ok(v) => v,
+                Err(_) => return c.outcome(Status::SingularInput, t, y),
+            };
+            if !all_finite(&y1) {
+                return c.outcome(Status::NonFinite, t, y);
+            }
+            let Ok(f1) = f1 else {
+                c.n_steps += 1;
+                return c.outcome(Status::SingularInput, t1, y1);
+            };
+            c.n_steps += 1;
+            let view = StepView {
+                t0: t,
+                t1,
+                y0: &y,
+                y1: &y1,
+                f0: &f,
+                f1: &f1,
+                dense: Dense::Hermite,
+            };
+            let flow = obs.step(&view);
+            t = t1;
+            y = y1;
+            f = f1;
+            if let Some(out) = c.flow(flow, t, y) {
+                return out;
+            }
+        }
+        c.outcome(Status::Ok, t, y)
+    }
+}

@@ -1,0 +1,36 @@
+//! Simulation core of ii_manip.
+//!
+//! A one-link manipulator with DC-motor dynamics (the plant), three adaptive controllers
+//! ("ii", "ii_paper" and "bs"), two integrators (classic RK4 and Dormand–Prince 5(4)), the
+//! per-trajectory observer that detects failures and computes metrics, and a parallel batch
+//! runner. Pure Rust: no Python types appear here.
+//!
+//! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`; the integrated state appends three
+//! quadratures `(∫|x1|, ∫x1², ∫u²)` so that the integral metrics share the integrator's accuracy.
+
+pub mod batch;
+pub mod closed_loop;
+pub mod controller;
+pub mod dual;
+pub mod error;
+pub mod integrate;
+pub mod observe;
+pub mod plant;
+pub mod pointwise;
+pub mod status;
+
+pub use batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
+pub use controller::{BsGains, ControllerSpec, IiGains};
+pub use error::CoreError;
+pub use plant::PlantParams;
+pub use status::Status;
+
+/// Closed-loop state `(x1, x2, x3, θ̂1, θ̂2, θ̂3)`.
+pub type State = nalgebra::SVector<f64, 6>;
+/// Integrated state: the closed-loop state followed by the quadratures `(∫|x1|, ∫x1², ∫u²)`.
+pub type Augmented = nalgebra::SVector<f64, 9>;
+/// A 3-vector of parameters (θ, θ̂ or a gradient).
+pub type Vec3 = nalgebra::Vector3<f64>;
+
+/// The input gain `1 + θ̂3·x3²` at or below this value is treated as singular.
+pub const SINGULAR_EPS: f64 = 1e-8;

@@ -1,0 +1,308 @@
+//! The per-trajectory observer: failure detection, the metrics of the model specification §6
+//! and sampling at the requested output times, written straight into the caller's buffers.
+
+use std::sync::atomic::{AtomicBool, Ordering};
+
+use crate::closed_loop::{head, ClosedLoop};
+use crate::controller::Controller;
+use crate::integrate::{Flow, Observer, Outcome, StepView};
+use crate::{Augmented, State, Status, SINGULAR_EPS};
+
+/// The summary of one trajectory (one row of the batch outputs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RowSummary {
+    pub status: Status,
+    pub t_reached: f64,
+    pub state_final: [f64; 6],
+    pub n_steps: u64,
+    pub n_rejected: u64,
+    pub n_rhs: u64,
+    pub settling_time: f64,
+    pub overshoot: f64,
+    pub iae: f64,
+    pub ise: f64,
+    pub u_energy: f64,
+    pub u_peak: f64,
+    pub est_error: f64,
+}
+
+/// The status of a closed-loop state on its own (no integration involved).
+pub fn state_status(s: &State, diverge_above: f64) -> Status {
+    if !s.iter().all(|v| v.is_finite()) {
+        Status::NonFinite
+    } else if s.iter().any(|v| v.abs() > diverge_above) {
+        Status::Diverged
+    } else if 1.0 + s[5] * s[2] * s[2] <= SINGULAR_EPS {
+        Status::SingularInput
+    } else {
+        Status::Ok
+    }
+}
+
+pub struct TrajectoryObserver<'a, C> {
+    sys: &'a ClosedLoop<C>,
+    diverge_above: f64,
+    t_eval: &'a [f64],
+    next_sample: usize,
+    /// `len(t_eval) × 6` states, row-major; left untouched (NaN) after a failure.
+    states_out: &'a mut [f64],
+    /// `len(t_eval)` inputs.
+    u_out: &'a mut [f64],
+    cancel: Option<&'a AtomicBool>,
+    x1_0: f64,
+    band: f64,
+    /// Last time |x1| was outside the settling band (None: never).
+    last_outside: Option<f64>,
+    /// Largest excursion of x1 to the side opposite x1(0).
+    overshoot: f64,
+    u_peak: f64,
+}
+
+impl<'a, C: Controller> TrajectoryObserver<'a, C> {
+    pub fn new(
+        sys: &'a ClosedLoop<C>,
+        diverge_above: f64,
+        t_eval: &'a [f64],
+        states_out: &'a mut [f64],
+        u_out: &'a mut [f64],
+        cancel: Option<&'a AtomicBool>,
+    ) -> Self {
+        TrajectoryObserver {
+            sys,
+            diverge_above,
+            t_eval,
+            next_sample: 0,
+            states_out,
+            u_out,
+            cancel,
+            x1_0: 0.0,
+            band: 1e-3,
+            last_outside: None,
+            overshoot: 0.0,
+            u_peak: 0.0,
+        }
+    }
+
+    fn record(&mut self, y: &Augmented) {
+        let j = self.next_sample;
+        let s = head(y);
+        self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
+        self.u_out[j] = self.sys.control(&s).unwrap_or(f64::NAN);
+        self.next_sample += 1;
+    }
+
+    /// Samples every requested time up to `t1` (inclusive or not) from the step's interpolant.
+    fn sample(&mut self, step: &StepView<'_, 9>, inclusive: bool) {
+        while let Some(&t) = self.t_eval.get(self.next_sample) {
+            if t > step.t1 || (!inclusive && t == step.t1) {
+                break;
+            }
+            let y = step.eval(t);
+            self.record(&y);
+        }
+    }
+
+    /// Opposite-side excursion relative to x1(0) (positive when past zero).
+    #[inline]
+    fn excursion(&self, x1: f64) -> f64 {
+        if self.x1_0 > 0.0 {
+            -x1
+        } else {
+            x1
+        }
+    }
+
+    /// Updates overshoot and settling time from the x1-component of a step, using its cubic
+    /// Hermite interpolant so that extrema and band crossings inside a step are not missed.
+    fn metrics(&mut self, step: &StepView<'_, 9>) {
+        let h = step.t1 - step.t0;
+        let (p0, p1) = (step.y0[0], step.y1[0]);
+        let (m0, m1) = (h * step.f0[0], h * step.f1[0]);
+        let cubic = Cubic {
+            a: 2.0 * p0 + m0 - 2.0 * p1 + m1,
+            b: -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+            c: m0,
+            d: p0,
+        };
+        // Candidate points in increasing order: start, interior extrema, end.
+        let mut pts = [0.0f64; 4];
+        let mut n = 0;
+        pts[n] = 0.0;
+        n += 1;
+        for e in cubic.extrema() {
+            pts[n] = e;
+            n += 1;
+        }
+        pts[n] = 1.0;
+        n += 1;
+        let pts = &pts[..n];
+
+        if self.x1_0 != 0.0 {
+            for &s in pts {
+                self.overshoot = self.overshoot.max(self.excursion(cubic.at(s)));
+            }
+        }
+
+        let band = self.band;
+        if p1.abs() > band {
+            self.last_outside = Some(step.t1);
+            return;
+        }
+        // Ends inside: find the last candidate outside; the crossing lies before the next one.
+        if let Some(i) = pts.iter().rposition(|&s| cubic.at(s).abs() > band) {
+            let (mut lo, mut hi) = (pts[i], pts[i + 1]);
+            for _ in 0..60 {
+                let mid = 0.5 * (lo + hi);
+                if cubic.at(mid).abs() > band {
+                    lo = mid;
+                } else {
+                    hi = mid;
+                }
+                if hi - lo <= 1e-14 {
+                    break;
+                }
+            }
+            self.last_outside = Some(step.t0 + hi * h);
+        }
+    }
+
+    /// The row summary once the integrator has finished.
+    pub fn finish(self, out: &Outcome<9>) -> RowSummary {
+        let s = head(&out.y);
+        let ok = out.status.is_ok();
+        let settling_time = if ok && s[0].abs() <= self.band {
+            self.last_outside.unwrap_or(0.0)
+        } else {
+            f64::NAN
+        };
+        let overshoot = if self.x1_0 == 0.0 {
+            0.0
+        } else {
+            self.overshoot.max(0.0) / self.x1_0.abs()
+        };
+        let est_error = (self.sys.ctrl.estimate(&s) - self.sys.theta).norm();
+        RowSummary {
+            status: out.status,
+            t_reached: out.t,
+            state_final: [s[0], s[1], s[2], s[3], s[4], s[5]],
+            n_steps: out.n_steps,
+            n_rejected: out.n_rejected,
+            n_rhs: out.n_rhs,
+            settling_time,
+            overshoot,
+            iae: out.y[6],
+            ise: out.y[7],
+            u_energy: out.y[8],
+            u_peak: self.u_peak,
+            est_error,
+        }
+    }
+}
+
+impl<C: Controller> Observer<9> for TrajectoryObserver<'_, C> {
+    fn start(&mut self, t0: f64, y0: &Augmented, f0: &Augmented) -> Flow {
+        let s = head(y0);
+        self.x1_0 = s[0];
+        self.band = (0.02 * s[0].abs()).max(1e-3);
+        if s[0].abs() > self.band {
+            self.last_outside = Some(t0);
+        }
+        let status = state_status(&s, self.diverge_above);
+        if status != Status::Ok {
+            return Flow::Stop(status);
+        }
+        self.u_peak = f0[8].sqrt();
+        while self.t_eval.get(self.next_sample) == Some(&t0) {
+            self.record(y0);
+        }
+        Flow::Continue
+    }
+
+    fn step(&mut self, step: &StepView<'_, 9>) -> Flow {
+        let status = state_status(&head(step.y1), self.diverge_above);
+        self.sample(step, status == Status::Ok);
+        if status != Status::Ok {
+            return Flow::Stop(status);
+        }
+        self.metrics(step);
+        self.u_peak = self.u_peak.max(step.f1[8].sqrt());
+        if let Some(flag) = self.cancel {
+            if flag.load(Ordering::Relaxed) {
+                return Flow::Cancel;
+            }
+        }
+        Flow::Continue
+    }
+}
+
+/// `a·s³ + b·s² + c·s + d` on `[0, 1]`.
+struct Cubic {
+    a: f64,
+    b: f64,
+    c: f64,
+    d: f64,
+}
+
+impl Cubic {
+    #[inline]
+    fn at(&self, s: f64) -> f64 {
+        ((self.a * s + self.b) * s + self.c) * s + self.d
+    }
+
+    /// Roots of the derivative inside (0, 1), in increasing order.
+    fn extrema(&self) -> impl Iterator<Item = f64> {
+        // p'(s) = 3a·s² + 2b·s + c
+        let (qa, qb, qc) = (3.0 * self.a, 2.0 * self.b, self.c);
+        let mut r = [f64::NAN; 2];
+        let scale = qa.abs().max(qb.abs()).max(qc.abs());
+        if scale > 0.0 {
+            if qa.abs() <= 1e-12 * scale {
+                if qb != 0.0 {
+                    r[0] = -qc / qb;
+                }
+            } else {
+                let disc = qb * qb - 4.0 * qa * qc;
+                if disc >= 0.0 {
+                    // Numerically stable pair of roots.
+                    let q = -0.5 * (qb + qb.signum() * disc.sqrt());
+                    let (r1, r2) = if q != 0.0 {
+                        (q / qa, qc / q)
+                    } else {
+                        (0.0, 0.0)
+                    };
+                    r = if r1 <= r2 { [r1, r2] } else { [r2, r1] };
+                }
+            }
+        }
+        r.into_iter().filter(|s| *s > 0.0 && *s < 1.0)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Cubic;
+
+    #[test]
+    fn cubic_extrema() {
+        // p(s) = (s - 0.25)(s - 0.75) s = s³ - s² + 0.1875 s; p' roots at (2 ± 1)/... check by value
+        let c = Cubic {
+            a: 1.0,
+            b: -1.0,
+            c: 0.1875,
+            d: 0.0,
+        };
+        let e: Vec<f64> = c.extrema().collect();
+        assert_eq!(e.len(), 2);
+        for s in e {
+            let dp = 3.0 * s * s - 2.0 * s + 0.1875;
+            assert!(dp.abs() < 1e-14);
+        }
+        let lin = Cubic {
+            a: 0.0,
+            b: 1.0,
+            c: -1.0,
+            d: 0.0,
+        };
+        assert_eq!(lin.extrema().collect::<Vec<_>>(), vec![0.5]);
+    }
+}

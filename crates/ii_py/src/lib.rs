@@ -1,0 +1,227 @@
+//! `ii_manip._ii_core`: the Python face of `ii_core`. Each function converts its inputs once,
+//! releases the GIL around the core call, and converts the outputs once. No mathematics here.
+
+use std::panic::{catch_unwind, AssertUnwindSafe};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::mpsc;
+use std::time::Duration;
+
+use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
+use ii_core::{pointwise, ControllerSpec, CoreError, PlantParams};
+use numpy::ndarray::Array;
+use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRuntimeError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+/// The one conversion of core errors to Python exceptions.
+fn to_py(e: CoreError) -> PyErr {
+    match e {
+        CoreError::Cancelled => PyKeyboardInterrupt::new_err("batch cancelled"),
+        CoreError::TooLarge { .. } => PyMemoryError::new_err(e.to_string()),
+        _ => PyValueError::new_err(e.to_string()),
+    }
+}
+
+/// Runs `f`, turning a Rust panic into a Python RuntimeError instead of a PanicException.
+fn guarded<T>(f: impl FnOnce() -> Result<T, CoreError>) -> PyResult<T> {
+    match catch_unwind(AssertUnwindSafe(f)) {
+        Ok(r) => r.map_err(to_py),
+        Err(payload) => {
+            let msg = payload
+                .downcast_ref::<&str>()
+                .map(|s| s.to_string())
+                .or_else(|| payload.downcast_ref::<String>().cloned())
+                .unwrap_or_else(|| "unknown panic".into());
+            Err(PyRuntimeError::new_err(format!(
+                "internal error in ii_manip's core (please report): {msg}"
+            )))
+        }
+    }
+}
+
+fn slice<'a>(arg: &'static str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [f64]> {
+    a.as_slice()
+        .map_err(|_| PyValueError::new_err(format!("{arg}: must be a C-contiguous array")))
+}
+
+fn plant_params(p: [f64; 6]) -> PlantParams {
+    PlantParams {
+        d: p[0],
+        m: p[1],
+        b: p[2],
+        km: p[3],
+        h: p[4],
+        n: p[5],
+    }
+}
+
+/// Polls for signals on the calling thread while the batch runs on another, so Ctrl-C stops
+/// the workers (through the cancel flag) and surfaces as KeyboardInterrupt.
+fn run_interruptible(spec: &BatchSpec, inputs: &BatchInputs<'_>) -> PyResult<BatchOutput> {
+    let cancel = AtomicBool::new(false);
+    if inputs.rows() <= 1 {
+        return guarded(|| run_batch(spec, inputs, Some(&cancel)));
+    }
+    std::thread::scope(|scope| {
+        let (tx, rx) = mpsc::channel();
+        let cancel = &cancel;
+        scope.spawn(move || {
+            let _ = tx.send(guarded(|| run_batch(spec, inputs, Some(cancel))));
+        });
+        let mut interrupt: Option<PyErr> = None;
+        loop {
+            match rx.recv_timeout(Duration::from_millis(50)) {
+                Ok(result) => return interrupt.map_or(result, Err),
+                Err(mpsc::RecvTimeoutError::Timeout) => {
+                    if interrupt.is_none() {
+                        if let Err(e) = Python::attach(|py| py.check_signals()) {
+                            cancel.store(true, Ordering::Relaxed);
+                            interrupt = Some(e);
+                        }
+                    }
+                }
+                Err(mpsc::RecvTimeoutError::Disconnected) => {
+                    return Err(PyRuntimeError::new_err(
+                        "batch worker ended without a result",
+                    ))
+                }
+            }
+        }
+    })
+}
+
+#[pyfunction]
+#[pyo3(signature = (theta, x0, theta_hat0, *, controller, gains, plant, method, t_final, rtol,
+                    atol, dt, min_step, max_steps, t_eval, diverge_above, num_threads))]
+#[allow(clippy::too_many_arguments)]
+fn batch_sim<'py>(
+    py: Python<'py>,
+    theta: PyReadonlyArray2<'py, f64>,
+    x0: PyReadonlyArray2<'py, f64>,
+    theta_hat0: PyReadonlyArray2<'py, f64>,
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+    method: &str,
+    t_final: f64,
+    rtol: f64,
+    atol: f64,
+    dt: f64,
+    min_step: f64,
+    max_steps: Option<u64>,
+    t_eval: Option<PyReadonlyArray1<'py, f64>>,
+    diverge_above: f64,
+    num_threads: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let method = match method {
+        "rk4" => MethodSpec::Rk4 { dt },
+        "dopri5" => MethodSpec::Dopri5 {
+            rtol,
+            atol,
+            min_step,
+        },
+        other => {
+            return Err(PyValueError::new_err(format!(
+                "method: unknown method {other:?}; expected \"dopri5\" or \"rk4\""
+            )))
+        }
+    };
+    let spec = BatchSpec {
+        controller: ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?,
+        plant: plant_params(plant),
+        method,
+        t_final,
+        max_steps,
+        t_eval: match &t_eval {
+            Some(t) => t
+                .as_slice()
+                .map_err(|_| PyValueError::new_err("t_eval: must be contiguous"))?
+                .to_vec(),
+            None => Vec::new(),
+        },
+        diverge_above,
+        num_threads,
+    };
+    let inputs = BatchInputs {
+        theta: slice("theta", &theta)?,
+        x0: slice("x0", &x0)?,
+        theta_hat0: slice("theta_hat0", &theta_hat0)?,
+    };
+    let n = inputs.rows();
+    let n_t = spec.t_eval.len();
+    let out = py.detach(|| run_interruptible(&spec, &inputs))?;
+
+    let d = PyDict::new(py);
+    d.set_item("status", out.status.into_pyarray(py))?;
+    d.set_item("t_reached", out.t_reached.into_pyarray(py))?;
+    let state_final = Array::from_shape_vec((n, 6), out.state_final).expect("shape");
+    d.set_item("state_final", state_final.into_pyarray(py))?;
+    d.set_item("n_steps", out.n_steps.into_pyarray(py))?;
+    d.set_item("n_rejected", out.n_rejected.into_pyarray(py))?;
+    d.set_item("n_rhs", out.n_rhs.into_pyarray(py))?;
+    d.set_item("settling_time", out.settling_time.into_pyarray(py))?;
+    d.set_item("overshoot", out.overshoot.into_pyarray(py))?;
+    d.set_item("iae", out.iae.into_pyarray(py))?;
+    d.set_item("ise", out.ise.into_pyarray(py))?;
+    d.set_item("u_energy", out.u_energy.into_pyarray(py))?;
+    d.set_item("u_peak", out.u_peak.into_pyarray(py))?;
+    d.set_item("est_error", out.est_error.into_pyarray(py))?;
+    if t_eval.is_some() {
+        let states = Array::from_shape_vec((n, n_t, 6), out.states).expect("shape");
+        let u = Array::from_shape_vec((n, n_t), out.u).expect("shape");
+        d.set_item("states", states.into_pyarray(py))?;
+        d.set_item("u", u.into_pyarray(py))?;
+    }
+    Ok(d)
+}
+
+#[pyfunction]
+#[pyo3(signature = (state, theta, *, controller, gains, plant))]
+fn closed_loop_rhs<'py>(
+    py: Python<'py>,
+    state: [f64; 6],
+    theta: [f64; 3],
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let ds = guarded(|| pointwise::rhs(&spec, &plant_params(plant), &state, &theta))?;
+    Ok(PyArray1::from_slice(py, &ds))
+}
+
+#[pyfunction]
+#[pyo3(signature = (state, *, controller, gains, plant))]
+fn control(
+    state: [f64; 6],
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<f64> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    guarded(|| pointwise::control(&spec, &plant_params(plant), &state))
+}
+
+#[pyfunction]
+#[pyo3(signature = (state, theta, *, controller, gains, plant))]
+fn lyapunov(
+    state: [f64; 6],
+    theta: [f64; 3],
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<f64> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    guarded(|| pointwise::lyapunov(&spec, &plant_params(plant), &state, &theta))
+}
+
+#[pymodule]
+fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(batch_sim, m)?)?;
+    m.add_function(wrap_pyfunction!(closed_loop_rhs, m)?)?;
+    m.add_function(wrap_pyfunction!(control, m)?)?;
+    m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
+    m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
+    Ok(())
+}

@@ -1,0 +1,32 @@
+"""ii_manip: simulate and stress-test adaptive controllers of a one-link manipulator with
+DC-motor dynamics: Immersion-and-Invariance ("ii", and "ii_paper" as printed in Wang, Jiang,
+Liu & Cao 2018) and adaptive backstepping with tuning functions ("bs").
+
+The simulation core is written in Rust; :func:`batch_sim` integrates many trajectories in
+parallel.
+"""
+
+from ._validate import CONTROLLERS, METHODS
+from .params import BSGains, IIGains, PlantParams
+from .pointwise import closed_loop_rhs, control, lyapunov
+from .simulate import METRICS, BatchResult, Trajectory, batch_sim, simulate
+from .status import Status
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "BSGains",
+    "BatchResult",
+    "CONTROLLERS",
+    "IIGains",
+    "METHODS",
+    "METRICS",
+    "PlantParams",
+    "Status",
+    "Trajectory",
+    "batch_sim",
+    "closed_loop_rhs",
+    "control",
+    "lyapunov",
+    "simulate",
+]

@@ -1,0 +1,131 @@
+"""Conversion and checking of user arguments, shared by the public functions.
+
+Every error names the argument it is about; values the core can check (finiteness of rows,
+ranges of options) are checked there, so this module only deals with types and shapes.
+"""
+
+from __future__ import annotations
+
+import math
+import numbers
+from typing import Any, Optional, Sequence, Tuple
+
+import numpy as np
+
+from .params import BSGains, IIGains, PlantParams
+
+CONTROLLERS: Tuple[str, ...] = ("ii", "ii_paper", "bs")
+METHODS: Tuple[str, ...] = ("dopri5", "rk4")
+
+
+def real_array(name: str, value: Any) -> np.ndarray:
+    """``value`` as a float64 array; only real numeric input (ints, floats) is accepted."""
+    if isinstance(value, np.ndarray):
+        arr = value
+    else:
+        try:
+            arr = np.asarray(value)
+        except (ValueError, TypeError) as exc:
+            raise ValueError(f"{name}: cannot be read as an array ({exc})") from None
+    kind = arr.dtype.kind
+    if kind == "O" and arr.size > 0:
+        try:
+            arr = arr.astype(np.float64)
+        except (TypeError, ValueError):
+            raise TypeError(f"{name}: expected real numbers, got an object array") from None
+        kind = "f"
+    if kind not in "fiu" and not (kind == "O" and arr.size == 0):
+        raise TypeError(f"{name}: expected a real numeric array, got dtype {arr.dtype}")
+    return np.ascontiguousarray(arr, dtype=np.float64)
+
+
+def rows3(
+    inputs: Sequence[Tuple[str, Any]],
+) -> Tuple[int, Tuple[np.ndarray, ...]]:
+    """Reads (N, 3) row arrays (a (3,) array broadcasts to all rows) with a common N."""
+    arrays = []
+    n: Optional[int] = None
+    for name, value in inputs:
+        arr = real_array(name, value)
+        if arr.ndim == 1 and arr.shape[0] == 3:
+            pass
+        elif arr.ndim == 2 and arr.shape[1] == 3:
+            if n is None:
+                n = arr.shape[0]
+            elif arr.shape[0] != n:
+                raise ValueError(
+                    f"{name}: has {arr.shape[0]} rows but {inputs[0][0]} and the others have {n}"
+                )
+        else:
+            raise ValueError(f"{name}: expected shape (N, 3) or (3,), got {arr.shape}")
+        arrays.append(arr)
+    n = 1 if n is None else n
+    out = tuple(
+        np.ascontiguousarray(np.broadcast_to(a, (n, 3)), dtype=np.float64) for a in arrays
+    )
+    return n, out
+
+
+def vector(name: str, value: Any, length: int) -> list:
+    """A 1-D real vector of exactly ``length`` values, as a Python list."""
+    arr = real_array(name, value)
+    if arr.shape != (length,):
+        raise ValueError(f"{name}: expected shape ({length},), got {arr.shape}")
+    return arr.tolist()
+
+
+def real(name: str, value: Any, *, positive: bool = False, allow_inf: bool = False) -> float:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
+    x = float(value)
+    if math.isnan(x) or (math.isinf(x) and not allow_inf):
+        raise ValueError(f"{name}: must be finite, got {x}")
+    if positive and x <= 0.0:
+        raise ValueError(f"{name}: must be > 0, got {x}")
+    return x
+
+
+def integer(name: str, value: Any, *, low: int, high: int) -> int:
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name}: expected an integer, got {type(value).__name__}")
+    i = int(value)
+    if not low <= i <= high:
+        raise ValueError(f"{name}: must be in [{low}, {high}], got {i}")
+    return i
+
+
+def controller(value: Any) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"controller: expected a string, got {type(value).__name__}")
+    if value not in CONTROLLERS:
+        raise ValueError(f"controller: unknown controller {value!r}; expected one of {CONTROLLERS}")
+    return value
+
+
+def method(value: Any) -> str:
+    if not isinstance(value, str):
+        raise TypeError(f"method: expected a string, got {type(value).__name__}")
+    if value not in METHODS:
+        raise ValueError(f"method: unknown method {value!r}; expected one of {METHODS}")
+    return value
+
+
+def gains(ctrl: str, value: Any) -> Optional[list]:
+    """The gains as the flat list the core takes, checked against the controller."""
+    if value is None:
+        return None
+    want = BSGains if ctrl == "bs" else IIGains
+    if not isinstance(value, want):
+        raise TypeError(
+            f"gains: controller {ctrl!r} takes {want.__name__} (or None), "
+            f"got {type(value).__name__}"
+        )
+    return list(value.as_tuple())
+
+
+def plant(value: Any) -> Tuple[float, ...]:
+    if value is None:
+        return PlantParams().as_tuple()
+    if not isinstance(value, PlantParams):
+        raise TypeError(f"plant: expected PlantParams or None, got {type(value).__name__}")
+    return value.as_tuple()

@@ -1,0 +1,143 @@
+"""Plant parameters and controller gains (immutable)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Tuple, Union
+
+__all__ = ["PlantParams", "IIGains", "BSGains", "Gains"]
+
+
+def _check(name: str, value: object, positive: bool) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)):
+        try:
+            value = float(value)  # numpy scalars
+        except (TypeError, ValueError):
+            raise TypeError(f"{name}: expected a real number, got {type(value).__name__}") from None
+    value = float(value)
+    if not math.isfinite(value) or (positive and value <= 0.0):
+        need = "finite and > 0" if positive else "finite"
+        raise ValueError(f"{name}: must be {need}, got {value}")
+    return value
+
+
+@dataclass(frozen=True)
+class PlantParams:
+    """Physical parameters of the one-link manipulator and its DC motor.
+
+    The defaults are the paper's (section 4): ``D = 1, M = 0.05, B = 1, Km = 10, H = 0.5,
+    N = 10``. The equations use the derived constants ``D0 = 1/D, B0 = B/D, N0 = N/D,
+    M0 = 1/M, Km0 = Km/M, H0 = H/M``.
+
+    Examples
+    --------
+    >>> p = PlantParams()
+    >>> (p.D0, p.B0, p.N0, p.M0, p.Km0, p.H0)
+    (1.0, 1.0, 10.0, 20.0, 200.0, 10.0)
+    """
+
+    D: float = 1.0
+    M: float = 0.05
+    B: float = 1.0
+    Km: float = 10.0
+    H: float = 0.5
+    N: float = 10.0
+
+    def __post_init__(self) -> None:
+        for name in ("D", "M"):
+            object.__setattr__(self, name, _check(f"plant.{name}", getattr(self, name), True))
+        for name in ("B", "Km", "H", "N"):
+            object.__setattr__(self, name, _check(f"plant.{name}", getattr(self, name), False))
+
+    @property
+    def D0(self) -> float:
+        return 1.0 / self.D
+
+    @property
+    def B0(self) -> float:
+        return self.B / self.D
+
+    @property
+    def N0(self) -> float:
+        return self.N / self.D
+
+    @property
+    def M0(self) -> float:
+        return 1.0 / self.M
+
+    @property
+    def Km0(self) -> float:
+        return self.Km / self.M
+
+    @property
+    def H0(self) -> float:
+        return self.H / self.M
+
+    def as_tuple(self) -> Tuple[float, float, float, float, float, float]:
+        """``(D, M, B, Km, H, N)``."""
+        return (self.D, self.M, self.B, self.Km, self.H, self.N)
+
+
+@dataclass(frozen=True)
+class IIGains:
+    """Gains of the I&I controllers ("ii" and "ii_paper").
+
+    Parameters
+    ----------
+    delta : float
+        Rate of the off-manifold coordinate, ``zeta' = -delta * zeta``.
+    k1, k2 : float
+        Gains of the adjustment functions ``beta1 = k1 * x1**3``, ``beta2 = k2 * x2**3``.
+    """
+
+    delta: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+
+    def __post_init__(self) -> None:
+        for name in ("delta", "k1", "k2"):
+            object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
+
+    def as_tuple(self) -> Tuple[float, ...]:
+        return (self.delta, self.k1, self.k2)
+
+
+def _triple(name: str, value: object) -> Tuple[float, float, float]:
+    try:
+        items = tuple(value)  # type: ignore[arg-type]
+    except TypeError:
+        raise TypeError(f"{name}: expected 3 numbers, got {type(value).__name__}") from None
+    if len(items) != 3:
+        raise ValueError(f"{name}: expected 3 numbers, got {len(items)}")
+    return tuple(_check(f"{name}[{i}]", v, True) for i, v in enumerate(items))  # type: ignore[return-value]
+
+
+@dataclass(frozen=True)
+class BSGains:
+    """Gains of adaptive backstepping with tuning functions ("bs").
+
+    Parameters
+    ----------
+    c : 3 floats
+        Error-coordinate gains ``c1, c2, c3 > 0``.
+    gamma : 3 floats
+        Adaptation gains, ``Gamma = diag(gamma) > 0``.
+    theta3_min : float
+        Projection bound: ``theta_hat3`` is not allowed to decrease below it.
+    """
+
+    c: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    gamma: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    theta3_min: float = 0.0
+
+    def __post_init__(self) -> None:
+        object.__setattr__(self, "c", _triple("gains.c", self.c))
+        object.__setattr__(self, "gamma", _triple("gains.gamma", self.gamma))
+        object.__setattr__(self, "theta3_min", _check("gains.theta3_min", self.theta3_min, False))
+
+    def as_tuple(self) -> Tuple[float, ...]:
+        return (*self.c, *self.gamma, self.theta3_min)
+
+
+Gains = Union[IIGains, BSGains]

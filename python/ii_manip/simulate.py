@@ -1,0 +1,297 @@
+"""Batch and single-trajectory simulation of the closed loops."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Optional
+
+import numpy as np
+
+from . import _ii_core, _validate
+from .params import Gains, PlantParams
+from .status import Status
+
+__all__ = ["batch_sim", "simulate", "BatchResult", "Trajectory", "METRICS"]
+
+METRICS = ("settling_time", "overshoot", "iae", "ise", "u_energy", "u_peak", "est_error")
+"""Names of the per-trajectory metrics, in the order of the model specification."""
+
+
+@dataclass(frozen=True)
+class BatchResult:
+    """Outputs of :func:`batch_sim`, one entry per row of the inputs.
+
+    Attributes
+    ----------
+    status : ndarray, shape (N,), int8
+        :class:`Status` code of each trajectory (0 = OK).
+    t_reached : ndarray, shape (N,)
+        Time of the last accepted point (``t_final`` for OK rows).
+    state_final : ndarray, shape (N, 6)
+        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)`` at ``t_reached``.
+    n_steps, n_rejected, n_rhs : ndarray, shape (N,), int64
+        Accepted steps, rejected steps and right-hand-side evaluations.
+    settling_time, overshoot, iae, ise, u_energy, u_peak, est_error : ndarray, shape (N,)
+        Metrics. ``settling_time`` is NaN unless the row is OK and ends inside the band; for a
+        failed row the integrals and peaks cover ``[0, t_reached]``.
+    t : ndarray, shape (T,) or None
+        The requested output times (``t_eval``).
+    states : ndarray, shape (N, T, 6) or None
+        States at ``t``; NaN after a failure.
+    u : ndarray, shape (N, T) or None
+        Control at ``t``; NaN after a failure.
+    """
+
+    status: np.ndarray
+    t_reached: np.ndarray
+    state_final: np.ndarray
+    n_steps: np.ndarray
+    n_rejected: np.ndarray
+    n_rhs: np.ndarray
+    settling_time: np.ndarray
+    overshoot: np.ndarray
+    iae: np.ndarray
+    ise: np.ndarray
+    u_energy: np.ndarray
+    u_peak: np.ndarray
+    est_error: np.ndarray
+    t: Optional[np.ndarray] = None
+    states: Optional[np.ndarray] = None
+    u: Optional[np.ndarray] = None
+
+    def __len__(self) -> int:
+        return int(self.status.shape[0])
+
+    @property
+    def ok(self) -> np.ndarray:
+        """Boolean mask of the rows that reached ``t_final``."""
+        return self.status == Status.OK
+
+    def metrics(self) -> dict:
+        """The metric arrays by name."""
+        return {name: getattr(self, name) for name in METRICS}
+
+
+@dataclass(frozen=True)
+class Trajectory:
+    """One simulated trajectory (see :class:`BatchResult` for the meaning of each field)."""
+
+    status: Status
+    t_reached: float
+    state_final: np.ndarray
+    n_steps: int
+    n_rejected: int
+    n_rhs: int
+    settling_time: float
+    overshoot: float
+    iae: float
+    ise: float
+    u_energy: float
+    u_peak: float
+    est_error: float
+    t: np.ndarray
+    states: np.ndarray
+    u: np.ndarray
+
+    @property
+    def x(self) -> np.ndarray:
+        """Plant states ``(x1, x2, x3)`` at ``t``, shape (T, 3)."""
+        return self.states[:, :3]
+
+    @property
+    def theta_hat(self) -> np.ndarray:
+        """Estimator states at ``t``, shape (T, 3)."""
+        return self.states[:, 3:]
+
+    def metrics(self) -> dict:
+        """The metrics by name."""
+        return {name: getattr(self, name) for name in METRICS}
+
+
+def batch_sim(
+    theta: Any,
+    x0: Any,
+    theta_hat0: Any = None,
+    *,
+    controller: str = "ii",
+    t_final: float = 20.0,
+    method: str = "dopri5",
+    rtol: float = 1e-6,
+    atol: float = 1e-9,
+    dt: float = 1e-3,
+    max_steps: Optional[int] = None,
+    min_step: float = 0.0,
+    t_eval: Any = None,
+    plant: Optional[PlantParams] = None,
+    gains: Optional[Gains] = None,
+    diverge_above: float = 1e4,
+    num_threads: Optional[int] = None,
+) -> BatchResult:
+    """Simulate N closed-loop trajectories in parallel.
+
+    Every row is integrated independently (in Rust, with the GIL released), so a row's result
+    does not depend on the other rows or on ``num_threads``. Failures (divergence, a singular
+    input gain, ...) are reported per row in ``status``; only a bad call raises.
+
+    Parameters
+    ----------
+    theta : array_like, shape (N, 3) or (3,)
+        True plant parameters of each trajectory. A (3,) array applies to every row.
+    x0 : array_like, shape (N, 3) or (3,)
+        Initial plant state ``(x1, x2, x3)``.
+    theta_hat0 : array_like, shape (N, 3) or (3,), optional
+        Initial estimates; zeros by default.
+    controller : {"ii", "ii_paper", "bs"}
+        Re-derived I&I, I&I as printed in the paper, or adaptive backstepping.
+    t_final : float
+        End time, > 0.
+    method : {"dopri5", "rk4"}
+        Adaptive Dormand-Prince 5(4) (``rtol``, ``atol``) or classic RK4 with fixed step ``dt``.
+    rtol, atol : float
+        Tolerances of ``dopri5`` (RMS norm over the six states).
+    dt : float
+        Step of ``rk4`` (the last step is shortened to land on ``t_final``).
+    max_steps : int, optional
+        Attempted-step budget per trajectory: default 100 000 for ``dopri5``, unlimited for
+        ``rk4``. Exhausting it gives status ``MAX_STEPS``.
+    min_step : float
+        Smallest step ``dopri5`` may take (besides ``16 * eps * |t|``); below it the row ends
+        with ``STEP_TOO_SMALL``.
+    t_eval : array_like, shape (T,), optional
+        Strictly increasing output times in ``[0, t_final]``. With it the result holds
+        ``t``, ``states`` and ``u``.
+    plant : PlantParams, optional
+        Plant parameters; the paper's by default.
+    gains : IIGains or BSGains, optional
+        Controller gains (``IIGains`` for "ii"/"ii_paper", ``BSGains`` for "bs").
+    diverge_above : float
+        A state with magnitude above this ends the row with ``DIVERGED``.
+    num_threads : int, optional
+        Worker threads; one per core by default.
+
+    Returns
+    -------
+    BatchResult
+
+    Raises
+    ------
+    TypeError, ValueError
+        For a bad call; the message names the argument (and the row).
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> import ii_manip
+    >>> theta = np.array([[0.1, 0.2, 0.3], [0.1, 0.2, 0.3]])
+    >>> x0 = np.array([[0.5, 0.0, 0.0], [-0.3, 0.1, 0.0]])
+    >>> res = ii_manip.batch_sim(theta, x0, theta_hat0=[0.0, 0.0, 0.3], controller="ii")
+    >>> res.status.tolist()
+    [0, 0]
+    >>> bool(np.all(np.abs(res.state_final[:, 0]) < 1e-3))
+    True
+    """
+    ctrl = _validate.controller(controller)
+    meth = _validate.method(method)
+    n, (theta_a, x0_a, th0_a) = _validate.rows3(
+        [("theta", theta), ("x0", x0), ("theta_hat0", [0.0, 0.0, 0.0] if theta_hat0 is None else theta_hat0)]
+    )
+    t_final = _validate.real("t_final", t_final, positive=True)
+    rtol = _validate.real("rtol", rtol, positive=True)
+    atol = _validate.real("atol", atol, positive=True)
+    dt = _validate.real("dt", dt, positive=True)
+    min_step = _validate.real("min_step", min_step)
+    if min_step < 0:
+        raise ValueError(f"min_step: must be >= 0, got {min_step}")
+    diverge_above = _validate.real("diverge_above", diverge_above, positive=True, allow_inf=True)
+    if max_steps is not None:
+        max_steps = _validate.integer("max_steps", max_steps, low=1, high=2**63 - 1)
+    if num_threads is not None:
+        num_threads = _validate.integer("num_threads", num_threads, low=1, high=1024)
+    t_arr = None
+    if t_eval is not None:
+        t_arr = _validate.real_array("t_eval", t_eval)
+        if t_arr.ndim != 1:
+            raise ValueError(f"t_eval: expected a 1-D array, got shape {t_arr.shape}")
+    out = _ii_core.batch_sim(
+        theta_a,
+        x0_a,
+        th0_a,
+        controller=ctrl,
+        gains=_validate.gains(ctrl, gains),
+        plant=_validate.plant(plant),
+        method=meth,
+        t_final=t_final,
+        rtol=rtol,
+        atol=atol,
+        dt=dt,
+        min_step=min_step,
+        max_steps=max_steps,
+        t_eval=t_arr,
+        diverge_above=diverge_above,
+        num_threads=num_threads,
+    )
+    if t_arr is not None:
+        out["t"] = t_arr
+    assert out["status"].shape == (n,)
+    return BatchResult(**out)
+
+
+def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
+    """Output times ``0, spacing, 2*spacing, ...`` up to and including ``t_final``."""
+    n = int(np.floor(t_final / spacing + 1e-9))
+    t = np.arange(n + 1) * spacing
+    t = t[t < t_final - 1e-12 * max(t_final, 1.0)]
+    return np.append(t, t_final)
+
+
+def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Trajectory:
+    """Simulate one closed-loop trajectory with outputs on a time grid.
+
+    Takes the same keyword options as :func:`batch_sim`; ``t_eval`` defaults to a 0.01 s grid
+    on ``[0, t_final]``.
+
+    Parameters
+    ----------
+    theta, x0 : array_like, shape (3,)
+        True parameters and initial plant state.
+    theta_hat0 : array_like, shape (3,), optional
+        Initial estimates (zeros by default).
+    **options
+        Keyword options of :func:`batch_sim`.
+
+    Returns
+    -------
+    Trajectory
+
+    Examples
+    --------
+    >>> import ii_manip
+    >>> tr = ii_manip.simulate([0.1, 0.2, 0.3], [0.5, 0.0, 0.0], [0.0, 0.0, 0.3], controller="bs")
+    >>> tr.status.name, tr.states.shape
+    ('OK', (2001, 6))
+    """
+    vectors = {
+        "theta": _validate.vector("theta", theta, 3),
+        "x0": _validate.vector("x0", x0, 3),
+        "theta_hat0": [0.0, 0.0, 0.0]
+        if theta_hat0 is None
+        else _validate.vector("theta_hat0", theta_hat0, 3),
+    }
+    if options.get("t_eval") is None:
+        t_final = _validate.real("t_final", options.get("t_final", 20.0), positive=True)
+        options["t_eval"] = default_grid(t_final)
+    res = batch_sim(
+        [vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options
+    )
+    return Trajectory(
+        status=Status(int(res.status[0])),
+        t_reached=float(res.t_reached[0]),
+        state_final=res.state_final[0],
+        n_steps=int(res.n_steps[0]),
+        n_rejected=int(res.n_rejected[0]),
+        n_rhs=int(res.n_rhs[0]),
+        **{name: float(getattr(res, name)[0]) for name in METRICS},
+        t=res.t,
+        states=res.states[0],
+        u=res.u[0],
+    )
