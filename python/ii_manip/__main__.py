@@ -1,0 +1,8 @@
+"""``python -m ii_manip``: the same command line as the ``ii-manip`` console script."""
+
+import sys
+
+from ii_manip.cli import main
+
+if __name__ == "__main__":
+    sys.exit(main())

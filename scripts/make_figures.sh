@@ -1,0 +1,15 @@
+#!/usr/bin/env bash
+# Regenerate the figures committed under docs/ (shown in the README) from a fresh
+# `ii-manip reproduce` run. Usage, from anywhere:  scripts/make_figures.sh
+# Set PYTHON to choose the interpreter in which ii_manip is installed (default: python3).
+set -euo pipefail
+
+repo="$(cd "$(dirname "${BASH_SOURCE[0]}")/.." && pwd)"
+out="$(mktemp -d)"
+trap 'rm -rf "$out"' EXIT
+
+"${PYTHON:-python3}" -m ii_manip reproduce --out "$out"
+for name in fig2_states.png fig3_estimates.png; do
+    cp "$out/$name" "$repo/docs/$name"
+    echo "updated docs/$name"
+done
