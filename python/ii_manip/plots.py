@@ -282,7 +282,8 @@ def figure_trajectory(
     title : str
         Figure title.
     lyapunov : ndarray, shape (T,), optional
-        The controller's Lyapunov function at the samples, drawn on a logarithmic axis.
+        The controller's Lyapunov function at the samples (logarithmic axis if it spans more
+        than a decade).
     t_final : float, optional
         Right end of the time axis [s]; default: the last sample.
     """
@@ -300,14 +301,27 @@ def figure_trajectory(
             ax.axhline(theta[i], label="true value", **_TRUE_STYLE)
             ax.set_ylabel(f"estimate of $\\theta_{i + 1}$ [{PARAMETER_UNITS[i]}]")
         ax = axes[3, 1]
-        if lyapunov is not None and np.any(np.isfinite(lyapunov) & (lyapunov > 0)):
-            ax.semilogy(series.t, lyapunov, **series.style)
+        positive = None if lyapunov is None else lyapunov[np.isfinite(lyapunov) & (lyapunov > 0)]
+        if positive is not None and positive.size:
+            ax.plot(series.t, lyapunov, **series.style)
+            # A logarithmic axis only helps when V falls by more than a decade.
+            if positive.max() > 10.0 * positive.min():
+                ax.set_yscale("log")
             ax.set_ylabel("Lyapunov function V [-]")
         else:
             ax.set_axis_off()
         if series.escape_time is not None:
             for ax in axes.flat:
-                ax.axvline(series.escape_time, color="red", linestyle=":", linewidth=1.5)
+                ax.axvline(
+                    series.escape_time,
+                    color="red",
+                    linestyle=":",
+                    linewidth=1.5,
+                    # one legend entry: the legend is built from this panel
+                    label=f"run stopped at t = {series.escape_time:.3f} s"
+                    if ax is axes[0, 1]
+                    else None,
+                )
         for ax in axes[-1]:
             ax.set_xlabel(TIME_LABEL)
         axes[-1, 0].set_xlim(0.0, t_end)
