@@ -358,6 +358,29 @@ def _run(scenario, controller: str):
     )
 
 
+@pytest.mark.parametrize("controller", ["ii", "ii_paper"])
+def test_ii_response_rings_at_the_target_pendulum_frequency(metrics, controller):
+    """On the manifold the I&I loop is the target pendulum (3.1): x1 crosses zero every half
+    damped period pi / (omega_n sqrt(1 - zeta^2)) with omega_n = sqrt(N0), zeta = B0/(2 omega_n).
+    """
+    tp = metrics["ii_target_pendulum"]
+    p = im.PlantParams()
+    assert tp["natural_frequency"] == pytest.approx(np.sqrt(p.N0))
+    assert tp["damping_ratio"] == pytest.approx(p.B0 / (2.0 * np.sqrt(p.N0)))
+    traj = im.simulate(
+        np.array(SCENARIO_A.theta),
+        np.array(SCENARIO_A.x0),
+        np.array(SCENARIO_A.theta_hat0),
+        **reproduce.simulation_options(controller, SCENARIO_A.t_final),
+    )
+    x, t = traj.states[:, 0], traj.t
+    k = np.nonzero(np.sign(x[1:]) != np.sign(x[:-1]))[0]
+    crossings = t[k] - x[k] * (t[k + 1] - t[k]) / (x[k + 1] - x[k])
+    assert len(crossings) >= 6
+    half_periods = np.diff(crossings[:6])
+    np.testing.assert_allclose(half_periods, tp["damped_period"] / 2.0, rtol=0.05)
+
+
 def test_plant_constants_have_the_signs_of_eq_2_1():
     """B0 = B/D, N0 = N/D, D0 = 1 + (1 - D)/D = 1/D: (2.2) then equals the physical (2.1)."""
     p = im.PlantParams(D=2.0, M=0.1, B=3.0, Km=5.0, H=0.7, N=11.0)

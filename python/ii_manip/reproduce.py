@@ -481,6 +481,27 @@ def _package_version() -> str:
         return "unknown"
 
 
+def target_pendulum(plant: im.PlantParams) -> dict[str, float]:
+    """Linearisation at the origin of the I&I target system (3.1), xi1'' = -N0 sin(xi1) - B0 xi1'.
+
+    On the manifold the I&I closed loop *is* this system (the design shapes only the torque),
+    so its damping predicts the angle response: natural frequency sqrt(N0), damping ratio
+    B0 / (2 sqrt(N0)), and, for the linear second-order system, the period of the damped
+    oscillation, the overshoot exp(-pi zeta / sqrt(1 - zeta^2)) and the 2 % settling time
+    -ln(0.02 sqrt(1 - zeta^2)) / (zeta omega_n).
+    """
+    omega_n = math.sqrt(plant.N0)
+    zeta = plant.B0 / (2.0 * omega_n)
+    root = math.sqrt(1.0 - zeta**2) if zeta < 1.0 else float("nan")
+    return {
+        "natural_frequency": omega_n,
+        "damping_ratio": zeta,
+        "damped_period": 2.0 * math.pi / (omega_n * root),
+        "overshoot": math.exp(-math.pi * zeta / root),
+        "settling_time_2pct": -math.log(0.02 * root) / (zeta * omega_n),
+    }
+
+
 def build_metrics(
     results: Mapping[str, Mapping[str, Any]],
     scenarios: Sequence[Scenario] = SCENARIOS,
@@ -517,6 +538,7 @@ def build_metrics(
             for s in scenarios
         },
         "claims": [dataclasses.asdict(c) for c in claims],
+        "ii_target_pendulum": {k: _finite_or_none(v) for k, v in target_pendulum(plant).items()},
     }
 
 
@@ -553,6 +575,37 @@ def _settings_lines(metrics: Mapping[str, Any]) -> list[str]:
         "(estimate = theta_hat + beta(x) for I&I, theta_hat for backstepping)."
     )
     return lines
+
+
+def _pendulum_lines(metrics: Mapping[str, Any]) -> list[str]:
+    tp = metrics.get("ii_target_pendulum")
+    if not tp or tp["damped_period"] is None:
+        return []
+    a = metrics["scenarios"].get("A", {}).get("runs", {})
+    sims = ", ".join(
+        f"{c} {_fmt_pct(a[c]['overshoot'])} % and {_fmt_time(a[c]['settling_time'])} s"
+        for c in II_CONTROLLERS
+        if c in a
+    )
+    return [
+        "## Why the I&I response oscillates",
+        "",
+        "The I&I design makes the torque follow the manifold on which the arm obeys the "
+        "target system (3.1), the uncontrolled damped pendulum xi1'' = -N0 sin(xi1) - B0 xi1'. "
+        f"Linearised, it has natural frequency {tp['natural_frequency']:.3g} rad/s and damping "
+        f"ratio {tp['damping_ratio']:.3g}: a damped period of {tp['damped_period']:.3g} s, an "
+        f"overshoot of {_fmt_pct(tp['overshoot'])} % and a 2 % settling time of "
+        f"{tp['settling_time_2pct']:.3g} s. The simulated I&I runs of scenario A show "
+        f"{sims} (overshoot and settling time). Backstepping instead imposes its own error "
+        "dynamics (gains c1, c2, c3) on z1 = x1, z2, z3"
+        + (
+            f": overshoot {_fmt_pct(a['bs']['overshoot'])} %, settling time "
+            f"{_fmt_time(a['bs']['settling_time'])} s."
+            if "bs" in a
+            else "."
+        ),
+        "",
+    ]
 
 
 def render_report(metrics: Mapping[str, Any]) -> str:
@@ -599,6 +652,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "",
         *[f"- {c['paper']} {c['rule'][0].upper()}{c['rule'][1:]}" for c in metrics["claims"]],
         "",
+        *_pendulum_lines(metrics),
         "## Figures",
         "",
         f"![Scenario A: states]({FIGURE_FILES['states']})",
