@@ -119,6 +119,49 @@ impl Dopri5 {
         (acc / dim as f64).sqrt()
     }
 
+    /// One attempted step of length `h` from `(t, y)` with `k[0] = f(t, y)`, landing at `t1`
+    /// (which is `t + h` up to rounding). Fills the stages `k[1..7]` (`k[6]` is f at the new
+    /// point) and returns the new point, its error norm and the evaluations made, or the
+    /// evaluations made before the right-hand side failed.
+    #[inline(always)]
+    pub fn attempt<const N: usize, S: OdeSystem<N>>(
+        &self,
+        sys: &S,
+        t: f64,
+        y: &SVector<f64, N>,
+        k: &mut [SVector<f64, N>; 7],
+        h: f64,
+        t1: f64,
+    ) -> Result<(SVector<f64, N>, f64, u64), u64> {
+        let stage = |i: usize, acc: SVector<f64, N>| sys.rhs(t + tableau::C[i] * h, &(y + acc * h));
+        k[1] = stage(1, k[0] * A[1][0]).map_err(|_| 1u64)?;
+        k[2] = stage(2, k[0] * A[2][0] + k[1] * A[2][1]).map_err(|_| 2u64)?;
+        k[3] = stage(3, k[0] * A[3][0] + k[1] * A[3][1] + k[2] * A[3][2]).map_err(|_| 3u64)?;
+        k[4] = stage(
+            4,
+            k[0] * A[4][0] + k[1] * A[4][1] + k[2] * A[4][2] + k[3] * A[4][3],
+        )
+        .map_err(|_| 4u64)?;
+        k[5] = stage(
+            5,
+            k[0] * A[5][0] + k[1] * A[5][1] + k[2] * A[5][2] + k[3] * A[5][3] + k[4] * A[5][4],
+        )
+        .map_err(|_| 5u64)?;
+        let y1 = y
+            + (k[0] * A[6][0] + k[2] * A[6][2] + k[3] * A[6][3] + k[4] * A[6][4] + k[5] * A[6][5])
+                * h;
+        k[6] = sys.rhs(t1, &y1).map_err(|_| 6u64)?;
+        let err_vec =
+            (k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6]) * h;
+        let mut acc = 0.0;
+        for i in 0..S::ERR_DIM {
+            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
+            let r = err_vec[i] / sc;
+            acc += r * r;
+        }
+        Ok((y1, (acc / S::ERR_DIM as f64).sqrt(), 6))
+    }
+
     /// Hairer's starting step: makes the first explicit-Euler step's error about `tol`.
     fn initial_step<const N: usize, S: OdeSystem<N>>(
         &self,
@@ -227,47 +270,12 @@ impl Integrator for Dopri5 {
             }
             let t1 = if last { t_final } else { t + h };
 
-            // Stages 2..7; stage 7 is f at the new point (first stage of the next step).
-            let attempt = (|| {
-                let mut n = 0u64;
-                macro_rules! stage {
-                    ($i:expr, $acc:expr) => {{
-                        n += 1;
-                        sys.rhs(t + tableau::C[$i] * h, &(y + $acc * h))
-                    }};
+            let (y1, err) = match self.attempt(sys, t, &y, &mut k, h, t1) {
+                Ok((y1, err, n)) => {
+                    c.n_rhs += n;
+                    (y1, err)
                 }
-                k[1] = stage!(1, k[0] * A[1][0]).map_err(|e| (e, n))?;
-                k[2] = stage!(2, k[0] * A[2][0] + k[1] * A[2][1]).map_err(|e| (e, n))?;
-                k[3] = stage!(3, k[0] * A[3][0] + k[1] * A[3][1] + k[2] * A[3][2])
-                    .map_err(|e| (e, n))?;
-                k[4] = stage!(
-                    4,
-                    k[0] * A[4][0] + k[1] * A[4][1] + k[2] * A[4][2] + k[3] * A[4][3]
-                )
-                .map_err(|e| (e, n))?;
-                k[5] = stage!(
-                    5,
-                    k[0] * A[5][0]
-                        + k[1] * A[5][1]
-                        + k[2] * A[5][2]
-                        + k[3] * A[5][3]
-                        + k[4] * A[5][4]
-                )
-                .map_err(|e| (e, n))?;
-                let y1 = y
-                    + (k[0] * A[6][0]
-                        + k[2] * A[6][2]
-                        + k[3] * A[6][3]
-                        + k[4] * A[6][4]
-                        + k[5] * A[6][5])
-                        * h;
-                n += 1;
-                k[6] = sys.rhs(t1, &y1).map_err(|e| (e, n))?;
-                Ok((y1, n))
-            })();
-            let (y1, n) = match attempt {
-                Ok(v) => v,
-                Err((_, n)) => {
+                Err(n) => {
                     c.n_rhs += n;
                     c.n_rejected += 1;
                     fault = Fault::Singular;
@@ -275,19 +283,6 @@ impl Integrator for Dopri5 {
                     h *= FAC_MIN;
                     continue;
                 }
-            };
-            c.n_rhs += n;
-            let err_vec =
-                (k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6])
-                    * h;
-            let err = {
-                let mut acc = 0.0;
-                for i in 0..S::ERR_DIM {
-                    let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
-                    let r = err_vec[i] / sc;
-                    acc += r * r;
-                }
-                (acc / S::ERR_DIM as f64).sqrt()
             };
             if !err.is_finite() || !all_finite(&y1) || !all_finite(&k[6]) {
                 c.n_rejected += 1;

@@ -1,0 +1,201 @@
+//! Batch runner guarantees: rows are independent of threads, grouping and each other.
+
+use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
+use ii_core::{ControllerSpec, CoreError, Status};
+
+fn inputs(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    // A deterministic spread of parameters and initial angles (no RNG crate needed).
+    let mut theta = Vec::new();
+    let mut x0 = Vec::new();
+    let mut th0 = Vec::new();
+    for i in 0..n {
+        let a = (i as f64 * 0.618_033_988_75).fract();
+        let b = (i as f64 * 0.414_213_562_37).fract();
+        theta.extend([0.5 * a, 0.5 * b, 0.3]);
+        x0.extend([a - 0.5, b - 0.5, 0.0]);
+        th0.extend([0.0, 0.0, 0.3]);
+    }
+    (theta, x0, th0)
+}
+
+/// Every output as bits, so NaN == NaN and -0.0 != 0.0: "identical" means bit for bit.
+fn bits(o: &BatchOutput) -> Vec<u64> {
+    let mut v: Vec<u64> = o.status.iter().map(|&s| s as u64).collect();
+    for ints in [&o.n_steps, &o.n_rejected, &o.n_rhs] {
+        v.extend(ints.iter().map(|&i| i as u64));
+    }
+    for f in [
+        &o.t_reached,
+        &o.state_final,
+        &o.settling_time,
+        &o.overshoot,
+        &o.iae,
+        &o.ise,
+        &o.u_energy,
+        &o.u_peak,
+        &o.est_error,
+        &o.states,
+        &o.u,
+    ] {
+        v.extend(f.iter().map(|x| x.to_bits()));
+    }
+    v
+}
+
+fn spec(controller: &str, threads: Option<usize>) -> BatchSpec {
+    BatchSpec {
+        t_final: 5.0,
+        t_eval: vec![0.0, 1.0, 2.5, 5.0],
+        num_threads: threads,
+        ..BatchSpec::new(
+            ControllerSpec::by_name(controller).unwrap(),
+            MethodSpec::Dopri5 {
+                rtol: 1e-8,
+                atol: 1e-10,
+                min_step: 0.0,
+            },
+        )
+    }
+}
+
+#[test]
+fn results_do_not_depend_on_threads_or_on_the_other_rows() {
+    let (theta, x0, th0) = inputs(37);
+    for ctrl in ["ii", "ii_paper", "bs"] {
+        let all = BatchInputs {
+            theta: &theta,
+            x0: &x0,
+            theta_hat0: &th0,
+        };
+        let one = run_batch(&spec(ctrl, Some(1)), &all, None).unwrap();
+        let two = run_batch(&spec(ctrl, Some(2)), &all, None).unwrap();
+        assert!(bits(&one) == bits(&two), "{ctrl}: 1 vs 2 threads differ");
+        // Rows 10..20 on their own.
+        let sub = BatchInputs {
+            theta: &theta[30..60],
+            x0: &x0[30..60],
+            theta_hat0: &th0[30..60],
+        };
+        let part = run_batch(&spec(ctrl, None), &sub, None).unwrap();
+        for j in 0..10 {
+            let i = 10 + j;
+            let same =
+                |a: &[f64], b: &[f64]| a.iter().zip(b).all(|(x, y)| x.to_bits() == y.to_bits());
+            assert_eq!(part.status[j], one.status[i]);
+            assert!(same(
+                &part.state_final[6 * j..6 * j + 6],
+                &one.state_final[6 * i..6 * i + 6]
+            ));
+            assert!(same(
+                &part.states[24 * j..24 * j + 24],
+                &one.states[24 * i..24 * i + 24]
+            ));
+            assert!(same(&part.u[4 * j..4 * j + 4], &one.u[4 * i..4 * i + 4]));
+            assert!(same(
+                &[part.iae[j], part.settling_time[j], part.u_peak[j]],
+                &[one.iae[i], one.settling_time[i], one.u_peak[i]]
+            ));
+        }
+    }
+}
+
+#[test]
+fn a_diverging_row_is_reported_and_leaves_the_others_alone() {
+    let (mut theta, mut x0, mut th0) = inputs(5);
+    // Row 2: theta3 unknown (theta_hat3 = 0): the I&I state escapes in under a second.
+    theta[6..9].copy_from_slice(&[0.1, 0.2, 0.3]);
+    x0[6..9].copy_from_slice(&[0.5, 0.0, 0.0]);
+    th0[6..9].copy_from_slice(&[0.0, 0.0, 0.0]);
+    let s = spec("ii", None);
+    let full = run_batch(
+        &s,
+        &BatchInputs {
+            theta: &theta,
+            x0: &x0,
+            theta_hat0: &th0,
+        },
+        None,
+    )
+    .unwrap();
+    assert_eq!(full.status[2], Status::Diverged.code());
+    assert!(full.t_reached[2] < 1.0);
+    assert!(full.states[2 * 24 + 6..3 * 24].iter().all(|v| v.is_nan()));
+    for i in [0, 1, 3, 4] {
+        let alone = run_batch(
+            &s,
+            &BatchInputs {
+                theta: &theta[3 * i..3 * i + 3],
+                x0: &x0[3 * i..3 * i + 3],
+                theta_hat0: &th0[3 * i..3 * i + 3],
+            },
+            None,
+        )
+        .unwrap();
+        assert_eq!(alone.status[0], Status::Ok.code());
+        assert_eq!(alone.state_final[..], full.state_final[6 * i..6 * i + 6]);
+        assert_eq!(alone.u[..], full.u[4 * i..4 * i + 4]);
+    }
+}
+
+#[test]
+fn bad_rows_and_settings_are_errors_naming_the_argument() {
+    let (theta, x0, mut th0) = inputs(3);
+    th0[4] = f64::NAN;
+    let err = run_batch(
+        &spec("ii", None),
+        &BatchInputs {
+            theta: &theta,
+            x0: &x0,
+            theta_hat0: &th0,
+        },
+        None,
+    )
+    .unwrap_err();
+    assert_eq!(
+        err,
+        CoreError::InvalidRow {
+            arg: "theta_hat0",
+            row: 1,
+            msg: "column 1 is NaN; inputs must be finite".into()
+        }
+    );
+    let mut s = spec("ii", None);
+    s.t_eval = vec![0.0, 2.0, 1.0];
+    let ok = inputs(1);
+    let one = BatchInputs {
+        theta: &ok.0,
+        x0: &ok.1,
+        theta_hat0: &ok.2,
+    };
+    assert!(matches!(
+        run_batch(&s, &one, None),
+        Err(CoreError::InvalidArgument { arg: "t_eval", .. })
+    ));
+    s.t_eval = vec![6.0];
+    assert!(matches!(
+        run_batch(&s, &one, None),
+        Err(CoreError::InvalidArgument { arg: "t_eval", .. })
+    ));
+    let mut s = spec("ii", None);
+    s.t_final = 0.0;
+    assert!(matches!(
+        run_batch(&s, &one, None),
+        Err(CoreError::InvalidArgument { arg: "t_final", .. })
+    ));
+}
+
+#[test]
+fn a_raised_cancel_flag_stops_the_batch() {
+    let (theta, x0, th0) = inputs(4);
+    let flag = std::sync::atomic::AtomicBool::new(true);
+    let r = run_batch(
+        &spec("ii", None),
+        &BatchInputs {
+            theta: &theta,
+            x0: &x0,
+            theta_hat0: &th0,
+        },
+        Some(&flag),
+    );
+    assert_eq!(r, Err(CoreError::Cancelled));
+}
