@@ -12,7 +12,9 @@ reference before its speed is reported; then measure ii_manip's thread scaling, 
 cost of one call and the output memory per trajectory, print the tables and write
 ``benches/RESULTS.md``.
 
-Nothing here uses BLAS, so BLAS-related environment settings do not affect the figures.
+Nothing here uses BLAS, so BLAS tuning variables do not affect the figures; the runner sets
+``OPENBLAS_NUM_THREADS=1`` (unless already set) only so that idle BLAS threads stay out of the
+way.
 """
 
 from __future__ import annotations
@@ -29,7 +31,11 @@ import time
 from pathlib import Path
 from typing import Callable
 
-import numpy as np
+# Nothing here calls BLAS; a single BLAS thread keeps OpenBLAS's idle worker threads (started
+# when numpy and scipy load) from competing with the measured threads on a small machine.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
+import numpy as np  # noqa: E402
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
