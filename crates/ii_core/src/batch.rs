@@ -386,3 +386,17 @@ pub fn run_batch(
         }
     })
 }
+
+/// Panics inside a worker thread of a pool of `num_threads`. Exists only so that tests of the
+/// bindings can check that a panic in a worker becomes an exception and leaves the caller usable.
+#[doc(hidden)]
+pub fn panic_in_worker(num_threads: usize) -> Result<(), CoreError> {
+    thread_pool(num_threads.max(1)).install(|| {
+        (0..4usize).into_par_iter().for_each(|i| {
+            if i == 3 {
+                panic!("deliberate panic in worker item {i}");
+            }
+        })
+    });
+    Ok(())
+}

@@ -200,22 +200,21 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 }
 
 impl<C: Controller> Observer<9> for TrajectoryObserver<'_, C> {
-    fn start(&mut self, t0: f64, y0: &Augmented, f0: &Augmented) -> Flow {
+    fn start(&mut self, t0: f64, y0: &Augmented) -> Flow {
         let s = head(y0);
         self.x1_0 = s[0];
         self.band = (0.02 * s[0].abs()).max(1e-3);
         if s[0].abs() > self.band {
             self.last_outside = Some(t0);
         }
-        let status = state_status(&s, self.diverge_above);
-        if status != Status::Ok {
-            return Flow::Stop(status);
-        }
-        self.u_peak = f0[8].sqrt();
+        // The initial state is data even when the run cannot leave it.
         while self.t_eval.get(self.next_sample) == Some(&t0) {
             self.record(y0);
         }
-        Flow::Continue
+        match state_status(&s, self.diverge_above) {
+            Status::Ok => Flow::Continue,
+            status => Flow::Stop(status),
+        }
     }
 
     fn step(&mut self, step: &StepView<'_, 9>) -> Flow {
@@ -225,7 +224,8 @@ impl<C: Controller> Observer<9> for TrajectoryObserver<'_, C> {
             return Flow::Stop(status);
         }
         self.metrics(step);
-        self.u_peak = self.u_peak.max(step.f1[8].sqrt());
+        // f0 of the first step is the initial point's; later f0s repeat the previous f1.
+        self.u_peak = self.u_peak.max(step.f0[8].max(step.f1[8]).sqrt());
         if let Some(flag) = self.cancel {
             if flag.load(Ordering::Relaxed) {
                 return Flow::Cancel;

@@ -10,7 +10,7 @@ use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec}
 use ii_core::{pointwise, ControllerSpec, CoreError, PlantParams};
 use numpy::ndarray::Array;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
-use pyo3::exceptions::{PyKeyboardInterrupt, PyMemoryError, PyRuntimeError, PyValueError};
+use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -18,7 +18,7 @@ use pyo3::types::PyDict;
 fn to_py(e: CoreError) -> PyErr {
     match e {
         CoreError::Cancelled => PyKeyboardInterrupt::new_err("batch cancelled"),
-        CoreError::TooLarge { .. } => PyMemoryError::new_err(e.to_string()),
+        CoreError::TooLarge { .. } => PyValueError::new_err(format!("t_eval: {e}")),
         _ => PyValueError::new_err(e.to_string()),
     }
 }
@@ -216,12 +216,19 @@ fn lyapunov(
     guarded(|| pointwise::lyapunov(&spec, &plant_params(plant), &state, &theta))
 }
 
+/// Test hook: a panic inside a worker thread must surface as RuntimeError, not abort.
+#[pyfunction]
+fn _panic_in_worker(py: Python<'_>) -> PyResult<()> {
+    py.detach(|| guarded(|| ii_core::batch::panic_in_worker(2)))
+}
+
 #[pymodule]
 fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch_sim, m)?)?;
     m.add_function(wrap_pyfunction!(closed_loop_rhs, m)?)?;
     m.add_function(wrap_pyfunction!(control, m)?)?;
     m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(_panic_in_worker, m)?)?;
     m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
     Ok(())
 }

@@ -235,13 +235,13 @@ impl Integrator for Dopri5 {
     ) -> Outcome<N> {
         let mut c = Counters::default();
         let mut y = y0;
+        if let Some(out) = c.flow(obs.start(t0, &y), t0, y) {
+            return out;
+        }
         c.n_rhs += 1;
         let Ok(f0) = sys.rhs(t0, &y) else {
             return c.outcome(Status::SingularInput, t0, y);
         };
-        if let Some(out) = c.flow(obs.start(t0, &y, &f0), t0, y) {
-            return out;
-        }
         let span = t_final - t0;
         let mut h = match self.h0 {
             Some(h) => h.min(span),

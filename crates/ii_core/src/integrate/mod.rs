@@ -91,8 +91,8 @@ pub fn hermite<const N: usize>(
 
 /// Receives the trajectory as it is computed.
 pub trait Observer<const N: usize> {
-    /// The initial point; may stop the trajectory before the first step.
-    fn start(&mut self, t0: f64, y0: &SVector<f64, N>, f0: &SVector<f64, N>) -> Flow;
+    /// The initial point, before any evaluation; may stop the trajectory there.
+    fn start(&mut self, t0: f64, y0: &SVector<f64, N>) -> Flow;
     /// An accepted step.
     fn step(&mut self, step: &StepView<'_, N>) -> Flow;
 }
@@ -101,7 +101,7 @@ pub trait Observer<const N: usize> {
 pub struct NoObserver;
 
 impl<const N: usize> Observer<N> for NoObserver {
-    fn start(&mut self, _: f64, _: &SVector<f64, N>, _: &SVector<f64, N>) -> Flow {
+    fn start(&mut self, _: f64, _: &SVector<f64, N>) -> Flow {
         Flow::Continue
     }
     fn step(&mut self, _: &StepView<'_, N>) -> Flow {

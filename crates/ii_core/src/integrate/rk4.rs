@@ -38,13 +38,13 @@ impl Integrator for Rk4 {
     ) -> Outcome<N> {
         let mut c = Counters::default();
         let mut y = y0;
+        if let Some(out) = c.flow(obs.start(t0, &y), t0, y) {
+            return out;
+        }
         c.n_rhs += 1;
         let Ok(mut f) = sys.rhs(t0, &y) else {
             return c.outcome(Status::SingularInput, t0, y);
         };
-        if let Some(out) = c.flow(obs.start(t0, &y, &f), t0, y) {
-            return out;
-        }
         let n = self.n_steps(t_final - t0);
         let mut t = t0;
         for i in 1..=n {
