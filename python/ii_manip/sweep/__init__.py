@@ -1,0 +1,32 @@
+"""Monte Carlo sweeps and region-of-attraction maps on top of :func:`ii_manip.batch_sim`.
+
+- :func:`sweep` runs ``n`` samples of (θ, x(0), θ̂(0)) under each controller, in chunks on any
+  ``concurrent.futures.Executor``, with a progress bar, atomic Parquet output and resume;
+- :func:`replay` re-runs one sample with a trajectory grid;
+- :func:`roa` maps status and settling time over a grid of initial states.
+
+Sample ``i`` depends only on ``(seed, i)``, so results do not depend on chunking, executor or
+thread count.
+"""
+
+from .distributions import Distribution, Fixed, Normal, Uniform
+from .result import SweepResult, format_summary, wilson_interval
+from .roa import RoaResult, plot_roa, roa
+from .runner import replay, sweep
+from .store import SweepConfigError
+
+__all__ = [
+    "sweep",
+    "replay",
+    "roa",
+    "plot_roa",
+    "SweepResult",
+    "RoaResult",
+    "SweepConfigError",
+    "Distribution",
+    "Uniform",
+    "Normal",
+    "Fixed",
+    "wilson_interval",
+    "format_summary",
+]

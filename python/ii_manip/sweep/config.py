@@ -1,0 +1,212 @@
+"""The configuration of a sweep as one JSON-able dict, and the objects it stands for.
+
+Everything that can change a result row is in the configuration (and so in the manifest and in
+the tasks sent to workers): sample count, seed, controllers, input distributions, chunk layout
+and every ``batch_sim`` option. Settings that cannot change a row (thread count, executor,
+progress display, output directory) are not.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+from typing import Any
+
+from .distributions import (
+    Distribution,
+    as_distribution,
+    distribution_from_dict,
+    distribution_to_config,
+)
+from .sampling import _check_seed, describe_sampler
+
+__all__ = [
+    "FORMAT",
+    "BATCH_OPTIONS",
+    "build_config",
+    "config_hash",
+    "decode_inputs",
+    "batch_kwargs",
+    "default_chunk_size",
+    "config_differences",
+]
+
+FORMAT = "ii_manip.sweep/1"
+
+#: batch_sim keyword options a sweep forwards, with batch_sim's defaults (see the API contract).
+BATCH_OPTIONS: dict[str, Any] = {
+    "t_final": 20.0,
+    "method": "dopri5",
+    "rtol": 1e-6,
+    "atol": 1e-9,
+    "dt": 1e-3,
+    "max_steps": None,
+    "min_step": 0.0,
+    "diverge_above": 1e4,
+}
+#: Options accepted and passed through but not part of the configuration (no effect on rows).
+RUNTIME_OPTIONS = ("num_threads",)
+
+
+def default_chunk_size(n: int) -> int:
+    """Chunk size used when none is given: about 200 chunks, each 64..2000 samples.
+
+    Small enough for frequent progress updates and little lost work on a crash, large enough
+    that one ``batch_sim`` call keeps all cores of a machine busy.
+    """
+    return int(min(2000, max(64, -(-n // 200))))
+
+
+def _plain(value: Any) -> Any:
+    """JSON round trip: tuples become lists, floats keep their exact repr."""
+    return json.loads(json.dumps(value, allow_nan=True))
+
+
+def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
+    import ii_manip as im
+
+    out: dict[str, Any] = {}
+    if gains is None:
+        return {c: None for c in controllers}
+    if isinstance(gains, dict):
+        unknown = set(gains) - set(controllers)
+        if unknown:
+            raise ValueError(f"gains: controllers {sorted(unknown)} are not in {controllers}")
+        for c in controllers:
+            g = gains.get(c)
+            out[c] = None if g is None else _plain(dataclasses.asdict(g))
+        return out
+    # One gains object: it applies to the controllers of its kind, defaults to the others.
+    if isinstance(gains, im.IIGains):
+        kinds = ("ii", "ii_paper")
+    elif isinstance(gains, im.BSGains):
+        kinds = ("bs",)
+    else:
+        raise TypeError(
+            "gains must be IIGains, BSGains, a dict {controller: gains} or None, "
+            f"got {type(gains).__name__}"
+        )
+    if not any(c in kinds for c in controllers):
+        raise ValueError(f"gains of type {type(gains).__name__} fit none of {controllers}")
+    for c in controllers:
+        out[c] = _plain(dataclasses.asdict(gains)) if c in kinds else None
+    return out
+
+
+def build_config(
+    n: int,
+    *,
+    controllers: Any,
+    theta: Any,
+    x0: Any,
+    theta_hat0: Any,
+    seed: int,
+    chunk_size: int | None,
+    plant: Any = None,
+    gains: Any = None,
+    **options: Any,
+) -> dict[str, Any]:
+    """Validate the arguments of :func:`ii_manip.sweep` and return the configuration dict."""
+    import ii_manip as im
+
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"n must be a positive integer, got {n!r}")
+    if isinstance(controllers, str):
+        controllers = (controllers,)
+    controllers = tuple(controllers)
+    if not controllers:
+        raise ValueError("controllers must name at least one controller")
+    for c in controllers:
+        if c not in im.CONTROLLERS:
+            raise ValueError(
+                f"controllers: unknown controller {c!r}, expected one of {im.CONTROLLERS}"
+            )
+    if len(set(controllers)) != len(controllers):
+        raise ValueError(f"controllers: duplicates in {controllers}")
+    if chunk_size is None:
+        chunk_size = default_chunk_size(n)
+    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
+        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    for key in options:
+        if key not in BATCH_OPTIONS:
+            if key in ("t_eval",):
+                raise TypeError(
+                    "t_eval is not a sweep option: sweeps keep per-sample summaries; "
+                    "use replay() for trajectories"
+                )
+            raise TypeError(f"unexpected keyword argument {key!r}")
+    opts = dict(BATCH_OPTIONS)
+    opts.update(options)
+    if opts["method"] not in im.METHODS:
+        raise ValueError(f"method must be one of {im.METHODS}, got {opts['method']!r}")
+    if plant is not None and not isinstance(plant, im.PlantParams):
+        raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
+    opts["plant"] = None if plant is None else _plain(dataclasses.asdict(plant))
+    opts["gains"] = _gains_config(controllers, gains)
+    config = {
+        "format": FORMAT,
+        "n": n,
+        "seed": _check_seed(seed),
+        "controllers": list(controllers),
+        "theta": distribution_to_config(as_distribution(theta, "theta")),
+        "x0": distribution_to_config(as_distribution(x0, "x0")),
+        "theta_hat0": distribution_to_config(
+            as_distribution(theta_hat0, "theta_hat0", allow_modes=True)
+        ),
+        "chunk_size": chunk_size,
+        "sampler": describe_sampler(),
+        "options": opts,
+    }
+    return _plain(config)
+
+
+def config_hash(config: dict[str, Any]) -> str:
+    """Short digest of a configuration, stamped into every Parquet part."""
+    text = json.dumps(config, sort_keys=True, allow_nan=True)
+    return hashlib.sha256(text.encode()).hexdigest()[:16]
+
+
+def decode_inputs(config: dict[str, Any]) -> tuple[Distribution, Distribution, Distribution | str]:
+    """The (θ, x(0), θ̂(0)) distributions of a configuration."""
+    theta = distribution_from_dict(config["theta"])
+    x0 = distribution_from_dict(config["x0"])
+    theta_hat0 = distribution_from_dict(config["theta_hat0"])
+    assert not isinstance(theta, str) and not isinstance(x0, str)
+    return theta, x0, theta_hat0
+
+
+def batch_kwargs(config: dict[str, Any], controller: str) -> dict[str, Any]:
+    """Keyword arguments of ``batch_sim`` for one controller of a configuration."""
+    import ii_manip as im
+
+    opts = dict(config["options"])
+    plant = opts.pop("plant")
+    gains = opts.pop("gains").get(controller)
+    kwargs: dict[str, Any] = dict(opts)
+    kwargs["controller"] = controller
+    kwargs["plant"] = None if plant is None else im.PlantParams(**plant)
+    if gains is None:
+        kwargs["gains"] = None
+    elif controller == "bs":
+        kwargs["gains"] = im.BSGains(
+            c=tuple(gains["c"]), gamma=tuple(gains["gamma"]), theta3_min=gains["theta3_min"]
+        )
+    else:
+        kwargs["gains"] = im.IIGains(**gains)
+    return kwargs
+
+
+def config_differences(
+    stored: dict[str, Any], requested: dict[str, Any], prefix: str = ""
+) -> list[str]:
+    """Human-readable list of the entries where two configurations differ."""
+    diffs: list[str] = []
+    for key in sorted(set(stored) | set(requested)):
+        a, b = stored.get(key, "<absent>"), requested.get(key, "<absent>")
+        path = f"{prefix}{key}"
+        if isinstance(a, dict) and isinstance(b, dict):
+            diffs.extend(config_differences(a, b, prefix=path + "."))
+        elif a != b:
+            diffs.append(f"{path}: stored {a!r}, requested {b!r}")
+    return diffs

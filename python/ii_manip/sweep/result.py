@@ -1,0 +1,422 @@
+"""SweepResult: the per-sample summaries of a sweep, its statistics, table and plots.
+
+In memory the inputs are stored once per sample and the outputs once per (controller, sample),
+as preallocated numpy columns (about 355 bytes per sample with two controllers), so a sweep of
+10^6 samples fits in a few hundred MB. The long table (one row per sample and controller) is
+built on demand by :meth:`SweepResult.columns` and :meth:`SweepResult.to_pandas`, and is the
+layout of the Parquet parts.
+"""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+
+__all__ = [
+    "SweepResult",
+    "wilson_interval",
+    "METRICS",
+    "INPUT_COLUMNS",
+    "OUTPUT_FIELDS",
+    "STATUS_NAMES",
+    "format_summary",
+]
+
+#: Per-trajectory metrics of batch_sim (the model specification, section 6).
+METRICS = ("settling_time", "overshoot", "iae", "ise", "u_energy", "u_peak", "est_error")
+#: Scalar outputs of batch_sim kept per row, with their dtypes (state_final is split in six).
+OUTPUT_FIELDS: dict[str, Any] = {
+    "status": np.int8,
+    "t_reached": np.float64,
+    "n_steps": np.int64,
+    "n_rejected": np.int64,
+    "n_rhs": np.int64,
+    **{m: np.float64 for m in METRICS},
+}
+STATE_NAMES = ("x1", "x2", "x3", "theta_hat1", "theta_hat2", "theta_hat3")
+FINAL_COLUMNS = tuple(f"{s}_final" for s in STATE_NAMES)
+INPUT_COLUMNS = {
+    "theta": ("theta1", "theta2", "theta3"),
+    "x0": ("x1_0", "x2_0", "x3_0"),
+    "theta_hat0": ("theta_hat1_0", "theta_hat2_0", "theta_hat3_0"),
+}
+#: Column order of the long table and of the Parquet parts.
+COLUMNS = (
+    "controller",
+    "sample",
+    *INPUT_COLUMNS["theta"],
+    *INPUT_COLUMNS["x0"],
+    *INPUT_COLUMNS["theta_hat0"],
+    "status",
+    "t_reached",
+    *FINAL_COLUMNS,
+    "n_steps",
+    "n_rejected",
+    "n_rhs",
+    *METRICS,
+)
+STATUS_NAMES = ("OK", "DIVERGED", "NONFINITE", "MAX_STEPS", "STEP_TOO_SMALL", "SINGULAR_INPUT")
+_Z95 = 1.959963984540054  # standard normal 97.5% quantile
+_QUANTILES = (0.05, 0.5, 0.95)
+
+
+def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, float]:
+    """Wilson score interval for a binomial proportion (95% for the default ``z``).
+
+    Returns ``(nan, nan)`` when ``n == 0``.
+    """
+    if n <= 0:
+        return (math.nan, math.nan)
+    p = successes / n
+    z2 = z * z
+    denom = 1.0 + z2 / n
+    center = (p + z2 / (2 * n)) / denom
+    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
+    # At k = 0 and k = n the bounds are exactly 0 and 1; rounding would miss them by an ulp.
+    low = 0.0 if successes == 0 else max(0.0, center - half)
+    high = 1.0 if successes == n else min(1.0, center + half)
+    return (low, high)
+
+
+class SweepResult:
+    """Per-sample summaries of a sweep: one row per sample and controller.
+
+    Attributes
+    ----------
+    config : dict
+        The full configuration (as in the manifest).
+    sample : (m,) int64
+        Sample indices held, ascending (all of ``range(n)`` for a finished sweep).
+    theta, x0, theta_hat0 : (m, 3) float64
+        Inputs of each sample (shared by all controllers).
+    outputs : dict
+        ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
+        and ``"state_final"`` of shape (m, 6).
+    """
+
+    def __init__(
+        self,
+        config: dict[str, Any],
+        sample: np.ndarray,
+        theta: np.ndarray,
+        x0: np.ndarray,
+        theta_hat0: np.ndarray,
+        outputs: dict[str, dict[str, np.ndarray]],
+    ) -> None:
+        self.config = config
+        self.sample = sample
+        self.theta = theta
+        self.x0 = x0
+        self.theta_hat0 = theta_hat0
+        self.outputs = outputs
+
+    # ------------------------------------------------------------------ construction
+    @classmethod
+    def allocate(cls, config: dict[str, Any], samples: np.ndarray) -> SweepResult:
+        """Uninitialised result with room for ``samples`` (filled by :meth:`fill`)."""
+        m = len(samples)
+        outputs = {}
+        for c in config["controllers"]:
+            out = {name: np.empty(m, dtype=dt) for name, dt in OUTPUT_FIELDS.items()}
+            out["state_final"] = np.empty((m, 6))
+            outputs[c] = out
+        return cls(
+            config,
+            np.asarray(samples, dtype=np.int64),
+            np.empty((m, 3)),
+            np.empty((m, 3)),
+            np.empty((m, 3)),
+            outputs,
+        )
+
+    def fill(self, offset: int, columns: dict[str, np.ndarray]) -> None:
+        """Copy one chunk's long-format columns into rows ``offset:offset + k``."""
+        codes = columns["controller"]
+        for ci, c in enumerate(self.config["controllers"]):
+            rows = np.flatnonzero(codes == ci)
+            k = len(rows)
+            sl = slice(offset, offset + k)
+            samples = columns["sample"][rows]
+            if ci == 0:
+                self.sample[sl] = samples
+                for attr, names in INPUT_COLUMNS.items():
+                    target = getattr(self, attr)
+                    for j, name in enumerate(names):
+                        target[sl, j] = columns[name][rows]
+            elif not np.array_equal(self.sample[sl], samples):
+                raise ValueError("chunk columns: controllers cover different samples")
+            out = self.outputs[c]
+            for name in OUTPUT_FIELDS:
+                out[name][sl] = columns[name][rows]
+            for j, name in enumerate(FINAL_COLUMNS):
+                out["state_final"][sl, j] = columns[name][rows]
+
+    @classmethod
+    def load(cls, directory: str | os.PathLike[str], *, allow_partial: bool = False) -> SweepResult:
+        """Read a sweep directory written with ``out=``.
+
+        Parameters
+        ----------
+        directory : the sweep's output directory
+        allow_partial : accept a sweep with missing chunks (an interrupted run); otherwise
+            raise ValueError naming how many are missing
+        """
+        from pathlib import Path
+
+        from .store import chunk_ranges, finished_chunks, read_manifest, read_part
+
+        path = Path(directory)
+        config = read_manifest(path)["config"]
+        ranges = chunk_ranges(config["n"], config["chunk_size"])
+        done = sorted(finished_chunks(path, config))
+        if len(done) < len(ranges) and not allow_partial:
+            raise ValueError(
+                f"{path}: {len(ranges) - len(done)} of {len(ranges)} chunks are missing "
+                "(resume the sweep, or pass allow_partial=True)"
+            )
+        samples = np.concatenate(
+            [np.arange(*ranges[c], dtype=np.int64) for c in done] or [np.empty(0, np.int64)]
+        )
+        result = cls.allocate(config, samples)
+        offset = 0
+        for c in done:
+            result.fill(offset, read_part(path, c, config))
+            offset += ranges[c][1] - ranges[c][0]
+        return result
+
+    # ------------------------------------------------------------------ basic views
+    @property
+    def controllers(self) -> tuple[str, ...]:
+        return tuple(self.config["controllers"])
+
+    @property
+    def n_samples(self) -> int:
+        return int(len(self.sample))
+
+    @property
+    def complete(self) -> bool:
+        """True when every sample of the configuration is present."""
+        return self.n_samples == self.config["n"]
+
+    def __len__(self) -> int:
+        return self.n_samples * len(self.controllers)
+
+    def __repr__(self) -> str:
+        state = "complete" if self.complete else "partial"
+        return (
+            f"SweepResult({self.n_samples:,} of {self.config['n']:,} samples, "
+            f"controllers={self.controllers}, seed={self.config['seed']}, {state})"
+        )
+
+    def columns(self, controllers: Iterable[str] | None = None) -> dict[str, np.ndarray]:
+        """The long table as numpy columns, rows ordered by (controller, sample)."""
+        ctrls = list(self.controllers if controllers is None else controllers)
+        m = self.n_samples
+        cols: dict[str, np.ndarray] = {}
+        codes = [self.controllers.index(c) for c in ctrls]
+        cols["controller"] = np.repeat(np.asarray(codes, dtype=np.int8), m)
+        cols["sample"] = np.tile(self.sample, len(ctrls))
+        for attr, names in INPUT_COLUMNS.items():
+            arr = getattr(self, attr)
+            for j, name in enumerate(names):
+                cols[name] = np.tile(arr[:, j], len(ctrls))
+        for name, dt in OUTPUT_FIELDS.items():
+            cols[name] = np.concatenate([self.outputs[c][name] for c in ctrls]).astype(dt)
+        for j, fname in enumerate(FINAL_COLUMNS):
+            cols[fname] = np.concatenate([self.outputs[c]["state_final"][:, j] for c in ctrls])
+        return {name: cols[name] for name in COLUMNS}
+
+    def to_pandas(self):
+        """The long table as a pandas DataFrame (``controller`` is categorical)."""
+        import pandas as pd
+
+        cols = self.columns()
+        df = pd.DataFrame(cols)
+        df["controller"] = pd.Categorical.from_codes(cols["controller"], list(self.controllers))
+        return df
+
+    def to_parquet(self, path: str | os.PathLike[str]) -> None:
+        """Write the long table to one Parquet file."""
+        import pyarrow.parquet as pq
+
+        from .store import _arrow_table
+
+        pq.write_table(_arrow_table(self.columns(), list(self.controllers), {}), path)
+
+    def equals(self, other: SweepResult) -> bool:
+        """Exact equality of configuration and every value (NaN equal to NaN).
+
+        The chunk size is not compared: it changes the layout on disk, never a row.
+        """
+        mine = {k: v for k, v in self.config.items() if k != "chunk_size"}
+        theirs = {k: v for k, v in other.config.items() if k != "chunk_size"}
+        if mine != theirs:
+            return False
+        if not np.array_equal(self.sample, other.sample):
+            return False
+        for attr in ("theta", "x0", "theta_hat0"):
+            if not np.array_equal(getattr(self, attr), getattr(other, attr), equal_nan=True):
+                return False
+        for c in self.controllers:
+            for name, arr in self.outputs[c].items():
+                if not np.array_equal(arr, other.outputs[c][name], equal_nan=arr.dtype.kind == "f"):
+                    return False
+        return True
+
+    # ------------------------------------------------------------------ statistics
+    def summary(self):
+        """Per-controller statistics as a pandas DataFrame indexed by controller.
+
+        Columns: ``n``; ``ok`` (status OK) and ``success_rate`` with its 95% Wilson interval
+        ``ci_low``, ``ci_high``; ``settled`` (OK and a finite settling time); one count per
+        failure status (``DIVERGED`` ...); and for each metric ``<m>_mean``, ``<m>_q05``,
+        ``<m>_q50``, ``<m>_q95`` over the successful runs where the metric is finite
+        (``settling_time`` is NaN for an OK run that never entered its band), with
+        ``<m>_count`` the number of values used. Quantiles are numpy's default (linear).
+        """
+        import pandas as pd
+
+        rows = []
+        for c in self.controllers:
+            out = self.outputs[c]
+            status = out["status"]
+            n = int(status.size)
+            ok_mask = status == 0
+            ok = int(ok_mask.sum())
+            low, high = wilson_interval(ok, n)
+            row: dict[str, Any] = {
+                "n": n,
+                "ok": ok,
+                "success_rate": ok / n if n else math.nan,
+                "ci_low": low,
+                "ci_high": high,
+                "settled": int(np.count_nonzero(ok_mask & np.isfinite(out["settling_time"]))),
+            }
+            for code, name in enumerate(STATUS_NAMES[1:], start=1):
+                row[name] = int(np.count_nonzero(status == code))
+            for m in METRICS:
+                values = out[m][ok_mask]
+                values = values[np.isfinite(values)]
+                row[f"{m}_count"] = int(values.size)
+                if values.size:
+                    row[f"{m}_mean"] = float(np.mean(values))
+                    q = np.quantile(values, _QUANTILES)
+                else:
+                    row[f"{m}_mean"] = math.nan
+                    q = [math.nan] * len(_QUANTILES)
+                for level, value in zip(("q05", "q50", "q95"), q):
+                    row[f"{m}_{level}"] = float(value)
+            rows.append(row)
+        return pd.DataFrame(rows, index=pd.Index(self.controllers, name="controller"))
+
+    def plot(self, *, bins: int = 30, figure=None):
+        """Summary figure: metric histograms (successful runs) and success rate per input.
+
+        The second row shows, for every input component that varies over the sweep, the
+        fraction of successful runs in equal-width bins of that component.
+
+        Returns
+        -------
+        matplotlib.figure.Figure
+        """
+        from matplotlib.figure import Figure
+
+        hist_metrics = ("settling_time", "overshoot", "iae", "u_peak", "u_energy", "est_error")
+        varying = []
+        for attr, names in INPUT_COLUMNS.items():
+            arr = getattr(self, attr)
+            for j, name in enumerate(names):
+                if arr.size and np.ptp(arr[:, j]) > 0:
+                    varying.append((name, arr[:, j]))
+        ncols = max(len(hist_metrics), len(varying), 1)
+        fig = (
+            figure
+            if figure is not None
+            else Figure(figsize=(3.2 * ncols, 6.4), layout="constrained")
+        )
+        axes = fig.subplots(2, ncols, squeeze=False)
+        for k, m in enumerate(hist_metrics):
+            ax = axes[0, k]
+            for c in self.controllers:
+                out = self.outputs[c]
+                v = out[m][(out["status"] == 0) & np.isfinite(out[m])]
+                if v.size:
+                    ax.hist(v, bins=bins, histtype="step", label=c)
+            ax.set_title(m)
+            ax.set_xlabel(m)
+        axes[0, 0].set_ylabel("successful runs")
+        for ax in axes[0]:
+            if ax.get_legend_handles_labels()[0]:
+                ax.legend(fontsize="small")
+                break
+        for k in range(len(hist_metrics), ncols):
+            axes[0, k].set_visible(False)
+        for k, (name, values) in enumerate(varying):
+            ax = axes[1, k]
+            edges = np.linspace(values.min(), values.max(), min(bins, 20) + 1)
+            which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
+            centers = 0.5 * (edges[:-1] + edges[1:])
+            counts = np.bincount(which, minlength=len(centers))
+            for c in self.controllers:
+                ok = np.bincount(
+                    which, weights=self.outputs[c]["status"] == 0, minlength=len(centers)
+                )
+                with np.errstate(invalid="ignore", divide="ignore"):
+                    ax.plot(centers, ok / counts, marker=".", label=c)
+            ax.set_ylim(-0.02, 1.02)
+            ax.set_xlabel(name)
+            ax.set_title(f"success vs {name}")
+        if varying:
+            axes[1, 0].set_ylabel("success rate")
+        for k in range(len(varying), ncols):
+            axes[1, k].set_visible(False)
+        fig.suptitle(
+            f"sweep: {self.n_samples:,} samples, seed {self.config['seed']}, "
+            f"t_final {self.config['options']['t_final']} s, {self.config['options']['method']}"
+        )
+        return fig
+
+
+def format_summary(summary, metrics: Sequence[str] = METRICS) -> str:
+    """Plain-text tables of a :meth:`SweepResult.summary` frame (for the CLI)."""
+    lines = []
+    head = ["controller", "n", "ok", "success", "95% CI", "settled", *STATUS_NAMES[1:]]
+    body = []
+    records = summary.to_dict("index")
+    for c, row in records.items():
+        body.append(
+            [
+                str(c),
+                f"{int(row['n']):,}",
+                f"{int(row['ok']):,}",
+                f"{100 * row['success_rate']:.2f}%",
+                f"[{100 * row['ci_low']:.2f}%, {100 * row['ci_high']:.2f}%]",
+                f"{int(row['settled']):,}",
+                *(f"{int(row[s]):,}" for s in STATUS_NAMES[1:]),
+            ]
+        )
+    lines.extend(_table(head, body))
+    lines.append("")
+    head = ["metric (successful runs)", "controller", "count", "mean", "q05", "q50", "q95"]
+    body = []
+    for m in metrics:
+        for c, row in records.items():
+            body.append(
+                [m, str(c), f"{int(row[m + '_count']):,}"]
+                + [f"{row[f'{m}_{s}']:.4g}" for s in ("mean", "q05", "q50", "q95")]
+            )
+    lines.extend(_table(head, body))
+    return "\n".join(lines)
+
+
+def _table(head: list[str], body: list[list[str]]) -> list[str]:
+    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
+    # First column left-aligned (names), the others right-aligned (numbers).
+    fmt = "  ".join(f"{{:{'<' if i == 0 else '>'}{w}}}" for i, w in enumerate(widths))
+    out = [fmt.format(*head), "  ".join("-" * w for w in widths)]
+    out.extend(fmt.format(*r) for r in body)
+    return out

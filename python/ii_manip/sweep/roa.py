@@ -1,0 +1,348 @@
+"""Region of attraction: status and settling time over a grid of initial states (x1, x2).
+
+Every cell is one trajectory from x(0) = (x1, x2, x3) (x3 = 0 by default) with fixed θ and
+θ̂(0). The grid is split into bands of rows that run as tasks on the same machinery as sweeps
+(any executor, responsive Ctrl-C, optional progress bar); each task rebuilds its rows of the
+grid from the specification, so the map is identical however it is split.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+from typing import Any
+
+import numpy as np
+
+from .config import BATCH_OPTIONS, _gains_config, batch_kwargs
+from .distributions import THETA_HAT0_MODES
+from .execution import run_tasks
+from .progress import ProgressBar
+from .result import STATUS_NAMES
+
+__all__ = ["roa", "RoaResult", "plot_roa", "STATUS_COLORS"]
+
+#: Colour of each failure status (and of OK runs that never settled) in region maps.
+STATUS_COLORS = {
+    "OK, not settled": "#bdbdbd",
+    "DIVERGED": "#d62728",
+    "NONFINITE": "#000000",
+    "MAX_STEPS": "#ff7f0e",
+    "STEP_TOO_SMALL": "#9467bd",
+    "SINGULAR_INPUT": "#e377c2",
+}
+
+
+@dataclasses.dataclass(frozen=True)
+class RoaResult:
+    """Status and settling time per cell of an initial-state grid.
+
+    Arrays are indexed ``[j, i]`` for the cell ``x(0) = (x1[i], x2[j], x3)``.
+
+    Attributes
+    ----------
+    controller : str
+    theta, theta_hat0 : (3,) float64
+    theta_hat0_mode : "zero", "theta3_known" or "given"
+    x3 : float
+    x1 : (nx,) grid of initial angles; x2 : (ny,) grid of initial velocities
+    status : (ny, nx) int8 Status codes
+    settling_time, t_reached : (ny, nx) float64
+    options : the batch_sim options used
+    """
+
+    controller: str
+    theta: np.ndarray
+    theta_hat0: np.ndarray
+    theta_hat0_mode: str
+    x3: float
+    x1: np.ndarray
+    x2: np.ndarray
+    status: np.ndarray
+    settling_time: np.ndarray
+    t_reached: np.ndarray
+    options: dict[str, Any]
+
+    @property
+    def success_fraction(self) -> float:
+        """Fraction of cells with status OK."""
+        return float(np.mean(self.status == 0))
+
+    @property
+    def settled_fraction(self) -> float:
+        """Fraction of cells that are OK and settled."""
+        return float(np.mean((self.status == 0) & np.isfinite(self.settling_time)))
+
+    def initial_states(self) -> np.ndarray:
+        """(ny * nx, 3) initial states in row-major cell order."""
+        g1, g2 = np.meshgrid(self.x1, self.x2)
+        return np.column_stack([g1.ravel(), g2.ravel(), np.full(g1.size, self.x3)])
+
+    def plot(self, ax=None, *, vmax: float | None = None, colorbar: bool = True):
+        """Draw the map on ``ax`` (a new figure if None); return the axes."""
+        if ax is None:
+            from matplotlib.figure import Figure
+
+            ax = Figure(figsize=(5.5, 4.5), layout="constrained").subplots()
+        _draw_map(ax, self, vmax=vmax, colorbar=colorbar)
+        return ax
+
+
+def _theta_hat0(theta: np.ndarray, theta_hat0: Any) -> tuple[np.ndarray, str]:
+    if isinstance(theta_hat0, str):
+        if theta_hat0 not in THETA_HAT0_MODES:
+            raise ValueError(f"theta_hat0 must be a 3-vector or one of {THETA_HAT0_MODES}")
+        th = np.zeros(3)
+        if theta_hat0 == "theta3_known":
+            th[2] = theta[2]
+        return th, theta_hat0
+    arr = np.asarray(theta_hat0, dtype=float)
+    if arr.shape != (3,):
+        raise ValueError(f"theta_hat0 must have shape (3,), got {arr.shape}")
+    return arr, "given"
+
+
+def _axis(bounds: Sequence[float], count: int, name: str) -> np.ndarray:
+    lo, hi = (float(b) for b in bounds)
+    if not (np.isfinite(lo) and np.isfinite(hi) and lo < hi):
+        raise ValueError(f"{name} must be (low, high) with low < high, got {bounds!r}")
+    return np.linspace(lo, hi, count)
+
+
+@dataclasses.dataclass(frozen=True)
+class _RowsTask:
+    start: int  # first grid row (x2 index)
+    stop: int
+    spec: dict[str, Any]
+    num_threads: int | None
+
+
+def _run_rows(task: _RowsTask) -> dict[str, np.ndarray]:
+    """Simulate grid rows ``start:stop`` (module level so executors can pickle it)."""
+    import ii_manip as im
+
+    spec = task.spec
+    x1 = _axis(spec["x1_range"], spec["nx"], "x1_range")
+    x2 = _axis(spec["x2_range"], spec["ny"], "x2_range")[task.start : task.stop]
+    g1, g2 = np.meshgrid(x1, x2)
+    x0 = np.column_stack([g1.ravel(), g2.ravel(), np.full(g1.size, spec["x3"])])
+    res = im.batch_sim(
+        np.asarray(spec["theta"]),
+        x0,
+        np.asarray(spec["theta_hat0"]),
+        num_threads=task.num_threads,
+        **batch_kwargs(spec, spec["controller"]),
+    )
+    return {
+        "status": np.asarray(res.status, dtype=np.int8),
+        "settling_time": np.asarray(res.settling_time, dtype=np.float64),
+        "t_reached": np.asarray(res.t_reached, dtype=np.float64),
+    }
+
+
+def roa(
+    controller: str,
+    theta: Any,
+    theta_hat0: Any = "zero",
+    x1_range: Sequence[float] = (-1.5, 1.5),
+    x2_range: Sequence[float] = (-3.0, 3.0),
+    resolution: int | tuple[int, int] = 101,
+    *,
+    x3: float = 0.0,
+    executor: Any = None,
+    progress: bool = False,
+    num_threads: int | None = None,
+    rows_per_task: int | None = None,
+    plant: Any = None,
+    gains: Any = None,
+    **options: Any,
+) -> RoaResult:
+    """Integrate a grid of initial states (x1, x2, x3) and classify every cell.
+
+    Parameters
+    ----------
+    controller : "ii", "ii_paper" or "bs"
+    theta : (3,) true parameters
+    theta_hat0 : (3,) initial estimate, ``"zero"`` or ``"theta3_known"`` (0, 0, θ3)
+    x1_range, x2_range : (low, high) of the initial angle and velocity (grid end points
+        included)
+    resolution : cells per axis, or (nx, ny)
+    x3 : initial motor torque of every cell
+    executor, progress, num_threads : as for :func:`ii_manip.sweep`
+    rows_per_task : grid rows per ``batch_sim`` call (default about 2000 cells per call)
+    plant, gains, **options : ``batch_sim`` options (t_final, method, rtol, ...)
+
+    Returns
+    -------
+    RoaResult
+    """
+    import ii_manip as im
+
+    if controller not in im.CONTROLLERS:
+        raise ValueError(f"controller must be one of {im.CONTROLLERS}, got {controller!r}")
+    th = np.asarray(theta, dtype=float)
+    if th.shape != (3,):
+        raise ValueError(f"theta must have shape (3,), got {th.shape}")
+    th_hat, mode = _theta_hat0(th, theta_hat0)
+    if isinstance(resolution, (int, np.integer)):
+        nx = ny = int(resolution)
+    else:
+        nx, ny = (int(r) for r in resolution)
+    if nx < 2 or ny < 2:
+        raise ValueError(f"resolution must be at least 2 cells per axis, got {resolution!r}")
+    x1 = _axis(x1_range, nx, "x1_range")
+    x2 = _axis(x2_range, ny, "x2_range")
+    for key in options:
+        if key not in BATCH_OPTIONS:
+            raise TypeError(f"unexpected keyword argument {key!r}")
+    opts = {**BATCH_OPTIONS, **options}
+    if plant is not None and not isinstance(plant, im.PlantParams):
+        raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
+    opts["plant"] = None if plant is None else dataclasses.asdict(plant)
+    opts["gains"] = _gains_config((controller,), gains)
+    spec = {
+        "controller": controller,
+        "theta": th.tolist(),
+        "theta_hat0": th_hat.tolist(),
+        "x1_range": [float(v) for v in x1_range],
+        "x2_range": [float(v) for v in x2_range],
+        "nx": nx,
+        "ny": ny,
+        "x3": float(x3),
+        "options": opts,
+    }
+    rows = rows_per_task or max(1, 2000 // nx)
+    tasks = [_RowsTask(s, min(s + rows, ny), spec, num_threads) for s in range(0, ny, rows)]
+    status = np.empty((ny, nx), dtype=np.int8)
+    settling = np.empty((ny, nx))
+    t_reached = np.empty((ny, nx))
+
+    def on_result(task: _RowsTask, out: dict[str, np.ndarray]) -> None:
+        shape = (task.stop - task.start, nx)
+        status[task.start : task.stop] = out["status"].reshape(shape)
+        settling[task.start : task.stop] = out["settling_time"].reshape(shape)
+        t_reached[task.start : task.stop] = out["t_reached"].reshape(shape)
+
+    bar = ProgressBar(nx * ny, label=f"roa {controller}", unit="cells", enabled=progress)
+    try:
+        run_tasks(
+            _run_rows,
+            tasks,
+            on_result,
+            executor=executor,
+            weight=lambda t: (t.stop - t.start) * nx,
+            progress=bar,
+        )
+    finally:
+        bar.close()
+    return RoaResult(
+        controller=controller,
+        theta=th,
+        theta_hat0=th_hat,
+        theta_hat0_mode=mode,
+        x3=float(x3),
+        x1=x1,
+        x2=x2,
+        status=status,
+        settling_time=settling,
+        t_reached=t_reached,
+        options=opts,
+    )
+
+
+def _fmt_vec(v: np.ndarray) -> str:
+    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
+
+
+def _draw_map(ax, result: RoaResult, *, vmax: float | None, colorbar: bool) -> None:
+    from matplotlib.colors import ListedColormap, to_rgba
+    from matplotlib.patches import Patch
+
+    extent = (
+        result.x1[0] - 0.5 * (result.x1[1] - result.x1[0]),
+        result.x1[-1] + 0.5 * (result.x1[1] - result.x1[0]),
+        result.x2[0] - 0.5 * (result.x2[1] - result.x2[0]),
+        result.x2[-1] + 0.5 * (result.x2[1] - result.x2[0]),
+    )
+    ok = result.status == 0
+    settled = ok & np.isfinite(result.settling_time)
+    t = np.ma.masked_where(~settled, result.settling_time)
+    top = vmax if vmax is not None else (float(t.max()) if settled.any() else 1.0)
+    top = top if top > 0 else 1.0  # all settled at t = 0: keep a valid colour scale
+    image = ax.imshow(
+        t,
+        origin="lower",
+        extent=extent,
+        aspect="auto",
+        cmap="viridis",
+        vmin=0.0,
+        vmax=top,
+        interpolation="nearest",
+    )
+    # Every non-settled cell gets the flat colour of its class, drawn over the settling map.
+    category = np.full(result.status.shape, -1)
+    labels = list(STATUS_COLORS)
+    category[ok & ~settled] = 0
+    for code, name in enumerate(STATUS_NAMES[1:], start=1):
+        category[result.status == code] = labels.index(name)
+    overlay = np.ma.masked_where(category < 0, category)
+    cmap = ListedColormap([to_rgba(STATUS_COLORS[k]) for k in labels])
+    ax.imshow(
+        overlay,
+        origin="lower",
+        extent=extent,
+        aspect="auto",
+        cmap=cmap,
+        vmin=-0.5,
+        vmax=len(labels) - 0.5,
+        interpolation="nearest",
+    )
+    present = [k for i, k in enumerate(labels) if np.any(category == i)]
+    if present:
+        ax.legend(
+            handles=[Patch(color=STATUS_COLORS[k], label=k) for k in present],
+            loc="upper right",
+            fontsize="x-small",
+            framealpha=0.8,
+        )
+    if colorbar:
+        ax.figure.colorbar(image, ax=ax, label="settling time [s]")
+    ax.set_xlabel("x1(0) [rad]")
+    ax.set_ylabel("x2(0) [rad/s]")
+    ax.set_title(
+        f"{result.controller}: {100 * result.success_fraction:.1f}% OK, "
+        f"{100 * result.settled_fraction:.1f}% settled"
+    )
+
+
+def plot_roa(results: Sequence[RoaResult], *, figure=None):
+    """Side-by-side region maps sharing one settling-time scale, inputs in the title.
+
+    Returns
+    -------
+    matplotlib.figure.Figure
+    """
+    from matplotlib.figure import Figure
+
+    if not results:
+        raise ValueError("plot_roa needs at least one RoaResult")
+    fig = (
+        figure
+        if figure is not None
+        else Figure(figsize=(5.5 * len(results), 4.8), layout="constrained")
+    )
+    axes = fig.subplots(1, len(results), squeeze=False)[0]
+    finite = [r.settling_time[(r.status == 0) & np.isfinite(r.settling_time)] for r in results]
+    finite = [f for f in finite if f.size]
+    vmax = max(float(f.max()) for f in finite) if finite else 1.0
+    for ax, r in zip(axes, results):
+        _draw_map(ax, r, vmax=vmax, colorbar=r is results[-1])
+    first = results[0]
+    mode = "" if first.theta_hat0_mode == "given" else f" ({first.theta_hat0_mode})"
+    opts = first.options
+    fig.suptitle(
+        f"Region of attraction: θ = {_fmt_vec(first.theta)}, "
+        f"θ̂(0) = {_fmt_vec(first.theta_hat0)}{mode}, x3(0) = {first.x3:g}, "
+        f"t_final = {opts['t_final']:g} s, {opts['method']}"
+    )
+    return fig

@@ -1,0 +1,278 @@
+"""``sweep``: Monte Carlo over inputs and controllers, in chunks, on any executor; ``replay``.
+
+A chunk is a range of sample indices; its task is a tiny picklable record (chunk number, index
+range, configuration). The worker draws the chunk's inputs from ``(seed, indices)`` itself and
+calls ``batch_sim`` once per controller, so a row depends only on its sample index and the
+configuration: the same for any chunk size, executor, machine count or thread count.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import sys
+from typing import Any
+
+import numpy as np
+
+from .config import batch_kwargs, build_config, decode_inputs
+from .distributions import Uniform
+from .execution import run_tasks
+from .progress import ProgressBar
+from .result import FINAL_COLUMNS, INPUT_COLUMNS, OUTPUT_FIELDS, SweepResult
+from .sampling import sample_inputs
+from .store import chunk_ranges, finished_chunks, open_store, read_manifest, read_part, write_part
+
+__all__ = ["sweep", "replay", "run_chunk", "ChunkTask", "DEFAULT_THETA", "DEFAULT_X0"]
+
+#: Default parameter box: every θ_k in [0, 0.3] (θ3 >= 0 is the physical range).
+DEFAULT_THETA = Uniform((0.0, 0.0, 0.0), (0.3, 0.3, 0.3))
+#: Default initial states: joint angle up to 1 rad either way, at rest, no torque.
+DEFAULT_X0 = Uniform((-1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
+
+
+@dataclasses.dataclass(frozen=True)
+class ChunkTask:
+    """What a worker needs to compute one chunk (a few hundred bytes pickled)."""
+
+    chunk: int
+    start: int
+    stop: int
+    config: dict[str, Any]
+    num_threads: int | None = None
+
+
+def _version() -> str:
+    import ii_manip as im
+
+    return str(getattr(im, "__version__", "unknown"))
+
+
+def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
+    """Compute one chunk: long-format columns, rows ordered by (controller, sample).
+
+    This is the function executors run; it must stay importable at module level.
+    """
+    import ii_manip as im
+
+    config = task.config
+    theta_d, x0_d, th_hat_d = decode_inputs(config)
+    idx = np.arange(task.start, task.stop, dtype=np.int64)
+    theta, x0, th_hat = sample_inputs(config["seed"], idx, theta_d, x0_d, th_hat_d)
+    controllers = config["controllers"]
+    k = len(idx)
+    cols: dict[str, np.ndarray] = {
+        "controller": np.repeat(np.arange(len(controllers), dtype=np.int8), k),
+        "sample": np.tile(idx, len(controllers)),
+    }
+    for name, arr in (("theta", theta), ("x0", x0), ("theta_hat0", th_hat)):
+        for j, col in enumerate(INPUT_COLUMNS[name]):
+            cols[col] = np.tile(arr[:, j], len(controllers))
+    results = [
+        im.batch_sim(theta, x0, th_hat, num_threads=task.num_threads, **batch_kwargs(config, c))
+        for c in controllers
+    ]
+    for name, dtype in OUTPUT_FIELDS.items():
+        cols[name] = np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in results])
+    for j, col in enumerate(FINAL_COLUMNS):
+        cols[col] = np.concatenate(
+            [np.asarray(r.state_final, dtype=np.float64)[:, j] for r in results]
+        )
+    return cols
+
+
+def sweep(
+    n: int,
+    *,
+    controllers: Any = ("ii", "bs"),
+    theta: Any = DEFAULT_THETA,
+    x0: Any = DEFAULT_X0,
+    theta_hat0: Any = "zero",
+    seed: int = 0,
+    chunk_size: int | None = None,
+    out: str | os.PathLike[str] | None = None,
+    resume: bool = False,
+    executor: Any = None,
+    progress: bool = True,
+    num_threads: int | None = None,
+    max_in_flight: int | None = None,
+    plant: Any = None,
+    gains: Any = None,
+    **options: Any,
+) -> SweepResult:
+    """Run ``n`` Monte Carlo samples under each controller and keep per-sample summaries.
+
+    Parameters
+    ----------
+    n : number of samples; sample ``i`` (0 <= i < n) is run under every controller
+    controllers : controller names (see ``ii_manip.CONTROLLERS``)
+    theta, x0 : :class:`Distribution` (``Uniform``, ``Normal``, ``Fixed``) or a constant 3-vector
+    theta_hat0 : a distribution, a 3-vector, ``"zero"`` (θ̂(0) = 0) or ``"theta3_known"``
+        (θ̂(0) = (0, 0, θ3) of the same sample)
+    seed : integer in [0, 2**64); sample ``i`` depends only on ``(seed, i)``
+    chunk_size : samples per chunk (one ``batch_sim`` call per controller); default about
+        n/200 clipped to [64, 2000]; on resume, the stored value
+    out : directory for the manifest and one Parquet part per finished chunk
+    resume : continue the sweep stored in ``out``, skipping its finished chunks; the
+        configuration must be identical (otherwise :class:`SweepConfigError`)
+    executor : any ``concurrent.futures.Executor`` (e.g. a Dask ``Client.get_executor()``);
+        None runs chunks one after another in this process, each on all cores
+    progress : show a progress bar on stderr
+    num_threads : threads per ``batch_sim`` call (does not change results)
+    max_in_flight : bound on submitted unfinished chunks (default: suited to the executor)
+    plant : ``PlantParams`` or None
+    gains : ``IIGains``/``BSGains`` (applied to the controllers of that kind), a dict
+        ``{controller: gains}``, or None for defaults
+    **options : ``batch_sim`` options: t_final, method, rtol, atol, dt, max_steps, min_step,
+        diverge_above
+
+    Returns
+    -------
+    SweepResult
+
+    Raises
+    ------
+    KeyboardInterrupt
+        After Ctrl-C, once pending chunks are cancelled; finished chunks stay in ``out``.
+    """
+    if out is not None and resume and chunk_size is None:
+        try:
+            chunk_size = read_manifest(out)["config"]["chunk_size"]
+        except FileNotFoundError:
+            pass
+    config = build_config(
+        n,
+        controllers=controllers,
+        theta=theta,
+        x0=x0,
+        theta_hat0=theta_hat0,
+        seed=seed,
+        chunk_size=chunk_size,
+        plant=plant,
+        gains=gains,
+        **options,
+    )
+    ranges = chunk_ranges(config["n"], config["chunk_size"])
+    result = SweepResult.allocate(config, np.arange(config["n"], dtype=np.int64))
+    directory = None
+    done: set[int] = set()
+    if out is not None:
+        directory = open_store(out, config, resume=resume, version=_version())
+        if resume:
+            done = finished_chunks(directory, config)
+            for c in sorted(done):
+                result.fill(ranges[c][0], read_part(directory, c, config))
+    tasks = [
+        ChunkTask(c, start, stop, config, num_threads)
+        for c, (start, stop) in enumerate(ranges)
+        if c not in done
+    ]
+    written = len(done)
+
+    def on_result(task: ChunkTask, cols: dict[str, np.ndarray]) -> None:
+        nonlocal written
+        if directory is not None:
+            write_part(directory, task.chunk, task.start, task.stop, cols, config)
+        written += 1
+        result.fill(task.start, cols)
+
+    bar = ProgressBar(
+        config["n"],
+        initial=sum(ranges[c][1] - ranges[c][0] for c in done),
+        label="sweep",
+        enabled=progress,
+    )
+    try:
+        run_tasks(
+            run_chunk,
+            tasks,
+            on_result,
+            executor=executor,
+            weight=lambda t: t.stop - t.start,
+            progress=bar,
+            max_in_flight=max_in_flight,
+        )
+    except KeyboardInterrupt:
+        bar.close()
+        if directory is not None:
+            msg = (
+                f"sweep interrupted: {written} of {len(ranges)} chunks are saved in {directory}; "
+                "run it again with resume=True (CLI: --resume) to finish"
+            )
+        else:
+            msg = "sweep interrupted: nothing was saved (no output directory)"
+        print(msg, file=sys.stderr, flush=True)
+        raise
+    bar.close()
+    return result
+
+
+def replay(
+    seed_or_result: Any,
+    i: int,
+    *,
+    controller: str | None = None,
+    theta: Any = None,
+    x0: Any = None,
+    theta_hat0: Any = None,
+    t_eval: Any = None,
+    **options: Any,
+):
+    """Re-run sample ``i`` of a sweep with a ``t_eval`` grid, for plotting its trajectory.
+
+    Parameters
+    ----------
+    seed_or_result : a :class:`SweepResult`, a sweep directory (path), or a seed (int); with a
+        seed, ``theta``, ``x0``, ``theta_hat0`` and ``options`` describe the sweep as in
+        :func:`sweep` (same defaults)
+    i : sample index
+    controller : controller to run; default the sweep's first controller
+    t_eval : output times (default: ``simulate``'s 0.01 s grid on [0, t_final])
+    **options : with a seed, the sweep's ``batch_sim`` options (and ``plant``, ``gains``);
+        with a result or directory, overrides of its options (e.g. ``t_final``)
+
+    Returns
+    -------
+    ii_manip.Trajectory
+    """
+    import ii_manip as im
+
+    if isinstance(seed_or_result, SweepResult):
+        config = seed_or_result.config
+    elif isinstance(seed_or_result, (str, os.PathLike)):
+        config = read_manifest(seed_or_result)["config"]
+    else:
+        ctrl = controller if controller is not None else "ii"
+        plant = options.pop("plant", None)
+        gains = options.pop("gains", None)
+        config = build_config(
+            max(int(i) + 1, 1),
+            controllers=(ctrl,),
+            theta=DEFAULT_THETA if theta is None else theta,
+            x0=DEFAULT_X0 if x0 is None else x0,
+            theta_hat0="zero" if theta_hat0 is None else theta_hat0,
+            seed=seed_or_result,
+            chunk_size=1,
+            plant=plant,
+            gains=gains,
+            **options,
+        )
+        options = {}
+    if isinstance(seed_or_result, (SweepResult, str, os.PathLike)) and any(
+        v is not None for v in (theta, x0, theta_hat0)
+    ):
+        raise TypeError("theta, x0 and theta_hat0 come from the sweep; pass them only with a seed")
+    if controller is None:
+        controller = config["controllers"][0]
+    if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < config["n"]:
+        raise ValueError(f"i must be a sample index in [0, {config['n']}), got {i!r}")
+    theta_d, x0_d, th_hat_d = decode_inputs(config)
+    th, x, th_hat = sample_inputs(config["seed"], np.array([int(i)]), theta_d, x0_d, th_hat_d)
+    if controller in config["controllers"]:
+        kwargs = batch_kwargs(config, controller)
+    else:
+        kwargs = batch_kwargs({**config, "options": {**config["options"], "gains": {}}}, controller)
+    kwargs.update(options)
+    if t_eval is not None:
+        kwargs["t_eval"] = t_eval
+    return im.simulate(th[0], x[0], th_hat[0], **kwargs)
