@@ -11,6 +11,7 @@ from .params import BSGains, IIGains, PlantParams
 from .pointwise import closed_loop_rhs, control, lyapunov
 from .simulate import METRICS, BatchResult, Trajectory, batch_sim, simulate
 from .status import Status
+from .sweep import Fixed, Normal, SweepResult, Uniform, replay, roa, sweep
 
 __version__ = "0.1.0"
 
@@ -18,15 +19,22 @@ __all__ = [
     "BSGains",
     "BatchResult",
     "CONTROLLERS",
+    "Fixed",
     "IIGains",
     "METHODS",
     "METRICS",
+    "Normal",
     "PlantParams",
     "Status",
+    "SweepResult",
     "Trajectory",
+    "Uniform",
     "batch_sim",
     "closed_loop_rhs",
     "control",
     "lyapunov",
+    "replay",
+    "roa",
     "simulate",
+    "sweep",
 ]
