@@ -282,13 +282,9 @@ def test_max_steps_stops_the_row(method, max_steps):
     ("controller", "method"),
     [
         ("ii", "dopri5"),
-        # The diverging row's last rk4 step ends near 1e198 (x2 ~ 8e65 cubed): the core's
-        # unscaled 2-norm overflows to inf there.
-        pytest.param(
-            "ii",
-            "rk4",
-            marks=pytest.mark.xfail(strict=True, reason="est_error norm overflows in the core"),
-        ),
+        # The diverging row's last rk4 step ends near 1e198 (x2 ~ 8e65 cubed): the error norm
+        # must be computed scaled, or it overflows to inf.
+        ("ii", "rk4"),
         ("ii_paper", "dopri5"),
         ("ii_paper", "rk4"),
         ("bs", "dopri5"),

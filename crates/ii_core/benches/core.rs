@@ -8,7 +8,7 @@ use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
 use ii_core::integrate::OdeSystem;
-use ii_core::{with_controller, Augmented, ControllerSpec, PlantParams, Vec3};
+use ii_core::{with_controller, ControllerSpec, PlantParams, State, Vec3};
 
 const DOPRI5: MethodSpec = MethodSpec::Dopri5 {
     rtol: 1e-6,
@@ -19,13 +19,15 @@ const RK4: MethodSpec = MethodSpec::Rk4 { dt: 1e-3 };
 
 fn rhs(c: &mut Criterion) {
     let k = PlantParams::default().constants().unwrap();
-    let y = Augmented::from([0.3, -0.2, 0.1, 0.05, 0.1, 0.3, 0.0, 0.0, 0.0]);
+    let y = State::from([0.3, -0.2, 0.1, 0.05, 0.1, 0.3]);
     let mut g = c.benchmark_group("rhs");
     for name in ["ii", "ii_paper", "bs"] {
         let spec = ControllerSpec::by_name(name).unwrap();
         with_controller!(spec, |ctrl| {
             let sys = ClosedLoop::new(k, Vec3::new(0.1, 0.2, 0.3), ctrl);
-            g.bench_function(name, |b| b.iter(|| sys.rhs(0.0, black_box(&y)).unwrap()));
+            g.bench_function(name, |b| {
+                b.iter(|| sys.rhs_quad(0.0, black_box(&y)).unwrap())
+            });
         });
     }
     g.finish();

@@ -16,7 +16,7 @@ use crate::error::{positive, CoreError};
 use crate::integrate::{Dopri5, Integrator, Rk4};
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::{Constants, PlantParams};
-use crate::{with_controller, Augmented, Vec3};
+use crate::{with_controller, State, Vec3};
 
 /// The integration method and its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -250,7 +250,7 @@ fn run_row<C: Controller, I: Integrator>(
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
     let sys = ClosedLoop::new(*k, theta, ctrl);
-    let y0 = Augmented::from([x0[0], x0[1], x0[2], th0[0], th0[1], th0[2], 0.0, 0.0, 0.0]);
+    let y0 = State::from([x0[0], x0[1], x0[2], th0[0], th0[1], th0[2]]);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
     let out = integrator.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);

@@ -1,9 +1,9 @@
 //! The closed loop: plant + controller + true parameters θ, as one ODE system.
 
 use crate::controller::{Controller, Singular};
-use crate::integrate::OdeSystem;
+use crate::integrate::{OdeSystem, Quad};
 use crate::plant::{Constants, Trig};
-use crate::{Augmented, State, Vec3};
+use crate::{State, Vec3};
 
 /// Plant and controller with the true parameters `theta`; immutable, shared by all threads.
 pub struct ClosedLoop<C> {
@@ -44,32 +44,18 @@ impl<C: Controller> ClosedLoop<C> {
     }
 }
 
-#[inline(always)]
-pub(crate) fn head(y: &Augmented) -> State {
-    y.fixed_rows::<6>(0).into_owned()
-}
-
-impl<C: Controller> OdeSystem<9> for ClosedLoop<C> {
-    /// Only the closed-loop state enters the error norm: the quadratures follow the step the
-    /// dynamics choose (|x1| has kinks that would otherwise force rejections at no gain).
-    const ERR_DIM: usize = 6;
-
+impl<C: Controller> OdeSystem<6> for ClosedLoop<C> {
     #[inline(always)]
-    fn rhs(&self, _t: f64, y: &Augmented) -> Result<Augmented, Singular> {
-        let s = head(y);
-        let e = self.eval(&s)?;
+    fn rhs(&self, _t: f64, s: &State) -> Result<State, Singular> {
+        Ok(self.eval(s)?.ds)
+    }
+
+    /// The metrics' integrands: `x1` (its magnitude per step gives the IAE, see the observer),
+    /// `x1²` and `u²`.
+    #[inline(always)]
+    fn rhs_quad(&self, _t: f64, s: &State) -> Result<(State, Quad), Singular> {
+        let e = self.eval(s)?;
         let x1 = s[0];
-        let d = e.ds;
-        Ok(Augmented::from([
-            d[0],
-            d[1],
-            d[2],
-            d[3],
-            d[4],
-            d[5],
-            x1.abs(),
-            x1 * x1,
-            e.u * e.u,
-        ]))
+        Ok((e.ds, Quad::new(x1, x1 * x1, e.u * e.u)))
     }
 }

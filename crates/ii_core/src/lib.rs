@@ -5,8 +5,9 @@
 //! per-trajectory observer that detects failures and computes metrics, and a parallel batch
 //! runner. Pure Rust: no Python types appear here.
 //!
-//! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`; the integrated state appends three
-//! quadratures `(∫|x1|, ∫x1², ∫u²)` so that the integral metrics share the integrator's accuracy.
+//! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`; three quadratures
+//! `(∫x1, ∫x1², ∫u²)` are integrated with it so that the integral metrics share the
+//! integrator's accuracy.
 
 pub mod batch;
 pub mod closed_loop;
@@ -27,8 +28,6 @@ pub use status::Status;
 
 /// Closed-loop state `(x1, x2, x3, θ̂1, θ̂2, θ̂3)`.
 pub type State = nalgebra::SVector<f64, 6>;
-/// Integrated state: the closed-loop state followed by the quadratures `(∫|x1|, ∫x1², ∫u²)`.
-pub type Augmented = nalgebra::SVector<f64, 9>;
 /// A 3-vector of parameters (θ, θ̂ or a gradient).
 pub type Vec3 = nalgebra::Vector3<f64>;
 

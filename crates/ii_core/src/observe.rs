@@ -3,10 +3,10 @@
 
 use std::sync::atomic::{AtomicBool, Ordering};
 
-use crate::closed_loop::{head, ClosedLoop};
+use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
 use crate::integrate::{Flow, Observer, Outcome, StepView};
-use crate::{Augmented, State, Status, SINGULAR_EPS};
+use crate::{State, Status, SINGULAR_EPS};
 
 /// The summary of one trajectory (one row of the batch outputs).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -56,6 +56,9 @@ pub struct TrajectoryObserver<'a, C> {
     /// Largest excursion of x1 to the side opposite x1(0).
     overshoot: f64,
     u_peak: f64,
+    /// ∫|x1| so far, and the signed quadrature ∫x1 at the previous step's end.
+    iae: f64,
+    q0_prev: f64,
 }
 
 impl<'a, C: Controller> TrajectoryObserver<'a, C> {
@@ -80,19 +83,20 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             last_outside: None,
             overshoot: 0.0,
             u_peak: 0.0,
+            iae: 0.0,
+            q0_prev: 0.0,
         }
     }
 
-    fn record(&mut self, y: &Augmented) {
+    fn record(&mut self, s: &State) {
         let j = self.next_sample;
-        let s = head(y);
         self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
-        self.u_out[j] = self.sys.control(&s).unwrap_or(f64::NAN);
+        self.u_out[j] = self.sys.control(s).unwrap_or(f64::NAN);
         self.next_sample += 1;
     }
 
     /// Samples every requested time up to `t1` (inclusive or not) from the step's interpolant.
-    fn sample(&mut self, step: &StepView<'_, 9>, inclusive: bool) {
+    fn sample(&mut self, step: &StepView<'_, 6>, inclusive: bool) {
         while let Some(&t) = self.t_eval.get(self.next_sample) {
             if t > step.t1 || (!inclusive && t == step.t1) {
                 break;
@@ -114,7 +118,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 
     /// Updates overshoot and settling time from the x1-component of a step, using its cubic
     /// Hermite interpolant so that extrema and band crossings inside a step are not missed.
-    fn metrics(&mut self, step: &StepView<'_, 9>) {
+    fn metrics(&mut self, step: &StepView<'_, 6>) {
         let h = step.t1 - step.t0;
         let (p0, p1) = (step.y0[0], step.y1[0]);
         let (m0, m1) = (h * step.f0[0], h * step.f1[0]);
@@ -143,6 +147,30 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             }
         }
 
+        // IAE: the signed quadrature of x1 is 5th-order accurate, and its magnitude is the
+        // step's ∫|x1| unless x1 changes sign inside the step. There |x1| has a kink that no
+        // quadrature rule resolves, so integrate |cubic| piecewise between its roots instead.
+        let signed = step.q1[0] - self.q0_prev;
+        self.q0_prev = step.q1[0];
+        let mut roots = [0.0f64; 3];
+        let mut n_roots = 0;
+        for w in pts.windows(2) {
+            let (va, vb) = (cubic.at(w[0]), cubic.at(w[1]));
+            if (va < 0.0 && vb > 0.0) || (va > 0.0 && vb < 0.0) {
+                roots[n_roots] = cubic.root_between(w[0], w[1], va);
+                n_roots += 1;
+            }
+        }
+        if n_roots == 0 {
+            self.iae += signed.abs();
+        } else {
+            let mut a = 0.0;
+            for &r in roots[..n_roots].iter().chain(std::iter::once(&1.0)) {
+                self.iae += (cubic.integral(r) - cubic.integral(a)).abs() * h;
+                a = r;
+            }
+        }
+
         let band = self.band;
         if p1.abs() > band {
             self.last_outside = Some(step.t1);
@@ -167,8 +195,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     }
 
     /// The row summary once the integrator has finished.
-    pub fn finish(self, out: &Outcome<9>) -> RowSummary {
-        let s = head(&out.y);
+    pub fn finish(self, out: &Outcome<6>) -> RowSummary {
+        let s = out.y;
         let ok = out.status.is_ok();
         let settling_time = if ok && s[0].abs() <= self.band {
             self.last_outside.unwrap_or(0.0)
@@ -180,7 +208,14 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         } else {
             self.overshoot.max(0.0) / self.x1_0.abs()
         };
-        let est_error = (self.sys.ctrl.estimate(&s) - self.sys.theta).norm();
+        // Scaled so that a huge (but finite) error does not overflow when squared.
+        let e = self.sys.ctrl.estimate(&s) - self.sys.theta;
+        let m = e.amax();
+        let est_error = if m == 0.0 || !m.is_finite() {
+            m
+        } else {
+            m * (e / m).norm()
+        };
         RowSummary {
             status: out.status,
             t_reached: out.t,
@@ -190,18 +225,18 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             n_rhs: out.n_rhs,
             settling_time,
             overshoot,
-            iae: out.y[6],
-            ise: out.y[7],
-            u_energy: out.y[8],
+            iae: self.iae,
+            ise: out.q[1],
+            u_energy: out.q[2],
             u_peak: self.u_peak,
             est_error,
         }
     }
 }
 
-impl<C: Controller> Observer<9> for TrajectoryObserver<'_, C> {
-    fn start(&mut self, t0: f64, y0: &Augmented) -> Flow {
-        let s = head(y0);
+impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
+    fn start(&mut self, t0: f64, y0: &State) -> Flow {
+        let s = *y0;
         self.x1_0 = s[0];
         self.band = (0.02 * s[0].abs()).max(1e-3);
         if s[0].abs() > self.band {
@@ -217,15 +252,16 @@ impl<C: Controller> Observer<9> for TrajectoryObserver<'_, C> {
         }
     }
 
-    fn step(&mut self, step: &StepView<'_, 9>) -> Flow {
-        let status = state_status(&head(step.y1), self.diverge_above);
+    fn step(&mut self, step: &StepView<'_, 6>) -> Flow {
+        let status = state_status(step.y1, self.diverge_above);
         self.sample(step, status == Status::Ok);
+        // Metrics cover [0, t_reached], the failing step included, like the quadratures.
+        self.metrics(step);
+        // f0 of the first step is the initial point's; later f0s repeat the previous f1.
+        self.u_peak = self.u_peak.max(step.g0[2].max(step.g1[2]).sqrt());
         if status != Status::Ok {
             return Flow::Stop(status);
         }
-        self.metrics(step);
-        // f0 of the first step is the initial point's; later f0s repeat the previous f1.
-        self.u_peak = self.u_peak.max(step.f0[8].max(step.f1[8]).sqrt());
         if let Some(flag) = self.cancel {
             if flag.load(Ordering::Relaxed) {
                 return Flow::Cancel;
@@ -247,6 +283,29 @@ impl Cubic {
     #[inline]
     fn at(&self, s: f64) -> f64 {
         ((self.a * s + self.b) * s + self.c) * s + self.d
+    }
+
+    /// ∫₀ˢ p.
+    #[inline]
+    fn integral(&self, s: f64) -> f64 {
+        (((self.a / 4.0 * s + self.b / 3.0) * s + self.c / 2.0) * s + self.d) * s
+    }
+
+    /// The root in `[lo, hi]`, where p changes sign (`p(lo) = v_lo`), by bisection.
+    fn root_between(&self, mut lo: f64, mut hi: f64, v_lo: f64) -> f64 {
+        let positive_lo = v_lo > 0.0;
+        for _ in 0..60 {
+            let mid = 0.5 * (lo + hi);
+            if (self.at(mid) > 0.0) == positive_lo {
+                lo = mid;
+            } else {
+                hi = mid;
+            }
+            if hi - lo <= 1e-15 {
+                break;
+            }
+        }
+        0.5 * (lo + hi)
     }
 
     /// Roots of the derivative inside (0, 1), in increasing order.

@@ -3,7 +3,7 @@
 
 use ii_core::controller::Singular;
 use ii_core::integrate::dopri5::tableau::{A, B, BHAT, C, E};
-use ii_core::integrate::{Dense, Dopri5, Integrator, NoObserver, OdeSystem, Rk4, StepView};
+use ii_core::integrate::{Dense, Dopri5, Integrator, NoObserver, OdeSystem, Quad, Rk4, StepView};
 use ii_core::Status;
 use nalgebra::SVector;
 
@@ -164,10 +164,11 @@ fn dopri5_fixed(n: usize) -> (f64, f64, f64) {
     let h = T / n as f64;
     let mut y = V2::from(Y0);
     let mut k = [SYS.rhs(0.0, &y).unwrap(); 7];
+    let mut g = [Quad::zeros(); 7];
     let (mut dense_err, mut est) = (0.0f64, 0.0f64);
     for i in 0..n {
         let (t0, t1) = (i as f64 * h, (i + 1) as f64 * h);
-        let (y1, err, _) = integ.attempt(&SYS, t0, &y, &mut k, h, t1).unwrap();
+        let (y1, err, _) = integ.attempt(&SYS, t0, &y, &mut k, &mut g, h, t1).unwrap();
         let view = StepView {
             t0,
             t1,
@@ -175,6 +176,9 @@ fn dopri5_fixed(n: usize) -> (f64, f64, f64) {
             y1: &y1,
             f0: &k[0],
             f1: &k[6],
+            g0: &g[0],
+            g1: &g[6],
+            q1: &g[0],
             dense: Dense::Dopri5(&k),
         };
         let tm = t0 + 0.5 * h;
@@ -212,8 +216,9 @@ fn dense_output_matches_the_end_points() {
     let integ = Dopri5::new(1.0, 1.0);
     let y = V2::from(Y0);
     let mut k = [SYS.rhs(0.0, &y).unwrap(); 7];
+    let mut g = [Quad::zeros(); 7];
     let h = 0.3;
-    let (y1, _, _) = integ.attempt(&SYS, 0.0, &y, &mut k, h, h).unwrap();
+    let (y1, _, _) = integ.attempt(&SYS, 0.0, &y, &mut k, &mut g, h, h).unwrap();
     let view = StepView {
         t0: 0.0,
         t1: h,
@@ -221,6 +226,9 @@ fn dense_output_matches_the_end_points() {
         y1: &y1,
         f0: &k[0],
         f1: &k[6],
+        g0: &g[0],
+        g1: &g[6],
+        q1: &g[0],
         dense: Dense::Dopri5(&k),
     };
     assert!((view.eval(0.0) - y).norm() < 1e-15);

@@ -1,7 +1,9 @@
 //! Dormand–Prince 5(4) with embedded error control and the 4th-order continuous extension
 //! (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4–II.6).
 
-use super::{all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, StepView};
+use super::{
+    all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad, StepView,
+};
 use crate::Status;
 use nalgebra::SVector;
 
@@ -119,47 +121,50 @@ impl Dopri5 {
         (acc / dim as f64).sqrt()
     }
 
-    /// One attempted step of length `h` from `(t, y)` with `k[0] = f(t, y)`, landing at `t1`
-    /// (which is `t + h` up to rounding). Fills the stages `k[1..7]` (`k[6]` is f at the new
-    /// point) and returns the new point, its error norm and the evaluations made, or the
-    /// evaluations made before the right-hand side failed.
+    /// One attempted step of length `h` from `(t, y)` with `k[0], g[0] = f, g(t, y)`, landing
+    /// at `t1` (which is `t + h` up to rounding). Fills the stages `k[1..7]`, `g[1..7]` (stage 7
+    /// is the new point) and returns the new point, its error norm and the evaluations made, or
+    /// the evaluations made before the right-hand side failed.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     pub fn attempt<const N: usize, S: OdeSystem<N>>(
         &self,
         sys: &S,
         t: f64,
         y: &SVector<f64, N>,
         k: &mut [SVector<f64, N>; 7],
+        g: &mut [Quad; 7],
         h: f64,
         t1: f64,
     ) -> Result<(SVector<f64, N>, f64, u64), u64> {
-        let stage = |i: usize, acc: SVector<f64, N>| sys.rhs(t + tableau::C[i] * h, &(y + acc * h));
-        k[1] = stage(1, k[0] * A[1][0]).map_err(|_| 1u64)?;
-        k[2] = stage(2, k[0] * A[2][0] + k[1] * A[2][1]).map_err(|_| 2u64)?;
-        k[3] = stage(3, k[0] * A[3][0] + k[1] * A[3][1] + k[2] * A[3][2]).map_err(|_| 3u64)?;
-        k[4] = stage(
+        let stage = |i: usize, acc: SVector<f64, N>| {
+            sys.rhs_quad(t + tableau::C[i] * h, &(y + acc * h))
+                .map_err(|_| i as u64)
+        };
+        (k[1], g[1]) = stage(1, k[0] * A[1][0])?;
+        (k[2], g[2]) = stage(2, k[0] * A[2][0] + k[1] * A[2][1])?;
+        (k[3], g[3]) = stage(3, k[0] * A[3][0] + k[1] * A[3][1] + k[2] * A[3][2])?;
+        (k[4], g[4]) = stage(
             4,
             k[0] * A[4][0] + k[1] * A[4][1] + k[2] * A[4][2] + k[3] * A[4][3],
-        )
-        .map_err(|_| 4u64)?;
-        k[5] = stage(
+        )?;
+        (k[5], g[5]) = stage(
             5,
             k[0] * A[5][0] + k[1] * A[5][1] + k[2] * A[5][2] + k[3] * A[5][3] + k[4] * A[5][4],
-        )
-        .map_err(|_| 5u64)?;
+        )?;
         let y1 = y
             + (k[0] * A[6][0] + k[2] * A[6][2] + k[3] * A[6][3] + k[4] * A[6][4] + k[5] * A[6][5])
                 * h;
-        k[6] = sys.rhs(t1, &y1).map_err(|_| 6u64)?;
+        (k[6], g[6]) = sys.rhs_quad(t1, &y1).map_err(|_| 6u64)?;
         let err_vec =
             (k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6]) * h;
         let mut acc = 0.0;
-        for i in 0..S::ERR_DIM {
+        for i in 0..N {
             let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
             let r = err_vec[i] / sc;
             acc += r * r;
         }
-        Ok((y1, (acc / S::ERR_DIM as f64).sqrt(), 6))
+        Ok((y1, (acc / N as f64).sqrt(), 6))
     }
 
     /// Hairer's starting step: makes the first explicit-Euler step's error about `tol`.
@@ -172,7 +177,7 @@ impl Dopri5 {
         span: f64,
         c: &mut Counters,
     ) -> f64 {
-        let dim = S::ERR_DIM;
+        let dim = N;
         let d0 = self.norm(y0, y0, dim);
         let d1 = self.norm(f0, y0, dim);
         let h0 = if d0 < 1e-5 || d1 < 1e-5 {
@@ -235,12 +240,13 @@ impl Integrator for Dopri5 {
     ) -> Outcome<N> {
         let mut c = Counters::default();
         let mut y = y0;
-        if let Some(out) = c.flow(obs.start(t0, &y), t0, y) {
+        let mut q = Quad::zeros();
+        if let Some(out) = c.flow(obs.start(t0, &y), t0, y, q) {
             return out;
         }
         c.n_rhs += 1;
-        let Ok(f0) = sys.rhs(t0, &y) else {
-            return c.outcome(Status::SingularInput, t0, y);
+        let Ok((f0, g0)) = sys.rhs_quad(t0, &y) else {
+            return c.outcome(Status::SingularInput, t0, y, q);
         };
         let span = t_final - t0;
         let mut h = match self.h0 {
@@ -248,12 +254,13 @@ impl Integrator for Dopri5 {
             None => self.initial_step(sys, t0, &y, &f0, span, &mut c),
         };
         let mut k = [f0; 7];
+        let mut g = [g0; 7];
         let mut t = t0;
         let mut last_rejected = false;
         let mut fault = Fault::Accuracy;
         while t < t_final {
             if c.n_steps + c.n_rejected >= max_steps {
-                return c.outcome(Status::MaxSteps, t, y);
+                return c.outcome(Status::MaxSteps, t, y, q);
             }
             let h_min = self.min_step.max(16.0 * f64::EPSILON * t.abs());
             let last = t + 1.01 * h >= t_final;
@@ -266,11 +273,11 @@ impl Integrator for Dopri5 {
                     Fault::NonFinite => Status::NonFinite,
                     Fault::Accuracy => Status::StepTooSmall,
                 };
-                return c.outcome(status, t, y);
+                return c.outcome(status, t, y, q);
             }
             let t1 = if last { t_final } else { t + h };
 
-            let (y1, err) = match self.attempt(sys, t, &y, &mut k, h, t1) {
+            let (y1, err) = match self.attempt(sys, t, &y, &mut k, &mut g, h, t1) {
                 Ok((y1, err, n)) => {
                     c.n_rhs += n;
                     (y1, err)
@@ -300,6 +307,13 @@ impl Integrator for Dopri5 {
             }
 
             c.n_steps += 1;
+            let q1 = q
+                + (g[0] * A[6][0]
+                    + g[2] * A[6][2]
+                    + g[3] * A[6][3]
+                    + g[4] * A[6][4]
+                    + g[5] * A[6][5])
+                    * h;
             let view = StepView {
                 t0: t,
                 t1,
@@ -307,13 +321,16 @@ impl Integrator for Dopri5 {
                 y1: &y1,
                 f0: &k[0],
                 f1: &k[6],
+                g0: &g[0],
+                g1: &g[6],
+                q1: &q1,
                 dense: Dense::Dopri5(&k),
             };
             let flow = obs.step(&view);
-            t = t1;
-            y = y1;
+            (t, y, q) = (t1, y1, q1);
             k[0] = k[6];
-            if let Some(out) = c.flow(flow, t, y) {
+            g[0] = g[6];
+            if let Some(out) = c.flow(flow, t, y, q) {
                 return out;
             }
             let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
@@ -326,6 +343,6 @@ impl Integrator for Dopri5 {
             last_rejected = false;
             fault = Fault::Accuracy;
         }
-        c.outcome(Status::Ok, t, y)
+        c.outcome(Status::Ok, t, y, q)
     }
 }

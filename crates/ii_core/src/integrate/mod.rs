@@ -15,13 +15,22 @@ use crate::controller::Singular;
 use crate::Status;
 use nalgebra::SVector;
 
-/// An autonomous-or-not ODE system `y' = f(t, y)` of dimension `N`.
-pub trait OdeSystem<const N: usize>: Sync {
-    /// The leading components that enter the error norm of adaptive methods.
-    const ERR_DIM: usize = N;
+/// Integrands of quadratures carried along with the state: `Q' = g(t, y)`.
+pub type Quad = SVector<f64, 3>;
 
+/// An ODE system `y' = f(t, y)` of dimension `N`, with up to three quadratures `Q' = g(t, y)`.
+///
+/// Quadratures are integrated with the same weights as the state but do not enter the stages
+/// or the error norm: they follow the steps the dynamics choose.
+pub trait OdeSystem<const N: usize>: Sync {
     /// `f(t, y)`, or [`Singular`] where it is undefined.
     fn rhs(&self, t: f64, y: &SVector<f64, N>) -> Result<SVector<f64, N>, Singular>;
+
+    /// `f(t, y)` and the quadrature integrands `g(t, y)`; no quadratures by default.
+    #[inline(always)]
+    fn rhs_quad(&self, t: f64, y: &SVector<f64, N>) -> Result<(SVector<f64, N>, Quad), Singular> {
+        Ok((self.rhs(t, y)?, Quad::zeros()))
+    }
 }
 
 /// What the observer tells the integrator after a step.
@@ -43,7 +52,8 @@ pub enum Dense<'a, const N: usize> {
     Dopri5(&'a [SVector<f64, N>; 7]),
 }
 
-/// One accepted step, from `(t0, y0)` to `(t1, y1)` with slopes `f0`, `f1`.
+/// One accepted step, from `(t0, y0)` to `(t1, y1)` with slopes `f0`, `f1`, quadrature
+/// integrands `g0`, `g1` at its ends and quadratures `q1` at its end.
 #[derive(Clone, Copy, Debug)]
 pub struct StepView<'a, const N: usize> {
     pub t0: f64,
@@ -52,6 +62,9 @@ pub struct StepView<'a, const N: usize> {
     pub y1: &'a SVector<f64, N>,
     pub f0: &'a SVector<f64, N>,
     pub f1: &'a SVector<f64, N>,
+    pub g0: &'a Quad,
+    pub g1: &'a Quad,
+    pub q1: &'a Quad,
     pub dense: Dense<'a, N>,
 }
 
@@ -115,9 +128,10 @@ pub struct Outcome<const N: usize> {
     pub status: Status,
     /// True when the observer asked to cancel; `status` is then meaningless.
     pub cancelled: bool,
-    /// Time and state of the last accepted point.
+    /// Time, state and quadratures of the last accepted point.
     pub t: f64,
     pub y: SVector<f64, N>,
+    pub q: Quad,
     pub n_steps: u64,
     pub n_rejected: u64,
     pub n_rhs: u64,
@@ -150,12 +164,14 @@ impl Counters {
         status: Status,
         t: f64,
         y: SVector<f64, N>,
+        q: Quad,
     ) -> Outcome<N> {
         Outcome {
             status,
             cancelled: false,
             t,
             y,
+            q,
             n_steps: self.n_steps,
             n_rejected: self.n_rejected,
             n_rhs: self.n_rhs,
@@ -167,13 +183,14 @@ impl Counters {
         flow: Flow,
         t: f64,
         y: SVector<f64, N>,
+        q: Quad,
     ) -> Option<Outcome<N>> {
         match flow {
             Flow::Continue => None,
-            Flow::Stop(status) => Some(self.outcome(status, t, y)),
+            Flow::Stop(status) => Some(self.outcome(status, t, y, q)),
             Flow::Cancel => Some(Outcome {
                 cancelled: true,
-                ..self.outcome(Status::Ok, t, y)
+                ..self.outcome(Status::Ok, t, y, q)
             }),
         }
     }

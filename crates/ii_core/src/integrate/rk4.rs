@@ -1,6 +1,8 @@
 //! Classic fourth-order Runge–Kutta with a fixed step.
 
-use super::{all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, StepView};
+use super::{
+    all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad, StepView,
+};
 use crate::controller::Singular;
 use crate::Status;
 use nalgebra::SVector;
@@ -38,18 +40,19 @@ impl Integrator for Rk4 {
     ) -> Outcome<N> {
         let mut c = Counters::default();
         let mut y = y0;
-        if let Some(out) = c.flow(obs.start(t0, &y), t0, y) {
+        let mut q = Quad::zeros();
+        if let Some(out) = c.flow(obs.start(t0, &y), t0, y, q) {
             return out;
         }
         c.n_rhs += 1;
-        let Ok(mut f) = sys.rhs(t0, &y) else {
-            return c.outcome(Status::SingularInput, t0, y);
+        let Ok((mut f, mut g)) = sys.rhs_quad(t0, &y) else {
+            return c.outcome(Status::SingularInput, t0, y, q);
         };
         let n = self.n_steps(t_final - t0);
         let mut t = t0;
         for i in 1..=n {
             if c.n_steps >= max_steps {
-                return c.outcome(Status::MaxSteps, t, y);
+                return c.outcome(Status::MaxSteps, t, y, q);
             }
             // Times from the step index, not by accumulation, so the grid does not drift.
             let t1 = if i == n {
@@ -60,22 +63,22 @@ impl Integrator for Rk4 {
             let h = t1 - t;
             c.n_rhs += 4;
             let stages: Result<_, Singular> = (|| {
-                let k2 = sys.rhs(t + 0.5 * h, &(y + f * (0.5 * h)))?;
-                let k3 = sys.rhs(t + 0.5 * h, &(y + k2 * (0.5 * h)))?;
-                let k4 = sys.rhs(t1, &(y + k3 * h))?;
+                let (k2, g2) = sys.rhs_quad(t + 0.5 * h, &(y + f * (0.5 * h)))?;
+                let (k3, g3) = sys.rhs_quad(t + 0.5 * h, &(y + k2 * (0.5 * h)))?;
+                let (k4, g4) = sys.rhs_quad(t1, &(y + k3 * h))?;
                 let y1 = y + (f + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-                Ok((y1, sys.rhs(t1, &y1)))
+                let q1 = q + (g + (g2 + g3) * 2.0 + g4) * (h / 6.0);
+                Ok((y1, q1, sys.rhs_quad(t1, &y1)))
             })();
-            let (y1, f1) = match stages {
-                Ok(v) => v,
-                Err(_) => return c.outcome(Status::SingularInput, t, y),
+            let Ok((y1, q1, end)) = stages else {
+                return c.outcome(Status::SingularInput, t, y, q);
             };
             if !all_finite(&y1) {
-                return c.outcome(Status::NonFinite, t, y);
+                return c.outcome(Status::NonFinite, t, y, q);
             }
-            let Ok(f1) = f1 else {
+            let Ok((f1, g1)) = end else {
                 c.n_steps += 1;
-                return c.outcome(Status::SingularInput, t1, y1);
+                return c.outcome(Status::SingularInput, t1, y1, q1);
             };
             c.n_steps += 1;
             let view = StepView {
@@ -85,16 +88,17 @@ impl Integrator for Rk4 {
                 y1: &y1,
                 f0: &f,
                 f1: &f1,
+                g0: &g,
+                g1: &g1,
+                q1: &q1,
                 dense: Dense::Hermite,
             };
             let flow = obs.step(&view);
-            t = t1;
-            y = y1;
-            f = f1;
-            if let Some(out) = c.flow(flow, t, y) {
+            (t, y, q, f, g) = (t1, y1, q1, f1, g1);
+            if let Some(out) = c.flow(flow, t, y, q) {
                 return out;
             }
         }
-        c.outcome(Status::Ok, t, y)
+        c.outcome(Status::Ok, t, y, q)
     }
 }

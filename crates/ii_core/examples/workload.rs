@@ -1,0 +1,49 @@
+//! Runs the performance workload once on one thread: `cargo run --release --example workload --
+//! [dopri5|rk4] [N]`. Meant for profilers (perf, callgrind), which need a plain binary.
+
+use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
+use ii_core::ControllerSpec;
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let method = match args.get(1).map(String::as_str) {
+        Some("rk4") => MethodSpec::Rk4 { dt: 1e-3 },
+        _ => MethodSpec::Dopri5 {
+            rtol: 1e-6,
+            atol: 1e-9,
+            min_step: 0.0,
+        },
+    };
+    let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
+    let (mut th, mut x0, mut th0) = (Vec::new(), Vec::new(), Vec::new());
+    for i in 0..n {
+        let a = (i as f64 * 0.618_033_988_75).fract();
+        let b = (i as f64 * 0.414_213_562_37).fract();
+        let c = (i as f64 * 0.732_050_807_57).fract();
+        th.extend([0.5 * a, 0.5 * b, 0.5 * c]);
+        x0.extend([b - 0.5, c - 0.5, 0.0]);
+        th0.extend([0.0, 0.0, 0.5 * c]);
+    }
+    let spec = BatchSpec {
+        num_threads: Some(1),
+        ..BatchSpec::new(ControllerSpec::by_name("ii").unwrap(), method)
+    };
+    let t = std::time::Instant::now();
+    let out = run_batch(
+        &spec,
+        &BatchInputs {
+            theta: &th,
+            x0: &x0,
+            theta_hat0: &th0,
+        },
+        None,
+    )
+    .unwrap();
+    let el = t.elapsed().as_secs_f64();
+    let rhs: i64 = out.n_rhs.iter().sum();
+    println!(
+        "{n} trajectories in {el:.3} s: {:.0}/s, {:.1} ns per rhs evaluation",
+        n as f64 / el,
+        el * 1e9 / rhs as f64
+    );
+}
