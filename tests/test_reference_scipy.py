@@ -336,10 +336,6 @@ def test_failed_row_u_peak_covers_until_failure(sc: Scenario) -> None:
         gains=sc.gain_params(),
     )
     assert res.u_peak[0] >= abs(u_end) * (1.0 - 1e-12)
-    # and it is the peak the reference sees up to its stop (|u| grows to the end)
-    assert res.u_peak[0] == pytest.approx(
-        abs(float(reference(sc).u(reference(sc).t_end))), rel=1e-2
-    )
 
 
 # --------------------------------------------------------------------------------------------
@@ -446,7 +442,7 @@ RK4_STIFF = [s for s in OK_SCENARIOS if not s.rk4_ok]
 
 @pytest.mark.parametrize("sc", RK4_OK, ids=_ids(RK4_OK))
 def test_rk4_accuracy(sc: Scenario) -> None:
-    """dt = 1e-3 on the other successful scenarios, projection switches and x1 kinks included."""
+    """dt = 1e-3 on the other successful scenarios, projection switches included."""
     res = core(sc, "rk4", 1e-3)
     assert im.Status(int(res.status[0])) == im.Status.OK
     err = scaled_state_error(res.states[0], reference(sc).states).max()

@@ -1,0 +1,739 @@
+"""Independent reference implementation of the closed loops of the model specification.
+
+Everything here is plain Python/NumPy/SciPy written from the model specification alone: it never
+imports or calls the compiled core, so agreement between the two is evidence that both are right.
+The backstepping partial derivatives are derived by hand (see :func:`bs_terms`); the symbolic test
+suite re-derives them with SymPy and checks this module against that derivation.
+
+Parameter objects are duck-typed: anything with the attributes ``D, M, B, Km, H, N`` is a plant,
+``delta, k1, k2`` are I&I gains and ``c, gamma, theta3_min`` are backstepping gains, so the
+package's own dataclasses and the small ones below are interchangeable.
+
+State ordering everywhere: ``s = (x1, x2, x3, th1_hat, th2_hat, th3_hat)``.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from typing import Any, Callable
+
+import numpy as np
+from scipy.integrate import solve_ivp
+
+CONTROLLERS = ("ii", "ii_paper", "bs")
+
+#: The input gain 1 + th3_hat*x3^2 is treated as singular at or below this value.
+SINGULAR_GAIN = 1e-8
+
+
+@dataclass(frozen=True)
+class Plant:
+    """Physical plant parameters (paper values as defaults)."""
+
+    D: float = 1.0
+    M: float = 0.05
+    B: float = 1.0
+    Km: float = 10.0
+    H: float = 0.5
+    N: float = 10.0
+
+
+@dataclass(frozen=True)
+class IIGains:
+    """I&I gains: ``delta`` for the off-manifold decay, ``k1, k2`` in beta."""
+
+    delta: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+
+
+@dataclass(frozen=True)
+class BSGains:
+    """Backstepping gains c, adaptation gains gamma and the theta3 projection bound."""
+
+    c: tuple = (1.0, 1.0, 1.0)
+    gamma: tuple = (1.0, 1.0, 1.0)
+    theta3_min: float = 0.0
+
+
+@dataclass(frozen=True)
+class Consts:
+    """Derived plant constants D0, B0, N0, M0, Km0, H0."""
+
+    D0: float
+    B0: float
+    N0: float
+    M0: float
+    Km0: float
+    H0: float
+
+
+def consts(plant: Any = None) -> Consts:
+    """Derived constants of a plant (``None`` means the paper's plant)."""
+    p = Plant() if plant is None else plant
+    return Consts(
+        D0=1.0 / p.D,
+        B0=p.B / p.D,
+        N0=p.N / p.D,
+        M0=1.0 / p.M,
+        Km0=p.Km / p.M,
+        H0=p.H / p.M,
+    )
+
+
+def default_gains(controller: str) -> Any:
+    """Default gains of a controller."""
+    if controller in ("ii", "ii_paper"):
+        return IIGains()
+    if controller == "bs":
+        return BSGains()
+    raise ValueError(f"unknown controller {controller!r}")
+
+
+# --------------------------------------------------------------------------------------------
+# Plant
+# --------------------------------------------------------------------------------------------
+
+
+def plant_rhs(x: Sequence[float], u: float, theta: Sequence[float], plant: Any = None) -> list:
+    """Plant vector field, eq. (2.2) with the corrected signs."""
+    k = consts(plant)
+    x1, x2, x3 = float(x[0]), float(x[1]), float(x[2])
+    t1, t2, t3 = float(theta[0]), float(theta[1]), float(theta[2])
+    return [
+        x2 + t1 * x1 * x1 + 0.2 * math.sin(0.1 * x1),
+        k.D0 * x3 + t2 * x2 * x2 - k.B0 * x2 - k.N0 * math.sin(x1),
+        k.M0 * (1.0 + t3 * x3 * x3) * u - k.Km0 * x2 - k.H0 * x3,
+    ]
+
+
+def input_gain(s: Sequence[float]) -> float:
+    """The estimated input gain 1 + th3_hat*x3^2."""
+    return 1.0 + float(s[5]) * float(s[2]) ** 2
+
+
+def _check_gain(s: Sequence[float]) -> float:
+    g = input_gain(s)
+    if not g > SINGULAR_GAIN:
+        raise ValueError(f"singular input gain 1 + th3_hat*x3^2 = {g!r}")
+    return g
+
+
+# --------------------------------------------------------------------------------------------
+# I&I ("ii" and "ii_paper")
+# --------------------------------------------------------------------------------------------
+
+
+def _ii_hats(s: Sequence[float], k: Consts, gains: Any) -> tuple:
+    """f1_hat, f2_hat and zeta of the specification, section 2."""
+    x1, x2, x3, h1, h2 = (float(v) for v in s[:5])
+    f1 = x2 + x1 * x1 * (h1 + gains.k1 * x1**3) + 0.2 * math.sin(0.1 * x1)
+    f2 = k.D0 * x3 + x2 * x2 * (h2 + gains.k2 * x2**3) - k.B0 * x2 - k.N0 * math.sin(x1)
+    zeta = x3 + x2 * x2 * (h2 + gains.k2 * x2**3) / k.D0
+    return f1, f2, zeta
+
+
+def control_ii(s: Sequence[float], plant: Any = None, gains: Any = None, *, paper: bool = False):
+    """I&I control law: re-derived ("ii") or as printed in the paper (``paper=True``)."""
+    k = consts(plant)
+    gains = IIGains() if gains is None else gains
+    g = _check_gain(s)
+    x2, x3, h2 = float(s[1]), float(s[2]), float(s[4])
+    _, f2, zeta = _ii_hats(s, k, gains)
+    if paper:
+        # the printed law differentiates x2^2*(h2 + beta2) as if h2 were absent
+        coupling = gains.k2 * x2**4
+    else:
+        coupling = x2 * (h2 + gains.k2 * x2**3)
+    num = -gains.delta * zeta + k.Km0 * x2 + k.H0 * x3 - (2.0 / k.D0) * coupling * f2
+    return num / (k.M0 * g)
+
+
+def control_ii_paper(s: Sequence[float], plant: Any = None, gains: Any = None) -> float:
+    """The paper's printed I&I law (drops the 2*x2*th2_hat term)."""
+    return control_ii(s, plant, gains, paper=True)
+
+
+def estimator_ii(s: Sequence[float], plant: Any = None, gains: Any = None) -> list:
+    """I&I update laws omega = (th1_hat', th2_hat', th3_hat')."""
+    k = consts(plant)
+    gains = IIGains() if gains is None else gains
+    f1, f2, _ = _ii_hats(s, k, gains)
+    x1, x2 = float(s[0]), float(s[1])
+    return [-3.0 * gains.k1 * x1 * x1 * f1, -3.0 * gains.k2 * x2 * x2 * f2, 0.0]
+
+
+def rhs_ii(
+    t: float, s: Sequence[float], theta, plant: Any = None, gains: Any = None, *, paper=False
+):
+    """Closed-loop right-hand side under an I&I law (``t`` is unused: autonomous)."""
+    u = control_ii(s, plant, gains, paper=paper)
+    return np.array(plant_rhs(s[:3], u, theta, plant) + estimator_ii(s, plant, gains))
+
+
+def rhs_ii_paper(t: float, s: Sequence[float], theta, plant: Any = None, gains: Any = None):
+    """Closed-loop right-hand side under the paper's printed I&I law."""
+    return rhs_ii(t, s, theta, plant, gains, paper=True)
+
+
+def ii_z(s: Sequence[float], theta: Sequence[float], gains: Any = None) -> np.ndarray:
+    """I&I estimation error z = th_hat - theta + beta(x)."""
+    gains = IIGains() if gains is None else gains
+    beta = (gains.k1 * float(s[0]) ** 3, gains.k2 * float(s[1]) ** 3, 0.0)
+    return np.array([float(s[3 + i]) - float(theta[i]) + beta[i] for i in range(3)])
+
+
+def lyapunov_ii(s: Sequence[float], theta: Sequence[float], gains: Any = None) -> float:
+    """I&I Lyapunov function 0.5*|z|^2."""
+    z = ii_z(s, theta, gains)
+    return 0.5 * float(z @ z)
+
+
+# --------------------------------------------------------------------------------------------
+# Adaptive backstepping with tuning functions ("bs")
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class BSTerms:
+    """Intermediate quantities of the backstepping design at one state.
+
+    ``da1`` = (d alpha1/d x1, d alpha1/d th1_hat, d alpha1/d th2_hat) and
+    ``da2`` = (d alpha2/d x1, d alpha2/d x2, d alpha2/d th1_hat, d alpha2/d th2_hat);
+    alpha1 does not depend on x2, neither alpha depends on th3_hat.
+    """
+
+    z: tuple
+    alpha1: float
+    alpha2: float
+    da1: tuple
+    da2: tuple
+    tau2: tuple
+    w3_12: tuple
+    v: float
+    u: float
+    tau3: tuple
+    theta_hat_dot: tuple
+
+
+def bs_terms(
+    s: Sequence[float], plant: Any = None, gains: Any = None, *, mode: str = "projected"
+) -> BSTerms:
+    """All backstepping quantities at state ``s``, with hand-derived partial derivatives.
+
+    ``mode`` selects the th3_hat update: ``"projected"`` (the specification's rule), ``"free"``
+    (never clipped) or ``"clamped"`` (th3_hat' = 0); the last two are the smooth pieces the
+    reference integrator switches between at the projection boundary.
+
+    Derivation (c = cos(0.1 x1), sn = sin(0.1 x1), a = d alpha1/d x1)::
+
+        alpha1 = -c1 x1 - 0.2 sn - h1 x1^2
+        a      = -c1 - 0.02 c - 2 h1 x1,   da/dx1 = 0.002 sn - 2 h1,   da/dh1 = -2 x1
+        z2     = x2 - alpha1               dz2/dx1 = -a, dz2/dx2 = 1, dz2/dh1 = x1^2
+        tau2_1 = x1^3 - a x1^2 z2,  tau2_2 = x2^2 z2
+        D0 alpha2 = -x1 - c2 z2 - g2 + a (x2 + g1) + a x1^2 h1 - x2^2 h2
+                    - g1_ x1^2 tau2_1                                 (g1_ = gamma1)
+
+    and the partials of D0*alpha2 follow by the product rule (written out below).
+    """
+    k = consts(plant)
+    gains = BSGains() if gains is None else gains
+    c1, c2, c3 = (float(v) for v in gains.c)
+    gm1, gm2, gm3 = (float(v) for v in gains.gamma)
+    x1, x2, x3, h1, h2, h3 = (float(v) for v in s)
+    g = _check_gain(s)
+
+    sn, cs = math.sin(0.1 * x1), math.cos(0.1 * x1)
+    g1 = 0.2 * sn
+    dg1 = 0.02 * cs
+    g2 = -k.B0 * x2 - k.N0 * math.sin(x1)
+    dg2_x1 = -k.N0 * math.cos(x1)
+    dg2_x2 = -k.B0
+    g3 = -k.Km0 * x2 - k.H0 * x3
+    phi1, phi2 = x1 * x1, x2 * x2
+
+    # step 1
+    z1 = x1
+    alpha1 = -c1 * z1 - g1 - h1 * phi1
+    a = -c1 - dg1 - 2.0 * h1 * x1
+    a_x1 = 0.002 * sn - 2.0 * h1
+    a_h1 = -2.0 * x1
+    da1_h1 = -phi1  # d alpha1 / d th1_hat (other theta partials vanish)
+
+    # step 2
+    z2 = x2 - alpha1
+    tau2_1 = phi1 * z1 - a * phi1 * z2
+    tau2_2 = phi2 * z2
+    n2 = (
+        -z1
+        - c2 * z2
+        - g2
+        + a * (x2 + g1)
+        + a * phi1 * h1
+        - phi2 * h2
+        - gm1 * phi1 * tau2_1  # d alpha1/d th1_hat * gamma1 * tau2_1 = -x1^2 gamma1 tau2_1
+    )
+    alpha2 = n2 / k.D0
+    # partial derivatives of n2 = D0*alpha2; tau2_1 = x1^3 - a x1^2 z2
+    dtau_x1 = 3.0 * x1**2 - a_x1 * phi1 * z2 - a * 2.0 * x1 * z2 - a * phi1 * (-a)
+    dtau_x2 = -a * phi1
+    dtau_h1 = -a_h1 * phi1 * z2 - a * phi1 * phi1
+    n2_x1 = (
+        -1.0
+        + c2 * a
+        - dg2_x1
+        + a_x1 * (x2 + g1)
+        + a * dg1
+        + a_x1 * phi1 * h1
+        + a * 2.0 * x1 * h1
+        - gm1 * (2.0 * x1 * tau2_1 + phi1 * dtau_x1)
+    )
+    n2_x2 = -c2 - dg2_x2 + a - 2.0 * x2 * h2 - gm1 * phi1 * dtau_x2
+    n2_h1 = -c2 * phi1 + a_h1 * (x2 + g1) + a_h1 * phi1 * h1 + a * phi1 - gm1 * phi1 * dtau_h1
+    n2_h2 = -phi2
+    a2_x1, a2_x2, a2_h1, a2_h2 = (d / k.D0 for d in (n2_x1, n2_x2, n2_h1, n2_h2))
+
+    # step 3
+    z3 = x3 - alpha2
+    w3_1 = -a2_x1 * phi1
+    w3_2 = -a2_x2 * phi2
+    tau3_1 = tau2_1 + w3_1 * z3
+    tau3_2 = tau2_2 + w3_2 * z3
+    v = (
+        -k.D0 * z2
+        - c3 * z3
+        - g3
+        + a2_x1 * (x2 + g1)
+        + a2_x2 * (k.D0 * x3 + g2)
+        - (w3_1 * h1 + w3_2 * h2)
+        + a2_h1 * gm1 * tau3_1
+        + a2_h2 * gm2 * tau3_2
+        + z2 * da1_h1 * gm1 * w3_1
+    )
+    u = v / (k.M0 * g)
+    tau3_3 = k.M0 * x3 * x3 * u * z3
+    h3_dot = gm3 * tau3_3
+    if mode == "clamped" or (mode == "projected" and h3 <= gains.theta3_min and h3_dot < 0.0):
+        h3_dot = 0.0  # projection keeps th3_hat >= theta3_min
+    return BSTerms(
+        z=(z1, z2, z3),
+        alpha1=alpha1,
+        alpha2=alpha2,
+        da1=(a, da1_h1, 0.0),
+        da2=(a2_x1, a2_x2, a2_h1, a2_h2),
+        tau2=(tau2_1, tau2_2, 0.0),
+        w3_12=(w3_1, w3_2),
+        v=v,
+        u=u,
+        tau3=(tau3_1, tau3_2, tau3_3),
+        theta_hat_dot=(gm1 * tau3_1, gm2 * tau3_2, h3_dot),
+    )
+
+
+def control_bs(s: Sequence[float], plant: Any = None, gains: Any = None) -> float:
+    """Adaptive backstepping control law u."""
+    return bs_terms(s, plant, gains).u
+
+
+def rhs_bs(t: float, s: Sequence[float], theta, plant: Any = None, gains: Any = None):
+    """Closed-loop right-hand side under adaptive backstepping (``t`` unused)."""
+    bt = bs_terms(s, plant, gains)
+    return np.array(plant_rhs(s[:3], bt.u, theta, plant) + list(bt.theta_hat_dot))
+
+
+def lyapunov_bs(s: Sequence[float], theta: Sequence[float], plant: Any = None, gains: Any = None):
+    """Backstepping Lyapunov function V_bs of the specification, section 4."""
+    gains = BSGains() if gains is None else gains
+    z = bs_terms(s, plant, gains).z
+    v = 0.5 * sum(zi * zi for zi in z)
+    for i in range(3):
+        v += 0.5 * (float(theta[i]) - float(s[3 + i])) ** 2 / float(gains.gamma[i])
+    return v
+
+
+# --------------------------------------------------------------------------------------------
+# Dispatch by controller name
+# --------------------------------------------------------------------------------------------
+
+
+def control(s: Sequence[float], controller: str, plant: Any = None, gains: Any = None) -> float:
+    """Control input u of ``controller`` at state ``s``."""
+    if controller == "ii":
+        return control_ii(s, plant, gains)
+    if controller == "ii_paper":
+        return control_ii_paper(s, plant, gains)
+    if controller == "bs":
+        return control_bs(s, plant, gains)
+    raise ValueError(f"unknown controller {controller!r}")
+
+
+def rhs(s: Sequence[float], theta, controller: str, plant: Any = None, gains: Any = None):
+    """Closed-loop right-hand side of ``controller`` at state ``s``."""
+    if controller == "ii":
+        return rhs_ii(0.0, s, theta, plant, gains)
+    if controller == "ii_paper":
+        return rhs_ii_paper(0.0, s, theta, plant, gains)
+    if controller == "bs":
+        return rhs_bs(0.0, s, theta, plant, gains)
+    raise ValueError(f"unknown controller {controller!r}")
+
+
+def _rhs_and_u(s, theta, controller: str, plant: Any, gains: Any, mode="projected") -> tuple:
+    """Right-hand side and u together (the reference integrator needs both per stage)."""
+    if controller == "bs":
+        bt = bs_terms(s, plant, gains, mode=mode)
+        return plant_rhs(s[:3], bt.u, theta, plant) + list(bt.theta_hat_dot), bt.u
+    u = control_ii(s, plant, gains, paper=controller == "ii_paper")
+    return plant_rhs(s[:3], u, theta, plant) + estimator_ii(s, plant, gains), u
+
+
+def lyapunov(s: Sequence[float], theta, controller: str, plant: Any = None, gains: Any = None):
+    """Lyapunov function of ``controller``."""
+    if controller in ("ii", "ii_paper"):
+        return lyapunov_ii(s, theta, gains)
+    if controller == "bs":
+        return lyapunov_bs(s, theta, plant, gains)
+    raise ValueError(f"unknown controller {controller!r}")
+
+
+def estimation_error(s: Sequence[float], theta, controller: str, gains: Any = None) -> float:
+    """Final estimation error of the specification, section 6."""
+    if controller in ("ii", "ii_paper"):
+        return float(np.linalg.norm(ii_z(s, theta, gains)))
+    return float(np.linalg.norm(np.asarray(s[3:6], float) - np.asarray(theta, float)))
+
+
+# --------------------------------------------------------------------------------------------
+# Reference integration
+# --------------------------------------------------------------------------------------------
+
+
+class PiecewiseSolution:
+    """Dense output glued from the smooth segments of a reference integration."""
+
+    def __init__(self) -> None:
+        self.starts: list = []
+        self.pieces: list = []
+
+    def append(self, t0: float, piece: Any) -> None:
+        self.starts.append(t0)
+        self.pieces.append(piece)
+
+    def __call__(self, t: Any) -> np.ndarray:
+        t = np.asarray(t, float)
+        flat = np.atleast_1d(t)
+        idx = np.clip(np.searchsorted(self.starts, flat, side="right") - 1, 0, None)
+        out = np.empty((9, flat.size))
+        for k in np.unique(idx):
+            sel = idx == k
+            out[:, sel] = self.pieces[k](flat[sel])
+        return out if t.ndim else out[:, 0]
+
+
+@dataclass
+class Reference:
+    """A reference trajectory.
+
+    ``status`` is ``"ok"``, ``"diverged"`` (some |state| reached ``diverge_above``),
+    ``"singular"`` (the input gain reached ``SINGULAR_GAIN``) or ``"solver_failure"`` (SciPy
+    could not continue, e.g. the step size underflowed at a finite-time singularity).
+    ``integrals`` holds (IAE, ISE, u energy) over ``[0, t_end]``, integrated as extra states.
+    """
+
+    controller: str
+    theta: np.ndarray
+    plant: Any
+    gains: Any
+    status: str
+    t_end: float
+    state_end: np.ndarray
+    integrals: np.ndarray
+    sol: PiecewiseSolution
+    message: str = ""
+    n_segments: int = 1
+    t_eval: np.ndarray | None = None
+    states: np.ndarray | None = field(default=None, repr=False)
+
+    def state(self, t: Any) -> np.ndarray:
+        """Dense reference state(s) at time(s) ``t`` within ``[0, t_end]``, shape (..., 6)."""
+        return np.moveaxis(self.sol(np.asarray(t, float))[:6], 0, -1)
+
+    def integral(self, t: Any) -> np.ndarray:
+        """(IAE, ISE, u energy) over ``[0, t]``, shape (..., 3)."""
+        return np.moveaxis(self.sol(np.asarray(t, float))[6:], 0, -1)
+
+    def u(self, t: Any) -> np.ndarray:
+        """Reference control input at time(s) ``t`` (evaluated from the dense state)."""
+        st = np.atleast_2d(self.state(t))
+        out = np.array([control(row, self.controller, self.plant, self.gains) for row in st])
+        return out if np.ndim(t) else out[0]
+
+
+def _bs_mode(s: np.ndarray, plant: Any, gains: Any) -> str:
+    """Which smooth piece of the projected backstepping update applies at ``s``.
+
+    The unprojected th3_hat' is gamma3*M0*x3^2*u*z3, so on the boundary its sign just after
+    ``s`` is that of u*z3 even when x3 = 0 makes it vanish at ``s`` itself (e.g. x3(0) = 0).
+    """
+    bt = bs_terms(s, plant, gains, mode="free")
+    if s[5] <= gains.theta3_min and bt.u * bt.z[2] < 0.0:
+        return "clamped"
+    return "free"
+
+
+def _projection_events(mode: str, plant: Any, gains: Any) -> list:
+    """Terminal events where the projected th3_hat update changes between its pieces.
+
+    Free: th3_hat falls to theta3_min. Clamped: the unprojected th3_hat' = gamma3*M0*x3^2*u*z3
+    turns positive, i.e. u or z3 changes sign. The factors are watched separately because u and
+    z3 can cross zero within a fraction of a millisecond of each other (a short window where
+    th3_hat' > 0 that a sign test of the product at step ends would miss).
+    """
+    if mode == "free":
+
+        def reach_min(t: float, y: np.ndarray) -> float:
+            return y[5] - gains.theta3_min
+
+        reach_min.terminal = True
+        reach_min.direction = -1.0
+        return [reach_min]
+
+    def u_zero(t: float, y: np.ndarray) -> float:
+        return bs_terms(y[:6], plant, gains, mode="clamped").u
+
+    def z3_zero(t: float, y: np.ndarray) -> float:
+        return bs_terms(y[:6], plant, gains, mode="clamped").z[2]
+
+    for ev in (u_zero, z3_zero):
+        ev.terminal = True
+    return [u_zero, z3_zero]
+
+
+def simulate(
+    controller: str,
+    theta: Sequence[float],
+    x0: Sequence[float],
+    theta_hat0: Sequence[float] | None = None,
+    *,
+    t_final: float = 20.0,
+    t_eval: np.ndarray | None = None,
+    plant: Any = None,
+    gains: Any = None,
+    rtol: float = 1e-12,
+    atol: float = 1e-14,
+    diverge_above: float = 1e4,
+    max_segments: int = 10_000,
+) -> Reference:
+    """Integrate a closed loop with SciPy's DOP853 and terminal failure events.
+
+    The state is augmented with the three integral metrics, so they are computed by the same
+    high-order quadrature as the trajectory itself. The integration is split wherever the
+    right-hand side is not smooth, so that DOP853 never steps across a kink:
+
+    - at every zero of x1 (the IAE integrand |x1| is integrated as sign*x1 in between);
+    - for "bs", where th3_hat reaches theta3_min while decreasing (from there th3_hat' = 0,
+      the projection) and where the unprojected th3_hat' turns positive again (a sign change
+      of u or z3 while clamped).
+    """
+    if controller not in CONTROLLERS:
+        raise ValueError(f"unknown controller {controller!r}")
+    gains = default_gains(controller) if gains is None else gains
+    theta = np.asarray(theta, float)
+    th0 = np.zeros(3) if theta_hat0 is None else np.asarray(theta_hat0, float)
+    y = np.concatenate([np.asarray(x0, float), th0, np.zeros(3)])
+    if not input_gain(y[:6]) > SINGULAR_GAIN:
+        raise ValueError("singular input gain at the initial state")
+
+    def diverged(t: float, y: np.ndarray) -> float:
+        return float(np.max(np.abs(y[:6]))) - diverge_above
+
+    diverged.terminal = True
+    diverged.direction = 1.0
+
+    def singular(t: float, y: np.ndarray) -> float:
+        return input_gain(y[:6]) - SINGULAR_GAIN
+
+    singular.terminal = True
+    singular.direction = -1.0
+
+    sol = PiecewiseSolution()
+    t0, status, message, n_seg = 0.0, "ok", "", 0
+    # the projection piece persists across x1 zeros and toggles only at its own switch events
+    # (re-deciding it from the state there would see the root's rounding, not the direction)
+    mode = _bs_mode(y[:6], plant, gains) if controller == "bs" else "projected"
+    while True:
+        n_seg += 1
+        if n_seg > max_segments:
+            raise RuntimeError("too many smooth segments (chattering?)")
+        s0 = y[:6]
+        # sign of x1 on this segment (x1 = 0 at a restart: the side it moves to)
+        sign = math.copysign(
+            1.0, s0[0] if s0[0] != 0.0 else rhs(s0, theta, controller, plant, gains)[0]
+        )
+        if mode == "clamped":
+            y[5] = gains.theta3_min  # on the boundary exactly
+
+        def fun(t: float, y: np.ndarray, sign=sign, mode=mode) -> np.ndarray:
+            s = y[:6]
+            if not input_gain(s) > SINGULAR_GAIN:  # also catches NaN
+                # only inside a trial stage beyond the singular event: make the solver shrink
+                # the step so that the event locator (not an exception) ends the integration
+                return np.full(9, np.nan)
+            ds, u = _rhs_and_u(s, theta, controller, plant, gains, mode)
+            return np.array(ds + [sign * s[0], s[0] * s[0], u * u])
+
+        def x1_zero(t: float, y: np.ndarray, sign=sign) -> float:
+            return sign * y[0]
+
+        x1_zero.terminal = True
+        x1_zero.direction = -1.0
+        events = [diverged, singular, x1_zero]
+        if controller == "bs":
+            events.extend(_projection_events(mode, plant, gains))
+
+        seg = solve_ivp(
+            fun,
+            (t0, t_final),
+            y,
+            method="DOP853",
+            rtol=rtol,
+            atol=atol,
+            dense_output=True,
+            events=events,
+        )
+        sol.append(t0, seg.sol)
+        t_end = float(seg.t[-1])
+        y = seg.y[:, -1].copy()
+        if seg.status == 0:
+            break
+        if seg.status < 0:
+            status, message = "solver_failure", str(seg.message)
+            break
+        if seg.t_events[0].size:
+            status = "diverged"
+            break
+        if seg.t_events[1].size:
+            status = "singular"
+            break
+        if t_end <= t0:
+            raise RuntimeError(f"no progress at t = {t0} (mode {mode})")
+        t0 = t_end
+        if seg.t_events[2].size:
+            y[0] = 0.0  # the event is the zero of x1
+        elif controller == "bs":
+            mode = "free" if mode == "clamped" else "clamped"
+
+    ref = Reference(
+        controller=controller,
+        theta=theta,
+        plant=plant,
+        gains=gains,
+        status=status,
+        t_end=t_end,
+        state_end=y[:6].copy(),
+        integrals=y[6:].copy(),
+        sol=sol,
+        message=message,
+        n_segments=n_seg,
+    )
+    if t_eval is not None:
+        te = np.asarray(t_eval, float)
+        ref.t_eval = te
+        states = np.full((te.size, 6), np.nan)
+        inside = te <= t_end
+        if inside.any():
+            states[inside] = ref.state(te[inside])
+        ref.states = states
+    return ref
+
+
+# --------------------------------------------------------------------------------------------
+# Metrics from a dense reference
+# --------------------------------------------------------------------------------------------
+
+
+def _refine_max(f: Callable[[float], float], ts: np.ndarray, vals: np.ndarray) -> tuple:
+    """(max, argmax) of ``f`` near its largest sample, refined by golden-section search."""
+    i = int(np.argmax(vals))
+    lo, hi = float(ts[max(i - 1, 0)]), float(ts[min(i + 1, ts.size - 1)])
+    gr = (math.sqrt(5.0) - 1.0) / 2.0
+    a, b = lo, hi
+    c, d = b - gr * (b - a), a + gr * (b - a)
+    fc, fd = f(c), f(d)
+    for _ in range(80):
+        if fc > fd:
+            b, d, fd = d, c, fc
+            c = b - gr * (b - a)
+            fc = f(c)
+        else:
+            a, c, fc = c, d, fd
+            d = a + gr * (b - a)
+            fd = f(d)
+    candidates = [(float(vals[i]), float(ts[i])), (fc, c), (fd, d), (f(lo), lo), (f(hi), hi)]
+    return max(candidates)
+
+
+def reference_metrics(ref: Reference, n_samples: int = 200_001) -> dict:
+    """The metrics of the specification, section 6, from a dense reference.
+
+    Peaks come from a fine uniform sampling of the dense output, refined around the best sample
+    by golden-section search (``t_u_peak`` is where |u| peaks); the settling time is the last
+    band crossing located by bisection on the dense output. Integrals come from the augmented
+    state.
+    """
+    t_end = ref.t_end
+    ts = np.linspace(0.0, t_end, n_samples)
+    st = ref.state(ts)
+    x1 = st[:, 0]
+    x10 = float(x1[0])
+    u = np.array([control(row, ref.controller, ref.plant, ref.gains) for row in st])
+
+    def abs_u(t: float) -> float:
+        return abs(float(ref.u(t)))
+
+    u_peak, t_u_peak = _refine_max(abs_u, ts, np.abs(u))
+
+    if x10 == 0.0:
+        overshoot = 0.0
+    else:
+        sgn = math.copysign(1.0, x10)
+        opposite = -sgn * x1  # excursion to the side opposite x1(0)
+        if np.max(opposite) <= 0.0:
+            overshoot = 0.0
+        else:
+
+            def opp(t: float) -> float:
+                return -sgn * float(ref.state(t)[0])
+
+            overshoot = max(0.0, _refine_max(opp, ts, opposite)[0]) / abs(x10)
+
+    band = max(0.02 * abs(x10), 1e-3)
+    outside = np.abs(x1) > band
+    if ref.status != "ok" or outside[-1]:
+        settling = math.nan
+    elif not outside.any():
+        settling = 0.0
+    else:
+        j = int(np.nonzero(outside)[0][-1])  # last sample outside; j+1 is inside
+        a, b = ts[j], ts[j + 1]
+        for _ in range(100):
+            m = 0.5 * (a + b)
+            if abs(float(ref.state(m)[0])) > band:
+                a = m
+            else:
+                b = m
+        settling = 0.5 * (a + b)
+
+    iae, ise, u_energy = (float(v) for v in ref.integrals)
+    return {
+        "iae": iae,
+        "ise": ise,
+        "u_energy": u_energy,
+        "u_peak": u_peak,
+        "t_u_peak": t_u_peak,
+        "overshoot": overshoot,
+        "settling_time": settling,
+        "est_error": estimation_error(ref.state_end, ref.theta, ref.controller, ref.gains),
+    }
