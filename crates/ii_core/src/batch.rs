@@ -70,7 +70,7 @@ pub struct BatchSpec {
     pub t_eval: Vec<f64>,
     /// A state beyond this magnitude ends the trajectory as DIVERGED.
     pub diverge_above: f64,
-    /// Worker threads; `None` for rayon's global pool (one per core).
+    /// Worker threads; `None` for one per available core.
     pub num_threads: Option<usize>,
 }
 
@@ -260,14 +260,21 @@ fn run_row<C: Controller, I: Integrator>(
     Some(obs.finish(&out))
 }
 
+/// The worker pool of `n` threads for this process.
+///
+/// Pools are created on first use and kept. They are keyed by process id as well: a child
+/// created by `fork` inherits the parent's pool objects but none of their threads, and using
+/// them would hang, so a forked child builds pools of its own (rayon's global pool is not used
+/// for the same reason).
 fn thread_pool(n: usize) -> Arc<rayon::ThreadPool> {
-    static POOLS: OnceLock<Mutex<HashMap<usize, Arc<rayon::ThreadPool>>>> = OnceLock::new();
+    type Pools = HashMap<(u32, usize), Arc<rayon::ThreadPool>>;
+    static POOLS: OnceLock<Mutex<Pools>> = OnceLock::new();
     let mut pools = POOLS
         .get_or_init(Default::default)
         .lock()
         .unwrap_or_else(|e| e.into_inner());
     pools
-        .entry(n)
+        .entry((std::process::id(), n))
         .or_insert_with(|| {
             Arc::new(
                 rayon::ThreadPoolBuilder::new()
@@ -278,6 +285,11 @@ fn thread_pool(n: usize) -> Arc<rayon::ThreadPool> {
             )
         })
         .clone()
+}
+
+/// One worker per available core.
+fn default_threads() -> usize {
+    std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
 fn run_generic<C: Controller + Copy, I: Integrator>(
@@ -300,26 +312,37 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
             integrator, k, ctrl, spec, max_steps, inputs, i, s, uu, cancel,
         )
     };
-    let mut work = || -> Vec<Option<RowSummary>> {
+    let rows: Vec<Option<RowSummary>> = if n <= 1 {
+        // A single row gains nothing from a pool and would pay its wake-up latency.
         if n_t == 0 {
             (0..n)
-                .into_par_iter()
                 .map(|i| row((i, (&mut [][..], &mut [][..]))))
                 .collect()
         } else {
             states
-                .par_chunks_mut(n_t * 6)
-                .zip(u.par_chunks_mut(n_t))
+                .chunks_mut(n_t * 6)
+                .zip(u.chunks_mut(n_t))
                 .enumerate()
                 .map(row)
                 .collect()
         }
-    };
-    let rows = match spec.num_threads {
-        // A single row gains nothing from the pool and would pay its wake-up latency.
-        _ if n <= 1 => work(),
-        None => work(),
-        Some(t) => thread_pool(t).install(&mut work),
+    } else {
+        let threads = spec.num_threads.unwrap_or_else(default_threads);
+        thread_pool(threads).install(|| {
+            if n_t == 0 {
+                (0..n)
+                    .into_par_iter()
+                    .map(|i| row((i, (&mut [][..], &mut [][..]))))
+                    .collect()
+            } else {
+                states
+                    .par_chunks_mut(n_t * 6)
+                    .zip(u.par_chunks_mut(n_t))
+                    .enumerate()
+                    .map(row)
+                    .collect()
+            }
+        })
     };
     let mut out = BatchOutput::with_capacity(n);
     for r in &rows {
