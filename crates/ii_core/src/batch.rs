@@ -11,9 +11,10 @@ use std::sync::{Arc, Mutex, OnceLock};
 use rayon::prelude::*;
 
 use crate::closed_loop::ClosedLoop;
-use crate::controller::{Controller, ControllerSpec};
+use crate::controller::{Controller, ControllerSpec, IiController, IiLaw};
 use crate::error::{positive, CoreError};
 use crate::integrate::{Dopri5, Integrator, Rk4};
+use crate::lanes;
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::{Constants, PlantParams};
 use crate::{with_controller, State, Vec3};
@@ -356,6 +357,67 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
     Ok(out)
 }
 
+/// The I&I controllers: rows in chunks, each chunk four rows at a time in SIMD lanes.
+fn run_lanes(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&AtomicBool>,
+) -> Result<BatchOutput, CoreError> {
+    let n_t = spec.t_eval.len();
+    let max_steps = spec
+        .max_steps
+        .unwrap_or_else(|| spec.method.default_max_steps());
+    let mut states = vec![f64::NAN; n * n_t * 6];
+    let mut u = vec![f64::NAN; n * n_t];
+    let threads = spec.num_threads.unwrap_or_else(default_threads);
+    // Chunks small enough to balance the threads, large enough to keep four lanes busy; the
+    // results do not depend on this choice.
+    let chunk = n.div_ceil(4 * threads).clamp(4, 64);
+    let run = |(c, (s, uu)): (usize, (&mut [f64], &mut [f64]))| {
+        let first = c * chunk;
+        let len = chunk.min(n - first);
+        lanes::run_chunk(k, ctrl, spec, max_steps, inputs, first, len, s, uu, cancel)
+    };
+    let n_chunks = n.div_ceil(chunk);
+    let parts: Vec<Vec<Option<RowSummary>>> = if n_t == 0 {
+        let body = |c: usize| run((c, (&mut [][..], &mut [][..])));
+        if n_chunks <= 1 {
+            (0..n_chunks).map(body).collect()
+        } else {
+            thread_pool(threads).install(|| (0..n_chunks).into_par_iter().map(body).collect())
+        }
+    } else if n_chunks <= 1 {
+        states
+            .chunks_mut(chunk * n_t * 6)
+            .zip(u.chunks_mut(chunk * n_t))
+            .enumerate()
+            .map(run)
+            .collect()
+    } else {
+        thread_pool(threads).install(|| {
+            states
+                .par_chunks_mut(chunk * n_t * 6)
+                .zip(u.par_chunks_mut(chunk * n_t))
+                .enumerate()
+                .map(run)
+                .collect()
+        })
+    };
+    let mut out = BatchOutput::with_capacity(n);
+    for r in parts.iter().flatten() {
+        match r {
+            Some(r) => out.push(r),
+            None => return Err(CoreError::Cancelled),
+        }
+    }
+    out.states = states;
+    out.u = u;
+    Ok(out)
+}
+
 /// The largest output buffer the machine can give, in bytes (`None` when unknown).
 fn available_memory() -> Option<u64> {
     let text = std::fs::read_to_string("/proc/meminfo").ok()?;
@@ -392,6 +454,14 @@ pub fn run_batch(
     let k = spec.validate()?;
     let n = inputs.validate()?;
     check_output_size(n, spec.t_eval.len())?;
+    if let ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) = spec.controller {
+        let law = if matches!(spec.controller, ControllerSpec::Ii(_)) {
+            IiLaw::Corrected
+        } else {
+            IiLaw::Paper
+        };
+        return run_lanes(&k, IiController::new(g, law), spec, inputs, n, cancel);
+    }
     with_controller!(spec.controller, |c| match spec.method {
         MethodSpec::Rk4 { dt } => run_generic(&Rk4 { dt }, &k, c, spec, inputs, n, cancel),
         MethodSpec::Dopri5 {

@@ -15,9 +15,11 @@ pub mod controller;
 pub mod dual;
 pub mod error;
 pub mod integrate;
+mod lanes;
 pub mod observe;
 pub mod plant;
 pub mod pointwise;
+pub mod real;
 pub mod status;
 
 pub use batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};

@@ -7,6 +7,7 @@
 //! ```
 
 use crate::error::{finite, positive, CoreError};
+use crate::real::Real;
 use crate::Vec3;
 
 /// Physical parameters of the manipulator and its motor (the paper's section 4 by default).
@@ -84,8 +85,8 @@ impl Trig {
     #[inline(always)]
     pub fn new(x1: f64) -> Self {
         Trig {
-            s01: (0.1 * x1).sin(),
-            s1: x1.sin(),
+            s01: crate::real::sin(0.1 * x1),
+            s1: crate::real::sin(x1),
         }
     }
 }
@@ -94,11 +95,18 @@ impl Constants {
     /// The plant vector field at `x` with true parameters `theta` and input `u`.
     #[inline(always)]
     pub fn plant(&self, x: [f64; 3], theta: &Vec3, u: f64, trig: &Trig) -> [f64; 3] {
+        self.plant_of(x, [theta[0], theta[1], theta[2]], u, trig.s01, trig.s1)
+    }
+
+    /// The vector field over any [`Real`], with the sines `s01 = sin(0.1·x1)`, `s1 = sin(x1)`.
+    #[inline(always)]
+    pub fn plant_of<T: Real>(&self, x: [T; 3], theta: [T; 3], u: T, s01: T, s1: T) -> [T; 3] {
+        let c = T::splat;
         let [x1, x2, x3] = x;
         [
-            x2 + theta[0] * x1 * x1 + 0.2 * trig.s01,
-            self.d0 * x3 + theta[1] * x2 * x2 - self.b0 * x2 - self.n0 * trig.s1,
-            self.m0 * (1.0 + theta[2] * x3 * x3) * u - self.km0 * x2 - self.h0 * x3,
+            x2 + theta[0] * x1 * x1 + c(0.2) * s01,
+            c(self.d0) * x3 + theta[1] * x2 * x2 - c(self.b0) * x2 - c(self.n0) * s1,
+            c(self.m0) * (c(1.0) + theta[2] * x3 * x3) * u - c(self.km0) * x2 - c(self.h0) * x3,
         ]
     }
 }

@@ -7,6 +7,7 @@
 use super::{Action, Controller, Singular};
 use crate::error::{positive, CoreError};
 use crate::plant::{Constants, Trig};
+use crate::real::Real;
 use crate::{State, Vec3, SINGULAR_EPS};
 
 /// Design gains of the I&I controller (paper: δ = k1 = k2 = 1).
@@ -68,30 +69,44 @@ impl IiController {
     }
 }
 
-impl Controller for IiController {
+impl IiController {
+    /// The law over any [`Real`] (one state, or four in lanes): `(u, θ̂1', θ̂2', gain)` where
+    /// `gain = 1 + θ̂3·x3²`; θ̂3' = 0. The caller decides what a singular gain means.
     #[inline(always)]
-    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
+    pub fn law<T: Real>(&self, k: &Constants, s: &[T; 6], s01: T, s1: T) -> (T, T, T, T) {
         let IiGains { delta, k1, k2 } = self.gains;
+        let c = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
         let (x1sq, x2sq) = (x1 * x1, x2 * x2);
-        let gain = 1.0 + s[5] * x3 * x3;
-        if gain.is_nan() || gain <= SINGULAR_EPS {
-            return Err(Singular);
-        }
-        let est1 = s[3] + k1 * x1sq * x1;
-        let est2 = s[4] + k2 * x2sq * x2;
-        let f1 = x2 + x1sq * est1 + 0.2 * trig.s01;
-        let f2 = k.d0 * x3 + x2sq * est2 - k.b0 * x2 - k.n0 * trig.s1;
-        let zeta = x3 + x2sq * est2 / k.d0;
+        let gain = c(1.0) + s[5] * x3 * x3;
+        let est1 = s[3] + c(k1) * x1sq * x1;
+        let est2 = s[4] + c(k2) * x2sq * x2;
+        let f1 = x2 + x1sq * est1 + c(0.2) * s01;
+        let f2 = c(k.d0) * x3 + x2sq * est2 - c(k.b0) * x2 - c(k.n0) * s1;
+        let zeta = x3 + x2sq * est2 / c(k.d0);
         // ∂(x2²·(θ̂2 + β2))/∂x2 without its β2' part, which cancels against the estimator.
         let dterm = match self.law {
             IiLaw::Corrected => x2 * est2,
-            IiLaw::Paper => k2 * x2sq * x2sq,
+            IiLaw::Paper => c(k2) * x2sq * x2sq,
         };
-        let u = (-delta * zeta + k.km0 * x2 + k.h0 * x3 - 2.0 / k.d0 * dterm * f2) / (k.m0 * gain);
+        let u = (c(-delta) * zeta + c(k.km0) * x2 + c(k.h0) * x3 - c(2.0 / k.d0) * dterm * f2)
+            / (c(k.m0) * gain);
+        (u, c(-3.0 * k1) * x1sq * f1, c(-3.0 * k2) * x2sq * f2, gain)
+    }
+}
+
+impl Controller for IiController {
+    #[inline(always)]
+    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
+        let gain = 1.0 + s[5] * s[2] * s[2];
+        if gain.is_nan() || gain <= SINGULAR_EPS {
+            return Err(Singular);
+        }
+        let (u, th1, th2, _) =
+            self.law(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], trig.s01, trig.s1);
         Ok(Action {
             u,
-            theta_hat_dot: Vec3::new(-3.0 * k1 * x1sq * f1, -3.0 * k2 * x2sq * f2, 0.0),
+            theta_hat_dot: Vec3::new(th1, th2, 0.0),
         })
     }
 

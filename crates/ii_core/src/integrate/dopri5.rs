@@ -84,9 +84,9 @@ pub mod tableau {
 
 use tableau::{A, D, E};
 
-const SAFETY: f64 = 0.9;
-const FAC_MIN: f64 = 0.2;
-const FAC_MAX: f64 = 10.0;
+pub(crate) const SAFETY: f64 = 0.9;
+pub(crate) const FAC_MIN: f64 = 0.2;
+pub(crate) const FAC_MAX: f64 = 10.0;
 
 /// Dormand–Prince 5(4) with error tolerance `rtol`, `atol` and a floor on the step.
 #[derive(Clone, Copy, Debug)]
@@ -168,7 +168,7 @@ impl Dopri5 {
     }
 
     /// Hairer's starting step: makes the first explicit-Euler step's error about `tol`.
-    fn initial_step<const N: usize, S: OdeSystem<N>>(
+    pub(crate) fn initial_step<const N: usize, S: OdeSystem<N>>(
         &self,
         sys: &S,
         t0: f64,

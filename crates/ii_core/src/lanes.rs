@@ -1,0 +1,769 @@
+//! The four-lane batch path for the I&I controllers: four trajectories advance together in
+//! SIMD registers, each with its own time, step size, counters and observer.
+//!
+//! Each lane performs exactly the operations the scalar integrators perform for one
+//! trajectory, in the same order (the right-hand side is the same generic code, see
+//! [`crate::real`]), so a row's result is bit-for-bit the one `Dopri5`/`Rk4` give on their own,
+//! whatever lane, chunk or thread computed it; `tests/lanes.rs` checks this. A lane whose
+//! trajectory ends takes the next row of its chunk at once, so lanes stay busy although
+//! adaptive trajectories take different numbers of steps.
+
+// Lane loops index several arrays at once.
+#![allow(clippy::needless_range_loop)]
+
+use std::sync::atomic::AtomicBool;
+
+use crate::batch::{BatchInputs, BatchSpec, MethodSpec};
+use crate::closed_loop::ClosedLoop;
+use crate::controller::IiController;
+use crate::integrate::dopri5::tableau::{A, E};
+use crate::integrate::dopri5::{FAC_MAX, FAC_MIN, SAFETY};
+use crate::integrate::{
+    Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
+};
+use crate::observe::{RowSummary, TrajectoryObserver};
+use crate::plant::Constants;
+use crate::real::{Real, F4};
+use crate::{State, Status, Vec3, SINGULAR_EPS};
+
+const W: usize = 4;
+type S4 = [F4; 6];
+type Q4 = [F4; 3];
+
+fn get6(v: &S4, l: usize) -> State {
+    State::from([
+        v[0].0[l], v[1].0[l], v[2].0[l], v[3].0[l], v[4].0[l], v[5].0[l],
+    ])
+}
+
+fn set6(v: &mut S4, l: usize, s: &State) {
+    for i in 0..6 {
+        v[i].0[l] = s[i];
+    }
+}
+
+fn get3(v: &Q4, l: usize) -> Quad {
+    Quad::new(v[0].0[l], v[1].0[l], v[2].0[l])
+}
+
+fn set3(v: &mut Q4, l: usize, q: &Quad) {
+    for i in 0..3 {
+        v[i].0[l] = q[i];
+    }
+}
+
+/// `Σ c_j·v_j`, accumulated left to right like the scalar code's vector expressions.
+#[inline(always)]
+fn lin<const N: usize>(terms: &[(&[F4; N], f64)]) -> [F4; N] {
+    let mut out = [F4::splat(0.0); N];
+    for i in 0..N {
+        let mut acc = terms[0].0[i] * F4::splat(terms[0].1);
+        for (v, c) in &terms[1..] {
+            acc = acc + v[i] * F4::splat(*c);
+        }
+        out[i] = acc;
+    }
+    out
+}
+
+/// `y + d·h` lane by lane.
+#[inline(always)]
+fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
+    let mut out = *y;
+    for i in 0..N {
+        out[i] = y[i] + d[i] * h;
+    }
+    out
+}
+
+/// The closed loop of four rows at once.
+struct Loop4 {
+    k: Constants,
+    ctrl: IiController,
+    theta: [F4; 3],
+}
+
+impl Loop4 {
+    /// State and quadrature derivatives, and which lanes hit a singular input gain.
+    #[inline(always)]
+    fn rhs(&self, s: &S4) -> (S4, Q4, [bool; W]) {
+        let x1 = s[0];
+        let s01 = (F4::splat(0.1) * x1).sin();
+        let s1 = x1.sin();
+        let (u, th1, th2, gain) = self.ctrl.law(&self.k, s, s01, s1);
+        let dx = self.k.plant_of([s[0], s[1], s[2]], self.theta, u, s01, s1);
+        let mut singular = [false; W];
+        for (l, sg) in singular.iter_mut().enumerate() {
+            let g = gain.0[l];
+            *sg = g.is_nan() || g <= SINGULAR_EPS;
+        }
+        (
+            [dx[0], dx[1], dx[2], th1, th2, F4::splat(0.0)],
+            [x1, x1 * x1, u * u],
+            singular,
+        )
+    }
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Fault {
+    Accuracy,
+    Singular,
+    NonFinite,
+}
+
+/// The scalar bookkeeping of one busy lane.
+struct Lane<'a> {
+    row: usize,
+    obs: TrajectoryObserver<'a, IiController>,
+    c: Counters,
+    t: f64,
+    h: f64,
+    /// The end of the step being attempted.
+    t1: f64,
+    /// RK4: index of the next step.
+    i: u64,
+    last_rejected: bool,
+    fault: Fault,
+}
+
+/// Everything a chunk of rows shares.
+struct Chunk<'a, 'b> {
+    spec: &'a BatchSpec,
+    max_steps: u64,
+    inputs: &'a BatchInputs<'b>,
+    systems: &'a [ClosedLoop<IiController>],
+    first_row: usize,
+    cancel: Option<&'a AtomicBool>,
+}
+
+/// The lanes' vector state.
+struct Regs {
+    sys: Loop4,
+    y: S4,
+    q: Q4,
+    k: [S4; 7],
+    g: [Q4; 7],
+}
+
+enum Started<'a> {
+    Running(Lane<'a>, State, State, Quad),
+    Done(Option<RowSummary>),
+}
+
+impl<'a> Chunk<'a, '_> {
+    fn row_start(&self, r: usize) -> State {
+        let i = self.first_row + r;
+        let x = &self.inputs.x0[3 * i..3 * i + 3];
+        let th = &self.inputs.theta_hat0[3 * i..3 * i + 3];
+        State::from([x[0], x[1], x[2], th[0], th[1], th[2]])
+    }
+
+    fn finish(lane: Lane<'a>, out: Outcome<6>) -> Option<RowSummary> {
+        if out.cancelled {
+            None
+        } else {
+            Some(lane.obs.finish(&out))
+        }
+    }
+
+    /// Starts row `r`: the observer's look at the initial point, the first evaluation and, for
+    /// Dormand–Prince, the initial step, all as the scalar integrators do them.
+    fn start(
+        &self,
+        r: usize,
+        states: &'a mut [f64],
+        u: &'a mut [f64],
+        dopri: Option<&Dopri5>,
+    ) -> Started<'a> {
+        let sys = &self.systems[r];
+        let mut obs = TrajectoryObserver::new(
+            sys,
+            self.spec.diverge_above,
+            &self.spec.t_eval,
+            states,
+            u,
+            self.cancel,
+        );
+        let y0 = self.row_start(r);
+        let mut c = Counters::default();
+        let q0 = Quad::zeros();
+        let lane = |obs, c| Lane {
+            row: r,
+            obs,
+            c,
+            t: 0.0,
+            h: 0.0,
+            t1: 0.0,
+            i: 1,
+            last_rejected: false,
+            fault: Fault::Accuracy,
+        };
+        if let Some(out) = c.flow(obs.start(0.0, &y0), 0.0, y0, q0) {
+            return Started::Done(Self::finish(lane(obs, c), out));
+        }
+        c.n_rhs += 1;
+        let Ok((f0, g0)) = sys.rhs_quad(0.0, &y0) else {
+            let out = c.outcome(Status::SingularInput, 0.0, y0, q0);
+            return Started::Done(Self::finish(lane(obs, c), out));
+        };
+        let h = match dopri {
+            Some(d) => d.initial_step(sys, 0.0, &y0, &f0, self.spec.t_final, &mut c),
+            None => 0.0,
+        };
+        let mut l = lane(obs, c);
+        l.h = h;
+        Started::Running(l, y0, f0, g0)
+    }
+}
+
+/// Runs rows `first_row..first_row + n` of a batch four at a time, writing their samples into
+/// `states`/`u` (this chunk's part of the outputs). `None` for a row means cancelled.
+#[allow(clippy::too_many_arguments)]
+pub(crate) fn run_chunk(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    first_row: usize,
+    n: usize,
+    states: &mut [f64],
+    u: &mut [f64],
+    cancel: Option<&AtomicBool>,
+) -> Vec<Option<RowSummary>> {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2, checked just above.
+            return unsafe {
+                run_chunk_avx2(
+                    k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
+                )
+            };
+        }
+    }
+    run_chunk_body(
+        k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
+    )
+}
+
+/// The same code compiled for AVX2's 256-bit registers. No fused multiply-add is enabled, so
+/// every operation rounds as in the baseline build and results do not depend on the CPU path.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn run_chunk_avx2(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    first_row: usize,
+    n: usize,
+    states: &mut [f64],
+    u: &mut [f64],
+    cancel: Option<&AtomicBool>,
+) -> Vec<Option<RowSummary>> {
+    run_chunk_body(
+        k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
+    )
+}
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn run_chunk_body(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    first_row: usize,
+    n: usize,
+    states: &mut [f64],
+    u: &mut [f64],
+    cancel: Option<&AtomicBool>,
+) -> Vec<Option<RowSummary>> {
+    let systems: Vec<ClosedLoop<IiController>> = (0..n)
+        .map(|r| {
+            let i = first_row + r;
+            let th = &inputs.theta[3 * i..3 * i + 3];
+            ClosedLoop::new(*k, Vec3::new(th[0], th[1], th[2]), ctrl)
+        })
+        .collect();
+    let chunk = Chunk {
+        spec,
+        max_steps,
+        inputs,
+        systems: &systems,
+        first_row,
+        cancel,
+    };
+    let n_t = spec.t_eval.len();
+    let mut outs: Vec<Option<(&mut [f64], &mut [f64])>> = if n_t == 0 {
+        (0..n).map(|_| Some((&mut [][..], &mut [][..]))).collect()
+    } else {
+        states
+            .chunks_mut(6 * n_t)
+            .zip(u.chunks_mut(n_t))
+            .map(Some)
+            .collect()
+    };
+    let mut results: Vec<Option<RowSummary>> = vec![None; n];
+    let mut done = vec![false; n];
+    let regs = Regs {
+        sys: Loop4 {
+            k: *k,
+            ctrl,
+            theta: [F4::splat(0.0); 3],
+        },
+        y: [F4::splat(0.0); 6],
+        q: [F4::splat(0.0); 3],
+        k: [[F4::splat(0.0); 6]; 7],
+        g: [[F4::splat(0.0); 3]; 7],
+    };
+    match spec.method {
+        MethodSpec::Dopri5 {
+            rtol,
+            atol,
+            min_step,
+        } => {
+            let d = Dopri5 {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            };
+            drive(
+                &chunk,
+                regs,
+                &mut outs,
+                &mut results,
+                &mut done,
+                Method::Dopri5(&d),
+            );
+        }
+        MethodSpec::Rk4 { dt } => {
+            let rk = Rk4 { dt };
+            drive(
+                &chunk,
+                regs,
+                &mut outs,
+                &mut results,
+                &mut done,
+                Method::Rk4(&rk),
+            );
+        }
+    }
+    results
+}
+
+type Lanes<'a> = [Option<Lane<'a>>; W];
+
+/// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
+/// function of its own, outside the AVX2 build of the chunk runner.
+#[derive(Clone, Copy)]
+enum Method<'m> {
+    Dopri5(&'m Dopri5),
+    Rk4(&'m Rk4),
+}
+
+/// Keeps the lanes filled with rows and advances every busy lane by one attempted step until
+/// every row is done.
+#[inline(always)]
+fn drive<'a>(
+    chunk: &Chunk<'a, '_>,
+    mut regs: Regs,
+    outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
+    results: &mut [Option<RowSummary>],
+    done: &mut [bool],
+    method: Method<'_>,
+) {
+    let dopri = match method {
+        Method::Dopri5(d) => Some(d),
+        Method::Rk4(_) => None,
+    };
+    let n = outs.len();
+    let mut next = 0;
+    let mut lanes: Lanes<'a> = [None, None, None, None];
+    loop {
+        for (l, slot) in lanes.iter_mut().enumerate() {
+            while slot.is_none() && next < n {
+                let r = next;
+                next += 1;
+                let (s, u) = outs[r].take().expect("each row starts once");
+                match chunk.start(r, s, u, dopri) {
+                    Started::Done(res) => {
+                        results[r] = res;
+                        done[r] = true;
+                    }
+                    Started::Running(lane, y0, f0, g0) => {
+                        set6(&mut regs.y, l, &y0);
+                        set6(&mut regs.k[0], l, &f0);
+                        set3(&mut regs.g[0], l, &g0);
+                        set3(&mut regs.q, l, &Quad::zeros());
+                        let th = chunk.systems[r].theta;
+                        for j in 0..3 {
+                            regs.sys.theta[j].0[l] = th[j];
+                        }
+                        *slot = Some(lane);
+                    }
+                }
+            }
+        }
+        if lanes.iter().all(Option::is_none) {
+            break;
+        }
+        let ended = match method {
+            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes),
+            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes),
+        };
+        for (lane, out) in ended.into_iter().flatten() {
+            let r = lane.row;
+            results[r] = Chunk::finish(lane, out);
+            done[r] = true;
+        }
+    }
+}
+
+/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step.
+#[inline(always)]
+fn dopri5_round<'a>(
+    chunk: &Chunk<'a, '_>,
+    d: &Dopri5,
+    regs: &mut Regs,
+    lanes: &mut Lanes<'a>,
+) -> [Option<(Lane<'a>, Outcome<6>)>; W] {
+    let t_final = chunk.spec.t_final;
+    let mut ended: [Option<(Lane<'a>, Outcome<6>)>; W] = [None, None, None, None];
+    let mut hv = F4::splat(0.0);
+    let mut attempting = [false; W];
+    for l in 0..W {
+        let Some(lane) = lanes[l].as_mut() else {
+            continue;
+        };
+        let (y, q) = (get6(&regs.y, l), get3(&regs.q, l));
+        let stop = if lane.t >= t_final {
+            Some(Status::Ok)
+        } else if lane.c.n_steps + lane.c.n_rejected >= chunk.max_steps {
+            Some(Status::MaxSteps)
+        } else {
+            let h_min = d.min_step.max(16.0 * f64::EPSILON * lane.t.abs());
+            let last = lane.t + 1.01 * lane.h >= t_final;
+            if last {
+                lane.h = t_final - lane.t;
+            }
+            if lane.h < h_min || !lane.h.is_finite() {
+                Some(match lane.fault {
+                    Fault::Singular => Status::SingularInput,
+                    Fault::NonFinite => Status::NonFinite,
+                    Fault::Accuracy => Status::StepTooSmall,
+                })
+            } else {
+                lane.t1 = if last { t_final } else { lane.t + lane.h };
+                None
+            }
+        };
+        match stop {
+            Some(status) => {
+                let lane = lanes[l].take().unwrap();
+                let out = lane.c.outcome(status, lane.t, y, q);
+                ended[l] = Some((lane, out));
+            }
+            None => {
+                hv.0[l] = lane.h;
+                attempting[l] = true;
+            }
+        }
+    }
+    if !attempting.iter().any(|&a| a) {
+        return ended;
+    }
+
+    // The stages, for all lanes at once; `failed[l]` is the number of evaluations a lane made
+    // up to its first singular one (as `Dopri5::attempt` counts them).
+    let mut failed = [0u64; W];
+    let mut note = |i: u64, sing: [bool; W]| {
+        for l in 0..W {
+            if failed[l] == 0 && sing[l] {
+                failed[l] = i;
+            }
+        }
+    };
+    let y = regs.y;
+    let k = &mut regs.k;
+    let g = &mut regs.g;
+    let sys = &regs.sys;
+    let (k1, g1, s) = sys.rhs(&step_by(&y, &lin(&[(&k[0], A[1][0])]), hv));
+    (k[1], g[1]) = (k1, g1);
+    note(1, s);
+    let (k2, g2, s) = sys.rhs(&step_by(
+        &y,
+        &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]),
+        hv,
+    ));
+    (k[2], g[2]) = (k2, g2);
+    note(2, s);
+    let (k3, g3, s) = sys.rhs(&step_by(
+        &y,
+        &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
+        hv,
+    ));
+    (k[3], g[3]) = (k3, g3);
+    note(3, s);
+    let (k4, g4, s) = sys.rhs(&step_by(
+        &y,
+        &lin(&[
+            (&k[0], A[4][0]),
+            (&k[1], A[4][1]),
+            (&k[2], A[4][2]),
+            (&k[3], A[4][3]),
+        ]),
+        hv,
+    ));
+    (k[4], g[4]) = (k4, g4);
+    note(4, s);
+    let (k5, g5, s) = sys.rhs(&step_by(
+        &y,
+        &lin(&[
+            (&k[0], A[5][0]),
+            (&k[1], A[5][1]),
+            (&k[2], A[5][2]),
+            (&k[3], A[5][3]),
+            (&k[4], A[5][4]),
+        ]),
+        hv,
+    ));
+    (k[5], g[5]) = (k5, g5);
+    note(5, s);
+    let y1 = step_by(
+        &y,
+        &lin(&[
+            (&k[0], A[6][0]),
+            (&k[2], A[6][2]),
+            (&k[3], A[6][3]),
+            (&k[4], A[6][4]),
+            (&k[5], A[6][5]),
+        ]),
+        hv,
+    );
+    let (k6, g6, s) = sys.rhs(&y1);
+    (k[6], g[6]) = (k6, g6);
+    note(6, s);
+    let err_vec = lin(&[
+        (&k[0], E[0]),
+        (&k[2], E[2]),
+        (&k[3], E[3]),
+        (&k[4], E[4]),
+        (&k[5], E[5]),
+        (&k[6], E[6]),
+    ]);
+    let q1 = step_by(
+        &regs.q,
+        &lin(&[
+            (&g[0], A[6][0]),
+            (&g[2], A[6][2]),
+            (&g[3], A[6][3]),
+            (&g[4], A[6][4]),
+            (&g[5], A[6][5]),
+        ]),
+        hv,
+    );
+
+    for l in 0..W {
+        if !attempting[l] {
+            continue;
+        }
+        let lane = lanes[l].as_mut().unwrap();
+        let h = lane.h;
+        if failed[l] > 0 {
+            lane.c.n_rhs += failed[l];
+            lane.c.n_rejected += 1;
+            lane.fault = Fault::Singular;
+            lane.last_rejected = true;
+            lane.h *= FAC_MIN;
+            continue;
+        }
+        lane.c.n_rhs += 6;
+        let (yl, y1l) = (get6(&y, l), get6(&y1, l));
+        let mut acc = 0.0;
+        for i in 0..6 {
+            let sc = d.atol + d.rtol * yl[i].abs().max(y1l[i].abs());
+            let r = (err_vec[i].0[l] * h) / sc;
+            acc += r * r;
+        }
+        let err = (acc / 6.0).sqrt();
+        let f1 = get6(&k[6], l);
+        let finite = y1l.iter().all(|v| v.is_finite()) && f1.iter().all(|v| v.is_finite());
+        if !err.is_finite() || !finite {
+            lane.c.n_rejected += 1;
+            lane.fault = Fault::NonFinite;
+            lane.last_rejected = true;
+            lane.h *= FAC_MIN;
+            continue;
+        }
+        if err > 1.0 {
+            lane.c.n_rejected += 1;
+            lane.fault = Fault::Accuracy;
+            lane.last_rejected = true;
+            lane.h *= (SAFETY * err.powf(-0.2)).max(FAC_MIN);
+            continue;
+        }
+        lane.c.n_steps += 1;
+        let kl: [State; 7] = std::array::from_fn(|j| get6(&k[j], l));
+        let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
+        let view = StepView {
+            t0: lane.t,
+            t1: lane.t1,
+            y0: &yl,
+            y1: &y1l,
+            f0: &kl[0],
+            f1: &kl[6],
+            g0: &g0l,
+            g1: &g1l,
+            q1: &q1l,
+            dense: Dense::Dopri5(&kl),
+        };
+        let flow = lane.obs.step(&view);
+        lane.t = lane.t1;
+        set6(&mut regs.y, l, &y1l);
+        set3(&mut regs.q, l, &q1l);
+        set6(&mut k[0], l, &kl[6]);
+        set3(&mut g[0], l, &g1l);
+        if let Some(out) = lane.c.flow(flow, lane.t, y1l, q1l) {
+            let lane = lanes[l].take().unwrap();
+            ended[l] = Some((lane, out));
+            continue;
+        }
+        let fac_max = if lane.last_rejected { 1.0 } else { FAC_MAX };
+        let fac = if err == 0.0 {
+            fac_max
+        } else {
+            (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, fac_max)
+        };
+        lane.h *= fac;
+        lane.last_rejected = false;
+        lane.fault = Fault::Accuracy;
+    }
+    ended
+}
+
+/// One RK4 step in every busy lane, mirroring `Rk4::integrate`.
+#[inline(always)]
+fn rk4_round<'a>(
+    chunk: &Chunk<'a, '_>,
+    rk: &Rk4,
+    regs: &mut Regs,
+    lanes: &mut Lanes<'a>,
+) -> [Option<(Lane<'a>, Outcome<6>)>; W] {
+    let t_final = chunk.spec.t_final;
+    let n = rk.n_steps(t_final);
+    let mut ended: [Option<(Lane<'a>, Outcome<6>)>; W] = [None, None, None, None];
+    let mut half = F4::splat(0.0);
+    let mut full = F4::splat(0.0);
+    let mut sixth = F4::splat(0.0);
+    let mut stepping = [false; W];
+    for l in 0..W {
+        let Some(lane) = lanes[l].as_mut() else {
+            continue;
+        };
+        let stop = if lane.i > n {
+            Some(Status::Ok)
+        } else if lane.c.n_steps >= chunk.max_steps {
+            Some(Status::MaxSteps)
+        } else {
+            None
+        };
+        if let Some(status) = stop {
+            let lane = lanes[l].take().unwrap();
+            let out = lane
+                .c
+                .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
+            ended[l] = Some((lane, out));
+            continue;
+        }
+        lane.t1 = if lane.i == n {
+            t_final
+        } else {
+            lane.i as f64 * rk.dt
+        };
+        let h = lane.t1 - lane.t;
+        half.0[l] = 0.5 * h;
+        full.0[l] = h;
+        sixth.0[l] = h / 6.0;
+        stepping[l] = true;
+    }
+    if !stepping.iter().any(|&s| s) {
+        return ended;
+    }
+    let sys = &regs.sys;
+    let (y, q) = (regs.y, regs.q);
+    let (f, g) = (regs.k[0], regs.g[0]);
+    let (k2, g2, s2) = sys.rhs(&step_by(&y, &f, half));
+    let (k3, g3, s3) = sys.rhs(&step_by(&y, &k2, half));
+    let (k4, g4, s4) = sys.rhs(&step_by(&y, &k3, full));
+    let mut dy = [F4::splat(0.0); 6];
+    for i in 0..6 {
+        dy[i] = f[i] + (k2[i] + k3[i]) * F4::splat(2.0) + k4[i];
+    }
+    let y1 = step_by(&y, &dy, sixth);
+    let mut dq = [F4::splat(0.0); 3];
+    for i in 0..3 {
+        dq[i] = g[i] + (g2[i] + g3[i]) * F4::splat(2.0) + g4[i];
+    }
+    let q1 = step_by(&q, &dq, sixth);
+    let (f1, g1, s1) = sys.rhs(&y1);
+
+    for l in 0..W {
+        if !stepping[l] {
+            continue;
+        }
+        let lane = lanes[l].as_mut().unwrap();
+        lane.c.n_rhs += 4;
+        let (yl, ql) = (get6(&y, l), get3(&q, l));
+        let y1l = get6(&y1, l);
+        let q1l = get3(&q1, l);
+        let end = if s2[l] || s3[l] || s4[l] {
+            Some(lane.c.outcome(Status::SingularInput, lane.t, yl, ql))
+        } else if !y1l.iter().all(|v| v.is_finite()) {
+            Some(lane.c.outcome(Status::NonFinite, lane.t, yl, ql))
+        } else if s1[l] {
+            lane.c.n_steps += 1;
+            Some(lane.c.outcome(Status::SingularInput, lane.t1, y1l, q1l))
+        } else {
+            None
+        };
+        if let Some(out) = end {
+            let lane = lanes[l].take().unwrap();
+            ended[l] = Some((lane, out));
+            continue;
+        }
+        lane.c.n_steps += 1;
+        let (fl, f1l) = (get6(&f, l), get6(&f1, l));
+        let (gl, g1l) = (get3(&g, l), get3(&g1, l));
+        let view = StepView {
+            t0: lane.t,
+            t1: lane.t1,
+            y0: &yl,
+            y1: &y1l,
+            f0: &fl,
+            f1: &f1l,
+            g0: &gl,
+            g1: &g1l,
+            q1: &q1l,
+            dense: Dense::Hermite,
+        };
+        let flow = lane.obs.step(&view);
+        lane.t = lane.t1;
+        lane.i += 1;
+        set6(&mut regs.y, l, &y1l);
+        set3(&mut regs.q, l, &q1l);
+        set6(&mut regs.k[0], l, &f1l);
+        set3(&mut regs.g[0], l, &g1l);
+        if let Some(out) = lane.c.flow(flow, lane.t, y1l, q1l) {
+            let lane = lanes[l].take().unwrap();
+            ended[l] = Some((lane, out));
+        }
+    }
+    ended
+}

@@ -1,0 +1,288 @@
+//! Arithmetic shared by the scalar and the lane-parallel paths.
+//!
+//! The I&I right-hand side is written once, generic over [`Real`], and instantiated for `f64`
+//! (pointwise functions, tests) and for [`F4`] (four trajectories at once). Every operation is
+//! an IEEE operation applied lane by lane, in the same order, so a trajectory's result does not
+//! depend on which lane, or which path, computed it.
+
+// Lane loops index several arrays at once, and `!(a <= b)` is meant: it is true for NaN.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+
+use std::ops::{Add, Div, Mul, Neg, Sub};
+
+/// Four `f64` lanes. The operations are plain per-lane loops, which the compiler turns into
+/// SIMD instructions of whatever width the build or the dispatched function targets.
+#[derive(Clone, Copy, Debug, PartialEq)]
+#[repr(C, align(32))]
+pub struct F4(pub [f64; 4]);
+
+macro_rules! lanewise {
+    ($tr:ident, $f:ident, $op:tt) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                let mut r = [0.0; 4];
+                for i in 0..4 {
+                    r[i] = self.0[i] $op o.0[i];
+                }
+                F4(r)
+            }
+        }
+    };
+}
+lanewise!(Add, add, +);
+lanewise!(Sub, sub, -);
+lanewise!(Mul, mul, *);
+lanewise!(Div, div, /);
+
+impl Neg for F4 {
+    type Output = F4;
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        let mut r = self.0;
+        for v in r.iter_mut() {
+            *v = -*v;
+        }
+        F4(r)
+    }
+}
+
+/// The operations the right-hand sides need.
+pub trait Real:
+    Copy
+    + Add<Output = Self>
+    + Sub<Output = Self>
+    + Mul<Output = Self>
+    + Div<Output = Self>
+    + Neg<Output = Self>
+{
+    fn splat(v: f64) -> Self;
+    fn abs(self) -> Self;
+    /// [`sin`] lane by lane.
+    fn sin(self) -> Self;
+}
+
+impl Real for f64 {
+    #[inline(always)]
+    fn splat(v: f64) -> f64 {
+        v
+    }
+    #[inline(always)]
+    fn abs(self) -> f64 {
+        f64::abs(self)
+    }
+    #[inline(always)]
+    fn sin(self) -> f64 {
+        sin(self)
+    }
+}
+
+impl Real for F4 {
+    #[inline(always)]
+    fn splat(v: f64) -> F4 {
+        F4([v; 4])
+    }
+    #[inline(always)]
+    fn abs(self) -> F4 {
+        let mut r = self.0;
+        for v in r.iter_mut() {
+            *v = v.abs();
+        }
+        F4(r)
+    }
+    #[inline(always)]
+    fn sin(self) -> F4 {
+        // The arithmetic in vector registers; only the quadrant select is per lane.
+        let (s, c, shifted) = reduce(self);
+        let mut r = [0.0; 4];
+        for i in 0..4 {
+            r[i] = quadrant(s.0[i], c.0[i], shifted.0[i]);
+        }
+        if self
+            .0
+            .iter()
+            .any(|x| !(x.abs() <= REDUCE_MAX) || x.abs() < TINY)
+        {
+            for i in 0..4 {
+                r[i] = sin_outside(self.0[i], r[i]);
+            }
+        }
+        F4(r)
+    }
+}
+
+/// π/2 = P1 + P2 + P3; P1 and P2 have 33 significant bits, so k·P1 and k·P2 are exact.
+const P1: f64 = 1.570_796_326_734_125_6;
+const P2: f64 = 6.077_100_506_303_966e-11;
+const P3: f64 = 2.022_266_248_795_950_6e-21;
+/// Largest |x| reduced by the three-part π/2; beyond it, and for NaN and ±inf, the C library.
+const REDUCE_MAX: f64 = 1e5;
+/// Below this, x³/6 is under half an ulp of x and sin(x) rounds to x (keeping the sign of zero).
+const TINY: f64 = 1e-8;
+/// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
+const SHIFT: f64 = 6_755_399_441_055_744.0;
+
+/// sin(r) for |r| ≤ π/4: Taylor terms through r^17 (the next is below 2^-60 relative).
+#[inline(always)]
+fn sin_kernel<T: Real>(r: T) -> T {
+    let c = T::splat;
+    let z = r * r;
+    let p = c(-1.0 / 355_687_428_096_000.0);
+    let p = p * z + c(1.0 / 1_307_674_368_000.0);
+    let p = p * z - c(1.0 / 6_227_020_800.0);
+    let p = p * z + c(1.0 / 39_916_800.0);
+    let p = p * z - c(1.0 / 362_880.0);
+    let p = p * z + c(1.0 / 5_040.0);
+    let p = p * z - c(1.0 / 120.0);
+    let p = p * z + c(1.0 / 6.0);
+    r - r * z * p
+}
+
+/// cos(r) for |r| ≤ π/4: Taylor terms through r^18, with 1 − z/2 formed last.
+#[inline(always)]
+fn cos_kernel<T: Real>(r: T) -> T {
+    let c = T::splat;
+    let z = r * r;
+    let p = c(1.0 / 6_402_373_705_728_000.0);
+    let p = p * z - c(1.0 / 20_922_789_888_000.0);
+    let p = p * z + c(1.0 / 87_178_291_200.0);
+    let p = p * z - c(1.0 / 479_001_600.0);
+    let p = p * z + c(1.0 / 3_628_800.0);
+    let p = p * z - c(1.0 / 40_320.0);
+    let p = p * z + c(1.0 / 720.0);
+    let p = p * z - c(1.0 / 24.0);
+    let h = c(0.5) * z;
+    let w = c(1.0) - h;
+    w + (((c(1.0) - w) - h) - z * z * p)
+}
+
+/// The reduced argument `r`, both kernels at it, and the shifted value whose low mantissa bits
+/// hold the quadrant.
+#[inline(always)]
+fn reduce<T: Real>(x: T) -> (T, T, T) {
+    let c = T::splat;
+    let shifted = x * c(std::f64::consts::FRAC_2_PI) + c(SHIFT);
+    let k = shifted - c(SHIFT);
+    let r = ((x - k * c(P1)) - k * c(P2)) - k * c(P3);
+    (sin_kernel(r), cos_kernel(r), shifted)
+}
+
+/// Picks the kernel and sign for the quadrant `q` (the low bits of the shifted value).
+#[inline(always)]
+fn quadrant(s: f64, c: f64, shifted: f64) -> f64 {
+    let q = shifted.to_bits() & 3;
+    let v = if q & 1 == 0 { s } else { c };
+    if q & 2 == 0 {
+        v
+    } else {
+        -v
+    }
+}
+
+/// The reduced-range formula, valid for `TINY ≤ |x| ≤ REDUCE_MAX`.
+#[inline(always)]
+fn sin_reduced(x: f64) -> f64 {
+    let (s, c, shifted) = reduce(x);
+    quadrant(s, c, shifted)
+}
+
+/// The value outside the reduced range, `reduced` inside it.
+#[inline(always)]
+fn sin_outside(x: f64, reduced: f64) -> f64 {
+    let a = x.abs();
+    if !(a <= REDUCE_MAX) {
+        x.sin()
+    } else if a < TINY {
+        x
+    } else {
+        reduced
+    }
+}
+
+/// sin(x) within one ulp of the C library for |x| ≤ 20 and two up to 1e5 (see the tests).
+///
+/// The plant needs two sines per evaluation; the C library's is an out-of-line call, so in the
+/// four-lane path it could not run in SIMD registers. This one runs the same arithmetic in both
+/// paths: Cody–Waite reduction by π/2, Taylor kernels on [−π/4, π/4].
+#[inline(always)]
+pub fn sin(x: f64) -> f64 {
+    sin_outside(x, sin_reduced(x))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn ulps(a: f64, b: f64) -> u64 {
+        if a == b {
+            return 0;
+        }
+        let key = |x: f64| {
+            let i = x.to_bits() as i64;
+            if i < 0 {
+                i64::MIN - i
+            } else {
+                i
+            }
+        };
+        key(a).abs_diff(key(b))
+    }
+
+    fn worst(xs: impl Iterator<Item = f64>) -> (u64, f64) {
+        xs.map(|x| (ulps(sin(x), x.sin()), x))
+            .max_by_key(|p| p.0)
+            .unwrap()
+    }
+
+    #[test]
+    fn sine_agrees_with_the_c_library() {
+        let near = (0..400_000).map(|i| -20.0 + 40.0 * (i as f64 + 0.5) / 400_000.0);
+        let (u, x) = worst(near);
+        assert!(u <= 1, "{u} ulps at x = {x}");
+        let far = (0..200_000).map(|i| -1e5 + 2e5 * (i as f64 + 0.37) / 200_000.0);
+        let (u, x) = worst(far);
+        assert!(u <= 2, "{u} ulps at x = {x}");
+        let edges = (1..2000).flat_map(|k| {
+            let c = k as f64 * std::f64::consts::FRAC_PI_2;
+            [c * (1.0 - 1e-12), c, c * (1.0 + 1e-12)]
+        });
+        let (u, x) = worst(edges);
+        assert!(u <= 2, "{u} ulps at x = {x}");
+    }
+
+    #[test]
+    fn sine_special_values() {
+        assert_eq!(sin(0.0).to_bits(), 0.0f64.to_bits());
+        assert_eq!(sin(-0.0).to_bits(), (-0.0f64).to_bits());
+        assert!(sin(f64::NAN).is_nan());
+        assert!(sin(f64::INFINITY).is_nan());
+        assert_eq!(sin(1e300), 1e300f64.sin());
+        assert_eq!(sin(1e-300), 1e-300);
+        for x in [0.1, 0.5, 1.0, 2.0, 3.0] {
+            assert_eq!(sin(-x), -sin(x));
+        }
+    }
+
+    #[test]
+    fn lanes_equal_the_scalar_path_bit_for_bit() {
+        let xs = [0.3, -1e-9, 2e5, f64::NAN, -7.25, 1e-300, 3.0, -0.0];
+        for chunk in xs.chunks(4) {
+            let v = F4([chunk[0], chunk[1], chunk[2], chunk[3]]);
+            let s = Real::sin(v);
+            for i in 0..4 {
+                assert_eq!(
+                    s.0[i].to_bits(),
+                    sin(chunk[i]).to_bits(),
+                    "lane {i}: {}",
+                    chunk[i]
+                );
+            }
+            let a = v * v + v / F4::splat(3.0) - (-v);
+            for i in 0..4 {
+                let x = chunk[i];
+                assert_eq!(a.0[i].to_bits(), (x * x + x / 3.0 - (-x)).to_bits());
+            }
+        }
+    }
+}

@@ -1,0 +1,161 @@
+//! The four-lane path gives every row exactly (bit for bit) what the scalar integrators give it
+//! alone, for both I&I laws, both methods, ordinary and failing rows, with and without outputs.
+
+#![allow(clippy::needless_range_loop)]
+
+use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
+use ii_core::closed_loop::ClosedLoop;
+use ii_core::controller::{IiController, IiLaw};
+use ii_core::integrate::{Dopri5, Integrator, Rk4};
+use ii_core::observe::{RowSummary, TrajectoryObserver};
+use ii_core::{ControllerSpec, State, Vec3};
+
+/// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
+/// (θ̂3 < 0), a tiny step budget is set per spec, plus odd starts.
+fn rows() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
+    let mut v = vec![
+        ([0.1, 0.2, 0.3], [0.5, 0.0, 0.0], [0.0, 0.0, 0.3]),
+        ([0.1, 0.2, 0.3], [0.5, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        ([0.1, 0.2, 0.3], [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]),
+        ([0.0, 0.0, 0.0], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+        ([0.4, 0.1, 0.2], [-0.45, 0.3, 0.1], [0.05, -0.05, 0.2]),
+        ([0.1, 0.2, 0.3], [0.2, 0.0, 0.5], [0.0, 0.0, -2.0]),
+    ];
+    for i in 0..13 {
+        let a = (i as f64 * 0.618_033_988_75).fract();
+        let b = (i as f64 * 0.414_213_562_37).fract();
+        v.push((
+            [0.5 * a, 0.5 * b, 0.25],
+            [a - 0.5, b - 0.5, 0.0],
+            [0.0, 0.0, 0.25],
+        ));
+    }
+    v
+}
+
+fn scalar_row<I: Integrator>(
+    integ: &I,
+    law: IiLaw,
+    spec: &BatchSpec,
+    max_steps: u64,
+    row: &([f64; 3], [f64; 3], [f64; 3]),
+) -> (RowSummary, Vec<f64>, Vec<f64>) {
+    let k = spec.plant.constants().unwrap();
+    let g = match spec.controller {
+        ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g,
+        _ => unreachable!(),
+    };
+    let sys = ClosedLoop::new(k, Vec3::from(row.0), IiController::new(g, law));
+    let n_t = spec.t_eval.len();
+    let (mut s, mut u) = (vec![f64::NAN; 6 * n_t], vec![f64::NAN; n_t]);
+    let y0 = State::from([row.1[0], row.1[1], row.1[2], row.2[0], row.2[1], row.2[2]]);
+    let summary = {
+        let mut obs =
+            TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, &mut s, &mut u, None);
+        let out = integ.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
+        obs.finish(&out)
+    };
+    (summary, s, u)
+}
+
+fn same(a: f64, b: f64) -> bool {
+    a.to_bits() == b.to_bits()
+}
+
+#[test]
+fn lanes_match_the_scalar_integrators_bit_for_bit() {
+    let rows = rows();
+    let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
+    let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
+    let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
+    let inputs = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+    };
+    let methods = [
+        MethodSpec::Dopri5 {
+            rtol: 1e-7,
+            atol: 1e-10,
+            min_step: 0.0,
+        },
+        MethodSpec::Rk4 { dt: 2e-3 },
+    ];
+    for (name, law) in [("ii", IiLaw::Corrected), ("ii_paper", IiLaw::Paper)] {
+        for method in methods {
+            for (t_eval, max_steps) in [(vec![], None), (vec![0.0, 0.3, 1.7, 3.0], Some(400))] {
+                let spec = BatchSpec {
+                    t_final: 3.0,
+                    t_eval: t_eval.clone(),
+                    max_steps,
+                    num_threads: Some(2),
+                    ..BatchSpec::new(ControllerSpec::by_name(name).unwrap(), method)
+                };
+                let batch = run_batch(&spec, &inputs, None).unwrap();
+                let budget = max_steps.unwrap_or(method.default_max_steps());
+                let n_t = t_eval.len();
+                for (i, row) in rows.iter().enumerate() {
+                    let (r, s, u) = match method {
+                        MethodSpec::Dopri5 {
+                            rtol,
+                            atol,
+                            min_step,
+                        } => scalar_row(
+                            &Dopri5 {
+                                rtol,
+                                atol,
+                                min_step,
+                                h0: None,
+                            },
+                            law,
+                            &spec,
+                            budget,
+                            row,
+                        ),
+                        MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, law, &spec, budget, row),
+                    };
+                    let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
+                    assert_eq!(batch.status[i], r.status.code(), "{ctx}");
+                    assert_eq!(batch.n_steps[i] as u64, r.n_steps, "{ctx}");
+                    assert_eq!(batch.n_rejected[i] as u64, r.n_rejected, "{ctx}");
+                    assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
+                    assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
+                    for j in 0..6 {
+                        assert!(
+                            same(batch.state_final[6 * i + j], r.state_final[j]),
+                            "{ctx} state {j}"
+                        );
+                    }
+                    for (got, want) in [
+                        (batch.settling_time[i], r.settling_time),
+                        (batch.overshoot[i], r.overshoot),
+                        (batch.iae[i], r.iae),
+                        (batch.ise[i], r.ise),
+                        (batch.u_energy[i], r.u_energy),
+                        (batch.u_peak[i], r.u_peak),
+                        (batch.est_error[i], r.est_error),
+                    ] {
+                        assert!(same(got, want), "{ctx}: {got} vs {want}");
+                    }
+                    for j in 0..6 * n_t {
+                        assert!(
+                            same(batch.states[6 * n_t * i + j], s[j]),
+                            "{ctx} sample {j}"
+                        );
+                    }
+                    for j in 0..n_t {
+                        assert!(same(batch.u[n_t * i + j], u[j]), "{ctx} u sample {j}");
+                    }
+                }
+                // The endings this set of rows is meant to exercise.
+                if max_steps.is_none() {
+                    assert!(batch.status.contains(&0));
+                    assert!(
+                        batch.status.contains(&1),
+                        "{name} {method:?}: no DIVERGED row"
+                    );
+                }
+            }
+        }
+    }
+}
