@@ -24,8 +24,10 @@ import dataclasses
 import datetime as dt
 import os
 import platform
+import resource
 import shlex
 import statistics
+import subprocess
 import sys
 import time
 from pathlib import Path
@@ -69,6 +71,7 @@ class Method:
     ref_rows: np.ndarray
     note: str = ""
     times: list = dataclasses.field(default_factory=list)
+    cpu_times: list = dataclasses.field(default_factory=list)  # process CPU s, all threads
     result: wl.PeerResult | None = None
     max_err: float = float("nan")
     status_agree: int = 0
@@ -134,6 +137,12 @@ def _check(m: Method, ref: wl.PeerResult) -> None:
     m.passed = bool(agree.all()) and m.max_err <= ACCURACY_GATE[m.family]
 
 
+def _cpu_seconds() -> float:
+    """CPU time of this process so far, user + system, summed over all its threads."""
+    r = resource.getrusage(resource.RUSAGE_SELF)
+    return r.ru_utime + r.ru_stime
+
+
 def _fmt_rate(x: float) -> str:
     return f"{x:,.0f}" if x >= 100 else f"{x:,.1f}"
 
@@ -170,6 +179,7 @@ def main(argv: list | None = None) -> int:
     args = parser.parse_args(argv)
     command = "python benches/run.py " + shlex.join(sys.argv[1:] if argv is None else argv)
     started = dt.datetime.now(dt.timezone.utc)
+    load_start = _loadavg()
     threads = max(1, args.threads)
 
     work = wl.make_workload(args.n)
@@ -195,7 +205,6 @@ def main(argv: list | None = None) -> int:
     try:
         import ii_manip as im
 
-        ii_version = getattr(im, "__version__", "?")
         for fam in ("rk4", "dopri5"):
             methods.append(
                 Method(
@@ -216,7 +225,6 @@ def main(argv: list | None = None) -> int:
         }
     except ImportError as exc:
         im = None
-        ii_version = None
         scaling = {}
         skipped.append(f"ii_manip: not importable ({exc}); ratios are not computed")
 
@@ -293,10 +301,12 @@ def main(argv: list | None = None) -> int:
     for rep in range(args.repeats):
         order = timed[rep % len(timed) :] + timed[: rep % len(timed)]
         for m in order:
+            c0 = _cpu_seconds()
             t0 = time.perf_counter()
             res = m.run()
             elapsed = time.perf_counter() - t0
             m.times.append(elapsed)
+            m.cpu_times.append(_cpu_seconds() - c0)
             if m.result is None:
                 m.result = res
             elif not (
@@ -323,9 +333,10 @@ def main(argv: list | None = None) -> int:
 
     header = (
         "| method | threads | trajectories/s (median) | min-max | ii_manip speed-up "
-        "| RHS evals/traj | steps/traj | max abs error of final state | statuses agree |"
+        "| CPU us/traj | RHS evals/traj | steps/traj | max abs error of final state "
+        "| statuses agree |"
     )
-    lines = [header, "|" + "---|" * 9]
+    lines = [header, "|" + "---|" * 10]
     for m in methods:
         res = m.result
         if m.passed:
@@ -334,8 +345,9 @@ def main(argv: list | None = None) -> int:
             speedup = f"{ii_rate[m.family] / m.rate:.2f}x" if m.family in ii_rate else "n/a"
         else:
             rate, spread, speedup = "FAILED CHECK", "-", "-"
+        cpu_us = statistics.median(m.cpu_times) / m.n_timed * 1e6
         lines.append(
-            f"| {m.name} | {m.threads} | {rate} | {spread} | {speedup} "
+            f"| {m.name} | {m.threads} | {rate} | {spread} | {speedup} | {cpu_us:,.1f} "
             f"| {res.n_rhs.mean():,.0f} | {res.n_steps.mean():,.1f} | {m.max_err:.2e} "
             f"| {m.status_agree}/{ref_n} |"
         )
@@ -460,6 +472,7 @@ def main(argv: list | None = None) -> int:
         )
 
     if not args.no_write:
+        load = f"{load_start} at the start, {_loadavg()} at the end"
         args.output.write_text(
             _report(
                 args,
@@ -472,11 +485,38 @@ def main(argv: list | None = None) -> int:
                 skipped,
                 table,
                 extra_text,
-                ii_version,
+                load,
             )
         )
         log(f"\nwrote {args.output}")
     return 1 if failed else 0
+
+
+def _loadavg() -> str:
+    try:
+        return " / ".join(f"{x:.2f}" for x in os.getloadavg())
+    except OSError:
+        return "unknown"
+
+
+def _git_revision() -> str:
+    """Commit of the checkout the benchmark ran from, flagged if the core had local edits."""
+    root = Path(__file__).resolve().parents[1]
+    try:
+        rev = subprocess.run(
+            ["git", "rev-parse", "--short", "HEAD"], cwd=root, capture_output=True, text=True
+        ).stdout.strip()
+        dirty = subprocess.run(
+            ["git", "status", "--porcelain", "--", "crates", "python"],
+            cwd=root,
+            capture_output=True,
+            text=True,
+        ).stdout.strip()
+    except OSError:
+        return "unknown"
+    if not rev:
+        return "unknown"
+    return rev + (" with uncommitted changes in crates/ or python/" if dirty else "")
 
 
 def _versions() -> str:
@@ -489,7 +529,7 @@ def _versions() -> str:
 
 
 def _report(
-    args, command, started, threads, ref_n, ref, methods, skipped, table, extra, ii_version
+    args, command, started, threads, ref_n, ref, methods, skipped, table, extra, load
 ) -> str:
     notes = [
         f'- Workload: the benchmark workload of `benches/workload.py`, N = {args.n}: the "ii" '
@@ -507,7 +547,10 @@ def _report(
         "- Speed: wall time of one call for the whole batch (inputs already in memory), "
         f"{args.repeats} repeats run round-robin over the methods; median and min-max of "
         'trajectories per second. "ii_manip speed-up" = ii_manip\'s median rate with the same '
-        "integrator divided by the row's.",
+        'integrator divided by the row\'s. "CPU us/traj" is the process CPU time (user + '
+        "system, all threads) of a timed call divided by its trajectories, median over repeats: "
+        "less sensitive than wall time to other work on a shared machine; above the wall time "
+        "per trajectory times the threads when threads spin while waiting.",
         "- The scipy loop is timed on the reference subset only and its rate scaled "
         "(rows / seconds): at ~65 trajectories/s the full batch would take minutes.",
         "- numba: compiled before timing (cached on disk). JAX: compiled ahead of time for this "
@@ -528,7 +571,12 @@ Produced by `benches/run.py`; see `benches/README.md` for what each method is.
 - Date: {started.strftime("%Y-%m-%d %H:%M UTC")}
 - Machine: {_cpu_model()}, {cores} logical CPUs, {platform.system()} {platform.release()}
 - Software: {_versions()}
+- Source: commit {_git_revision()}
 - Threads for the parallel methods: {threads}
+- Load average (1 / 5 / 15 min): {load}
+
+The machine may be shared: other work on its cores slows every method and hides thread scaling,
+so compare the rows of one run with each other rather than figures across runs.
 
 ## Throughput and accuracy
 
