@@ -76,6 +76,24 @@ fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
     out
 }
 
+/// Whether each lane's state passes the observer's checks (`state_status(..) == Ok`), computed
+/// from the registers without gathering the states.
+#[inline(always)]
+fn ok_lanes(y: &S4, diverge_above: f64) -> [bool; W] {
+    let mut ok = [false; W];
+    for l in 0..W {
+        let (mut finite, mut beyond) = (true, false);
+        for i in 0..6 {
+            let a = y[i].0[l].abs();
+            finite &= a.is_finite();
+            beyond |= a > diverge_above;
+        }
+        let gain = 1.0 + y[5].0[l] * y[2].0[l] * y[2].0[l];
+        ok[l] = finite && !beyond && !(gain <= SINGULAR_EPS);
+    }
+    ok
+}
+
 /// The closed loop of four rows at once.
 struct Loop4 {
     k: Constants,
@@ -570,12 +588,22 @@ fn dopri5_round<'a>(
         hv,
     );
 
+    // The error norm of every lane at once, in the order `Dopri5::attempt` uses.
+    let mut acc = F4::splat(0.0);
+    for i in 0..6 {
+        let sc = F4::splat(d.atol) + F4::splat(d.rtol) * y[i].abs().max(y1[i].abs());
+        let r = (err_vec[i] * hv) / sc;
+        acc = acc + r * r;
+    }
+    let errs = (acc / F4::splat(6.0)).sqrt();
+    let ok = ok_lanes(&y1, chunk.spec.diverge_above);
+    let mut accepted = [false; W];
+
     for l in 0..W {
         if !attempting[l] {
             continue;
         }
         let lane = lanes[l].as_mut().unwrap();
-        let h = lane.h;
         if failed[l] > 0 {
             lane.c.n_rhs += failed[l];
             lane.c.n_rejected += 1;
@@ -585,16 +613,8 @@ fn dopri5_round<'a>(
             continue;
         }
         lane.c.n_rhs += 6;
-        let (yl, y1l) = (get6(&y, l), get6(&y1, l));
-        let mut acc = 0.0;
-        for i in 0..6 {
-            let sc = d.atol + d.rtol * yl[i].abs().max(y1l[i].abs());
-            let r = (err_vec[i].0[l] * h) / sc;
-            acc += r * r;
-        }
-        let err = (acc / 6.0).sqrt();
-        let f1 = get6(&k[6], l);
-        let finite = y1l.iter().all(|v| v.is_finite()) && f1.iter().all(|v| v.is_finite());
+        let err = errs.0[l];
+        let finite = (0..6).all(|i| y1[i].0[l].is_finite() && k[6][i].0[l].is_finite());
         if !err.is_finite() || !finite {
             lane.c.n_rejected += 1;
             lane.fault = Fault::NonFinite;
@@ -610,27 +630,57 @@ fn dopri5_round<'a>(
             continue;
         }
         lane.c.n_steps += 1;
-        let kl: [State; 7] = std::array::from_fn(|j| get6(&k[j], l));
-        let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
-        let view = StepView {
-            t0: lane.t,
-            t1: lane.t1,
-            y0: &yl,
-            y1: &y1l,
-            f0: &kl[0],
-            f1: &kl[6],
-            g0: &g0l,
-            g1: &g1l,
-            q1: &q1l,
-            dense: Dense::Dopri5(&kl),
+        let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
+        let quiet = if ok[l] && !sampling {
+            lane.obs.try_quiet_step(
+                lane.t,
+                lane.t1,
+                y[0].0[l],
+                y1[0].0[l],
+                k[0][0].0[l],
+                k[6][0].0[l],
+                q1[0].0[l],
+                g[0][2].0[l],
+                g[6][2].0[l],
+            )
+        } else {
+            None
         };
-        let flow = lane.obs.step(&view);
+        let flow = match quiet {
+            Some(flow) => flow,
+            None => {
+                let (yl, y1l, f0l, f1l) =
+                    (get6(&y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
+                // The stages are gathered only when the observer will sample inside this
+                // step; the interpolant is not evaluated otherwise.
+                let kl: [State; 7] = if sampling {
+                    std::array::from_fn(|j| get6(&k[j], l))
+                } else {
+                    [f0l; 7]
+                };
+                let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
+                let view = StepView {
+                    t0: lane.t,
+                    t1: lane.t1,
+                    y0: &yl,
+                    y1: &y1l,
+                    f0: &f0l,
+                    f1: &f1l,
+                    g0: &g0l,
+                    g1: &g1l,
+                    q1: &q1l,
+                    dense: if sampling {
+                        Dense::Dopri5(&kl)
+                    } else {
+                        Dense::Hermite
+                    },
+                };
+                lane.obs.step(&view)
+            }
+        };
         lane.t = lane.t1;
-        set6(&mut regs.y, l, &y1l);
-        set3(&mut regs.q, l, &q1l);
-        set6(&mut k[0], l, &kl[6]);
-        set3(&mut g[0], l, &g1l);
-        if let Some(out) = lane.c.flow(flow, lane.t, y1l, q1l) {
+        accepted[l] = true;
+        if let Some(out) = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l)) {
             let lane = lanes[l].take().unwrap();
             ended[l] = Some((lane, out));
             continue;
@@ -644,6 +694,15 @@ fn dopri5_round<'a>(
         lane.h *= fac;
         lane.last_rejected = false;
         lane.fault = Fault::Accuracy;
+    }
+    // Accepted lanes move to the new point (first stage of their next step).
+    for i in 0..6 {
+        regs.y[i] = regs.y[i].blend(accepted, y1[i]);
+        k[0][i] = k[0][i].blend(accepted, k[6][i]);
+    }
+    for i in 0..3 {
+        regs.q[i] = regs.q[i].blend(accepted, q1[i]);
+        g[0][i] = g[0][i].blend(accepted, g[6][i]);
     }
     ended
 }
@@ -713,6 +772,7 @@ fn rk4_round<'a>(
     }
     let q1 = step_by(&q, &dq, sixth);
     let (f1, g1, s1) = sys.rhs(&y1);
+    let ok = ok_lanes(&y1, chunk.spec.diverge_above);
 
     for l in 0..W {
         if !stepping[l] {
@@ -739,27 +799,41 @@ fn rk4_round<'a>(
             continue;
         }
         lane.c.n_steps += 1;
-        let (fl, f1l) = (get6(&f, l), get6(&f1, l));
-        let (gl, g1l) = (get3(&g, l), get3(&g1, l));
-        let view = StepView {
-            t0: lane.t,
-            t1: lane.t1,
-            y0: &yl,
-            y1: &y1l,
-            f0: &fl,
-            f1: &f1l,
-            g0: &gl,
-            g1: &g1l,
-            q1: &q1l,
-            dense: Dense::Hermite,
+        let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
+        let quiet = if ok[l] && !sampling {
+            lane.obs.try_quiet_step(
+                lane.t, lane.t1, y[0].0[l], y1[0].0[l], f[0].0[l], f1[0].0[l], q1[0].0[l],
+                g[2].0[l], g1[2].0[l],
+            )
+        } else {
+            None
         };
-        let flow = lane.obs.step(&view);
+        let flow = match quiet {
+            Some(flow) => flow,
+            None => {
+                let (fl, f1l) = (get6(&f, l), get6(&f1, l));
+                let (gl, g1l) = (get3(&g, l), get3(&g1, l));
+                let view = StepView {
+                    t0: lane.t,
+                    t1: lane.t1,
+                    y0: &yl,
+                    y1: &y1l,
+                    f0: &fl,
+                    f1: &f1l,
+                    g0: &gl,
+                    g1: &g1l,
+                    q1: &q1l,
+                    dense: Dense::Hermite,
+                };
+                lane.obs.step(&view)
+            }
+        };
         lane.t = lane.t1;
         lane.i += 1;
         set6(&mut regs.y, l, &y1l);
         set3(&mut regs.q, l, &q1l);
-        set6(&mut regs.k[0], l, &f1l);
-        set3(&mut regs.g[0], l, &g1l);
+        set6(&mut regs.k[0], l, &get6(&f1, l));
+        set3(&mut regs.g[0], l, &get3(&g1, l));
         if let Some(out) = lane.c.flow(flow, lane.t, y1l, q1l) {
             let lane = lanes[l].take().unwrap();
             ended[l] = Some((lane, out));

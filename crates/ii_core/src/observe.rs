@@ -27,10 +27,18 @@ pub struct RowSummary {
 }
 
 /// The status of a closed-loop state on its own (no integration involved).
+#[inline]
 pub fn state_status(s: &State, diverge_above: f64) -> Status {
-    if !s.iter().all(|v| v.is_finite()) {
+    // One pass without early exits: this runs after every step.
+    let (mut finite, mut beyond) = (true, false);
+    for i in 0..6 {
+        let a = s[i].abs();
+        finite &= a.is_finite();
+        beyond |= a > diverge_above;
+    }
+    if !finite {
         Status::NonFinite
-    } else if s.iter().any(|v| v.abs() > diverge_above) {
+    } else if beyond {
         Status::Diverged
     } else if 1.0 + s[5] * s[2] * s[2] <= SINGULAR_EPS {
         Status::SingularInput
@@ -88,6 +96,11 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         }
     }
 
+    /// The next requested output time not yet written, if any.
+    pub fn next_sample_time(&self) -> Option<f64> {
+        self.t_eval.get(self.next_sample).copied()
+    }
+
     fn record(&mut self, s: &State) {
         let j = self.next_sample;
         self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
@@ -116,12 +129,76 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         }
     }
 
+    /// The metrics' update for a step in which nothing can happen between its ends; `false`,
+    /// changing nothing, when something might.
+    ///
+    /// The cubic stays within its end values widened by (4/27)(|m0| + |m1|) (the largest
+    /// magnitude of the Hermite slope weights on [0, 1]). When that interval rules out a sign
+    /// change, an excursion to the side opposite x1(0) beyond the largest so far and a crossing
+    /// of the settling band inside the step, the end values decide every metric.
+    #[inline(always)]
+    fn quiet_metrics(&mut self, t1: f64, p0: f64, p1: f64, m0: f64, m1: f64, q1_0: f64) -> bool {
+        let widen = 4.0 / 27.0 * (m0.abs() + m1.abs());
+        let (lo, hi) = (p0.min(p1) - widen, p0.max(p1) + widen);
+        let one_sign = lo > 0.0 || hi < 0.0;
+        // No excursion past the largest one so far (which is >= 0): overshoot cannot change.
+        let no_new_peak =
+            (self.x1_0 > 0.0 && -lo <= self.overshoot) || (self.x1_0 < 0.0 && hi <= self.overshoot);
+        let outside = p1.abs() > self.band;
+        let band_decided = outside || (lo.abs() <= self.band && hi.abs() <= self.band);
+        if !(one_sign && (no_new_peak || self.x1_0 == 0.0) && band_decided) {
+            return false;
+        }
+        self.iae += (q1_0 - self.q0_prev).abs();
+        self.q0_prev = q1_0;
+        if outside {
+            self.last_outside = Some(t1);
+        }
+        true
+    }
+
+    /// [`Observer::step`] for a step whose end state is known to be OK and inside which no
+    /// output time falls, from the few numbers the metrics need: x1 and its slope at both
+    /// ends, ∫x1 at the end and u² at both ends. `None`, changing nothing, when the step needs
+    /// the full treatment. Lets the lane path skip gathering whole states for most steps.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    pub fn try_quiet_step(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        p0: f64,
+        p1: f64,
+        f0: f64,
+        f1: f64,
+        q1_0: f64,
+        u2_0: f64,
+        u2_1: f64,
+    ) -> Option<Flow> {
+        let h = t1 - t0;
+        if !self.quiet_metrics(t1, p0, p1, h * f0, h * f1, q1_0) {
+            return None;
+        }
+        self.u_peak = self.u_peak.max(u2_0.max(u2_1).sqrt());
+        if let Some(flag) = self.cancel {
+            if flag.load(Ordering::Relaxed) {
+                return Some(Flow::Cancel);
+            }
+        }
+        Some(Flow::Continue)
+    }
+
     /// Updates overshoot and settling time from the x1-component of a step, using its cubic
     /// Hermite interpolant so that extrema and band crossings inside a step are not missed.
     fn metrics(&mut self, step: &StepView<'_, 6>) {
         let h = step.t1 - step.t0;
         let (p0, p1) = (step.y0[0], step.y1[0]);
         let (m0, m1) = (h * step.f0[0], h * step.f1[0]);
+
+        if self.quiet_metrics(step.t1, p0, p1, m0, m1, step.q1[0]) {
+            return;
+        }
+
         let cubic = Cubic {
             a: 2.0 * p0 + m0 - 2.0 * p1 + m1,
             b: -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,

@@ -36,6 +36,40 @@ lanewise!(Sub, sub, -);
 lanewise!(Mul, mul, *);
 lanewise!(Div, div, /);
 
+impl F4 {
+    /// `f64::max` lane by lane.
+    #[inline(always)]
+    pub fn max(self, o: F4) -> F4 {
+        let mut r = self.0;
+        for i in 0..4 {
+            r[i] = r[i].max(o.0[i]);
+        }
+        F4(r)
+    }
+
+    /// Lane `i` of `a` where `take[i]`, else of `self`.
+    #[inline(always)]
+    pub fn blend(self, take: [bool; 4], a: F4) -> F4 {
+        let mut r = self.0;
+        for i in 0..4 {
+            if take[i] {
+                r[i] = a.0[i];
+            }
+        }
+        F4(r)
+    }
+
+    /// `f64::sqrt` lane by lane.
+    #[inline(always)]
+    pub fn sqrt(self) -> F4 {
+        let mut r = self.0;
+        for v in r.iter_mut() {
+            *v = v.sqrt();
+        }
+        F4(r)
+    }
+}
+
 impl Neg for F4 {
     type Output = F4;
     #[inline(always)]
