@@ -402,9 +402,12 @@ def main(argv: list | None = None) -> int:
             pn = sys.modules["peer_numba"]
             for fam, fn in (("rk4", pn.rk4), ("dopri5", pn.dopri5)):
                 us = _median_call_us(
-                    lambda fn=fn: fn(one_traj, t_final=1e-3), min(args.fixed_calls, 500)
+                    # One row needs no worker thread; waking one costs a scheduler
+                    # round trip, which on a busy machine can dominate the call.
+                    lambda fn=fn: fn(one_traj, t_final=1e-3, threads=1),
+                    min(args.fixed_calls, 500),
                 )
-                extra.append(f"| numba peer, {fam} (for comparison) | {us:.1f} |")
+                extra.append(f"| numba peer, {fam}, 1 thread (for comparison) | {us:.1f} |")
 
         # Memory of summary-only outputs.
         res = im.batch_sim(
