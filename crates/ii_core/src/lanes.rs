@@ -89,7 +89,9 @@ fn ok_lanes(y: &S4, diverge_above: f64) -> [bool; W] {
             beyond |= a > diverge_above;
         }
         let gain = 1.0 + y[5].0[l] * y[2].0[l] * y[2].0[l];
-        ok[l] = finite && !beyond && !(gain <= SINGULAR_EPS);
+        ok[l] = finite
+            && !beyond
+            && gain.partial_cmp(&SINGULAR_EPS) == Some(std::cmp::Ordering::Greater);
     }
     ok
 }
