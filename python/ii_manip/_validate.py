@@ -25,30 +25,56 @@ def real_array(name: str, value: Any) -> np.ndarray:
     else:
         try:
             arr = np.asarray(value)
-        except (ValueError, TypeError) as exc:
+        except (ValueError, TypeError, OverflowError) as exc:
             raise ValueError(f"{name}: cannot be read as an array ({exc})") from None
     kind = arr.dtype.kind
     if kind == "O" and arr.size > 0:
         try:
             arr = arr.astype(np.float64)
+        except OverflowError:
+            # A Python int beyond the float64 range (e.g. 10**400) in a list.
+            raise ValueError(f"{name}: a value is too large for a float64") from None
         except (TypeError, ValueError):
             raise TypeError(f"{name}: expected real numbers, got an object array") from None
         kind = "f"
     if kind not in "fiu" and not (kind == "O" and arr.size == 0):
         raise TypeError(f"{name}: expected a real numeric array, got dtype {arr.dtype}")
-    return np.ascontiguousarray(arr, dtype=np.float64)
+    # np.asarray keeps a 0-d input 0-d (np.ascontiguousarray would make it shape (1,), so a
+    # scalar would pass for a one-element vector and the error messages would show (1,)).
+    return np.asarray(arr, dtype=np.float64, order="C")
+
+
+def _ready_rows(value: Any) -> bool:
+    """Already what the core takes: a C-contiguous float64 (N, 3) array."""
+    return (
+        type(value) is np.ndarray
+        and value.dtype == np.float64
+        and value.ndim == 2
+        and value.shape[1] == 3
+        and value.flags.c_contiguous
+    )
 
 
 def rows3(
     inputs: Sequence[Tuple[str, Any]],
 ) -> Tuple[int, Tuple[np.ndarray, ...]]:
     """Reads (N, 3) row arrays (a (3,) array broadcasts to all rows) with a common N."""
+    # The common case, taken without copies or conversions (it matters for small batches).
+    if all(_ready_rows(v) for _, v in inputs):
+        n = inputs[0][1].shape[0]
+        if all(v.shape[0] == n for _, v in inputs):
+            return n, tuple(v for _, v in inputs)
     arrays = []
     n: Optional[int] = None
     for name, value in inputs:
         arr = real_array(name, value)
         if arr.ndim == 1 and arr.shape[0] == 3:
-            pass
+            # Checked here rather than after broadcasting, so that the message does not speak
+            # of a row the caller never wrote, and an empty batch refuses it too.
+            bad = np.flatnonzero(~np.isfinite(arr))
+            if bad.size:
+                j = int(bad[0])
+                raise ValueError(f"{name}: column {j} is {arr[j]}; inputs must be finite")
         elif arr.ndim == 2 and arr.shape[1] == 3:
             if n is None:
                 n = arr.shape[0]
@@ -77,7 +103,13 @@ def vector(name: str, value: Any, length: int) -> list:
 def real(name: str, value: Any, *, positive: bool = False, allow_inf: bool = False) -> float:
     if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
         raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
-    x = float(value)
+    try:
+        x = float(value)
+    except OverflowError:
+        # An int (or Fraction) beyond the float64 range, e.g. 10**400.
+        raise ValueError(
+            f"{name}: must be finite, got a {type(value).__name__} too large for a float64"
+        ) from None
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
         raise ValueError(f"{name}: must be finite, got {x}")
     if positive and x <= 0.0:
@@ -123,9 +155,22 @@ def gains(ctrl: str, value: Any) -> Optional[list]:
     return list(value.as_tuple())
 
 
+_DEFAULT_PLANT = PlantParams().as_tuple()
+
+
 def plant(value: Any) -> Tuple[float, ...]:
     if value is None:
-        return PlantParams().as_tuple()
+        return _DEFAULT_PLANT
     if not isinstance(value, PlantParams):
         raise TypeError(f"plant: expected PlantParams or None, got {type(value).__name__}")
+    # Each field can be finite while a derived constant overflows (D = 1e-320 makes D0 = 1/D
+    # infinite, Km = 1e308 makes Km0 = Km/M infinite); the equations would then be NaN.
+    for derived in ("D0", "B0", "N0", "M0", "Km0", "H0"):
+        c = getattr(value, derived)
+        if not math.isfinite(c):
+            raise ValueError(
+                f"plant: the derived constant {derived} is {c} for {value}; "
+                "every one of D0 = 1/D, B0 = B/D, N0 = N/D, M0 = 1/M, Km0 = Km/M, H0 = H/M "
+                "must be finite"
+            )
     return value.as_tuple()
