@@ -240,8 +240,48 @@ def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
     """Output times ``0, spacing, 2*spacing, ...`` up to and including ``t_final``."""
     n = int(np.floor(t_final / spacing + 1e-9))
     t = np.arange(n + 1) * spacing
-    t = t[t < t_final - 1e-12 * max(t_final, 1.0)]
+    # Drop grid points within rounding of t_final (t_final itself is appended), but never 0:
+    # for t_final below the tolerance the grid is [0, t_final].
+    t = t[(t < t_final - 1e-12 * max(t_final, 1.0)) | (t == 0.0)]
     return np.append(t, t_final)
+
+
+def _available_memory() -> Optional[int]:
+    """``MemAvailable`` in bytes where the system reports it (Linux), else None."""
+    try:
+        with open("/proc/meminfo") as f:
+            for line in f:
+                if line.startswith("MemAvailable:"):
+                    return int(line.split()[1]) * 1024
+    except (OSError, ValueError, IndexError):
+        pass
+    return None
+
+
+def _checked_default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
+    """:func:`default_grid`, refused with a ValueError when it and its outputs cannot fit.
+
+    Without this a huge ``t_final`` would fail inside numpy (MemoryError, or a ValueError
+    that names no argument) or exhaust the machine's memory before the core's own check.
+    """
+    points = t_final / spacing + 2.0
+    # Per output time: the time itself, six states and the control, 8 bytes each.
+    need = points * 8.0 * 8
+    available = _available_memory()
+    if points > 2.0**62 or (available is not None and need > available):
+        have = "" if available is None else f" but only {available / 2**30:.3f} GiB is available"
+        raise ValueError(
+            f"t_final: with the default t_eval (a {spacing} s grid on [0, t_final]), "
+            f"t_final = {t_final!r} needs {points:.4g} output times ({need / 2**30:.4g} GiB)"
+            f"{have}; pass a coarser t_eval"
+        )
+    try:
+        return default_grid(t_final, spacing)
+    except (MemoryError, ValueError):
+        raise ValueError(
+            f"t_final: the default t_eval grid for t_final = {t_final!r} cannot be allocated; "
+            "pass a coarser t_eval"
+        ) from None
 
 
 def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Trajectory:
@@ -279,7 +319,7 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
     }
     if options.get("t_eval") is None:
         t_final = _validate.real("t_final", options.get("t_final", 20.0), positive=True)
-        options["t_eval"] = default_grid(t_final)
+        options["t_eval"] = _checked_default_grid(t_final)
     res = batch_sim(
         [vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options
     )

@@ -1,0 +1,479 @@
+"""Numerical edge cases of the integrators and of failure detection.
+
+``t_final`` below the RK4 step, output grids of one point, at 0 or exactly at ``t_final``,
+states starting exactly at and just beyond a failure threshold, an input gain
+``1 + theta_hat3 * x3**2`` that reaches zero at the start or during a run (with healthy rows
+in the same batch), the finite-time escape of scenario B driving Dormand-Prince to its minimum
+step, ``min_step`` > 0 and ``max_steps = 1``.
+
+The tests marked ``xfail(strict=True)`` pin known bugs of the core; each states the inputs,
+the expected and the actual outcome, and fails loudly once the bug is fixed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import re
+import subprocess
+import sys
+import textwrap
+from pathlib import Path
+
+import ii_manip as im
+import numpy as np
+import pytest
+from ii_manip import Status
+
+THETA = np.array([0.1, 0.2, 0.3])
+X0 = np.array([0.5, 0.0, 0.0])
+TH_A = np.array([0.0, 0.0, 0.3])  # scenario A: theta_3 known
+TH_B = np.zeros(3)  # scenario B: theta_3 unknown
+METHODS = ("dopri5", "rk4")
+
+
+def rk4_step(y: np.ndarray, h: float, controller: str) -> np.ndarray:
+    """One classic RK4 step of the closed loop, from the public right-hand side."""
+
+    def f(s: np.ndarray) -> np.ndarray:
+        return im.closed_loop_rhs(s, THETA, controller=controller)
+
+    k1 = f(y)
+    k2 = f(y + k1 * (0.5 * h))
+    k3 = f(y + k2 * (0.5 * h))
+    k4 = f(y + k3 * h)
+    return y + (k1 + (k2 + k3) * 2.0 + k4) * (h / 6.0)
+
+
+def one_row(res: im.BatchResult, i: int) -> dict:
+    """Every output of row ``i`` of a batch, for comparing rows across batches."""
+    out = {}
+    for f in dataclasses.fields(res):
+        v = getattr(res, f.name)
+        if v is not None and f.name != "t":
+            out[f.name] = v[i]
+    return out
+
+
+def assert_rows_equal(a: dict, b: dict) -> None:
+    assert a.keys() == b.keys()
+    for k in a:
+        assert np.array_equal(a[k], b[k], equal_nan=True), k
+
+
+# --------------------------------------------------------------------------------------------
+# Short spans and output grids
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_rk4_t_final_below_dt_takes_one_step_landing_on_t_final(controller):
+    h = 3e-4  # < dt = 1e-3
+    y0 = np.array([0.5, 0.1, -0.2, 0.0, 0.0, 0.3])
+    res = im.batch_sim(
+        THETA,
+        y0[:3],
+        y0[3:],
+        controller=controller,
+        method="rk4",
+        dt=1e-3,
+        t_final=h,
+        t_eval=[0.0, h / 2, h],
+    )
+    assert res.status[0] == Status.OK
+    assert res.n_steps[0] == 1 and res.n_rejected[0] == 0
+    assert res.t_reached[0] == h  # exactly: the step is shortened to land on t_final
+    np.testing.assert_allclose(res.state_final[0], rk4_step(y0, h, controller), rtol=1e-13)
+    assert np.array_equal(res.states[0, 0], y0)
+    assert np.array_equal(res.states[0, -1], res.state_final[0])
+    assert np.all(np.isfinite(res.states)) and np.all(np.isfinite(res.u))
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("t_final", [5e-324, 1e-300, 1e-12, 1e-6])
+def test_tiny_t_final_reaches_it_exactly(method, t_final):
+    res = im.batch_sim(THETA, X0, TH_A, method=method, t_final=t_final, t_eval=[0.0, t_final])
+    assert res.status[0] == Status.OK
+    assert res.t_reached[0] == t_final
+    assert res.n_steps[0] >= 1
+    assert np.all(np.isfinite(res.states))
+    # Nothing moves measurably in so short a time.
+    np.testing.assert_allclose(res.state_final[0], np.r_[X0, TH_A], atol=1e-5)
+
+
+def test_simulate_default_grid_of_a_tiny_t_final_keeps_zero():
+    tr = im.simulate(THETA, X0, TH_A, t_final=1e-13)
+    assert tr.t.tolist() == [0.0, 1e-13]
+    assert np.array_equal(tr.states[0], np.r_[X0, TH_A])
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_single_point_t_eval(controller, method):
+    t_final = 0.7317  # not a multiple of the rk4 step
+    kw = dict(controller=controller, method=method, t_final=t_final)
+    at_end = im.batch_sim(THETA, X0, TH_A, t_eval=[t_final], **kw)
+    at_zero = im.batch_sim(THETA, X0, TH_A, t_eval=[0.0], **kw)
+    inside = im.batch_sim(THETA, X0, TH_A, t_eval=[0.3], **kw)
+    dense = im.batch_sim(THETA, X0, TH_A, t_eval=np.linspace(0.0, t_final, 11), **kw)
+    for r in (at_end, at_zero, inside, dense):
+        assert r.status[0] == Status.OK
+        assert r.states.shape[:2] == (1, r.t.shape[0])
+    # Exactly t_final: the sample is the final state, bit for bit.
+    assert np.array_equal(at_end.states[0, 0], at_end.state_final[0])
+    # 0: the initial state, and u there is the control at the initial state.
+    assert np.array_equal(at_zero.states[0, 0], np.r_[X0, TH_A])
+    assert at_zero.u[0, 0] == im.control(np.r_[X0, TH_A], controller=controller)
+    # The output grid does not change the integration: same steps, same end, same sample.
+    for r in (at_zero, inside, dense):
+        assert np.array_equal(r.state_final, at_end.state_final)
+        assert np.array_equal(r.n_steps, at_end.n_steps)
+    assert np.array_equal(dense.states[0, 0], at_zero.states[0, 0])
+    assert np.array_equal(dense.states[0, -1], at_end.states[0, 0])
+    tight = im.batch_sim(THETA, X0, TH_A, t_eval=[0.29, 0.3, 0.31], **kw)
+    assert np.array_equal(tight.states[0, 1], inside.states[0, 0])
+
+
+# --------------------------------------------------------------------------------------------
+# Failure thresholds at t = 0
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("controller", ["ii", "ii_paper"])
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_state_exactly_at_diverge_above_is_ok(controller, method, sign):
+    # theta_hat3' = 0 under I&I, so theta_hat3 stays exactly on the threshold for the whole run
+    # (the other states stay below 0.5 here): |x| == diverge_above is not divergence.
+    limit = 1.0
+    res = im.batch_sim(
+        THETA,
+        [0.2, 0.0, 0.0],
+        [0.0, 0.0, sign * limit],
+        controller=controller,
+        method=method,
+        t_final=1.0,
+        diverge_above=limit,
+        t_eval=np.linspace(0.0, 1.0, 11),
+    )
+    assert res.status[0] == Status.OK
+    assert res.state_final[0, 5] == sign * limit
+    assert np.all(np.isfinite(res.states))
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+@pytest.mark.parametrize("component", range(6))
+def test_state_just_beyond_diverge_above_fails_at_t0(controller, method, component):
+    limit = 2.0
+    y0 = np.array([0.2, 0.1, 0.0, 0.0, 0.0, 0.3])
+    at = y0.copy()
+    at[component] = -limit
+    beyond = y0.copy()
+    beyond[component] = -np.nextafter(limit, np.inf)
+    kw = dict(controller=controller, method=method, t_final=1.0, diverge_above=limit)
+    t_eval = [0.0, 0.5, 1.0]
+
+    ok = im.batch_sim(THETA, at[:3], at[3:], **kw)
+    at_start = ok.status[0] == Status.DIVERGED and ok.n_steps[0] == 0
+    assert not at_start, "a state exactly at diverge_above is not divergence"
+
+    res = im.batch_sim(THETA, beyond[:3], beyond[3:], t_eval=t_eval, **kw)
+    assert res.status[0] == Status.DIVERGED
+    assert res.t_reached[0] == 0.0
+    assert res.n_steps[0] == 0 and res.n_rejected[0] == 0 and res.n_rhs[0] == 0
+    assert np.array_equal(res.state_final[0], beyond)
+    # The t = 0 sample is the initial state (and its control); later samples are NaN.
+    assert np.array_equal(res.states[0, 0], beyond)
+    assert res.u[0, 0] == im.control(beyond, controller=controller)
+    assert np.all(np.isnan(res.states[0, 1:])) and np.all(np.isnan(res.u[0, 1:]))
+    # Nothing was integrated: zero integrals and peaks, no settling time.
+    assert res.iae[0] == res.ise[0] == res.u_energy[0] == res.u_peak[0] == 0.0
+    assert np.isnan(res.settling_time[0])
+    assert np.isfinite(res.est_error[0]) and res.overshoot[0] == 0.0
+
+
+# --------------------------------------------------------------------------------------------
+# Singular input gain, with healthy rows in the same batch
+
+SINGULAR_CASES = {
+    # controller: (x0 of the row that becomes singular during the run, its theta_hat0)
+    "ii": ([0.5, 0.0, 0.0], [0.0, 0.0, -0.05]),
+    "ii_paper": ([0.5, 0.0, 0.0], [0.0, 0.0, -0.05]),
+    "bs": ([1.0, 0.5, 0.0], [0.0, 0.0, -0.05]),
+}
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_singular_input_gain_is_a_status_and_leaves_other_rows_intact(controller, method):
+    x_run, th_run = SINGULAR_CASES[controller]
+    theta = np.tile(THETA, (4, 1))
+    x0 = np.array([X0, [0.5, 0.0, 1.0], x_run, [-0.3, 0.2, 0.0]])
+    # Row 1: 1 + (-1) * 1**2 = 0 at t = 0. Row 2: the gain reaches 0 during the run.
+    th0 = np.array([TH_A, [0.0, 0.0, -1.0], th_run, TH_A])
+    t_eval = np.linspace(0.0, 20.0, 201)
+    kw = dict(controller=controller, method=method, t_final=20.0, t_eval=t_eval, diverge_above=1e6)
+    if controller == "bs" and method == "rk4":
+        # RK4 at the default 1e-3 is too coarse for backstepping's fast adaptation from row 3
+        # (see test_rk4_too_coarse_for_backstepping_adaptation_fails_cleanly).
+        kw["dt"] = 1e-4
+    res = im.batch_sim(theta, x0, th0, **kw)
+
+    assert res.status.tolist()[1:3] == [Status.SINGULAR_INPUT] * 2
+    # At the start: nothing integrated, the initial state recorded, no control exists there.
+    assert res.t_reached[1] == 0.0 and res.n_steps[1] == 0
+    assert np.array_equal(res.states[1, 0], np.r_[x0[1], th0[1]])
+    assert np.isnan(res.u[1, 0])
+    assert np.all(np.isnan(res.states[1, 1:]))
+    # During the run: a finite last point before the singular surface.
+    assert 0.0 < res.t_reached[2] < 20.0
+    assert np.all(np.isfinite(res.state_final[2]))
+    last = t_eval <= res.t_reached[2]
+    assert np.all(np.isfinite(res.states[2][t_eval < res.t_reached[2]]))
+    assert np.all(np.isnan(res.states[2][~last]))
+
+    # The healthy rows: OK, every output finite (they settle within 20 s), and identical to
+    # the same rows simulated without the singular ones.
+    alone = im.batch_sim(theta[[0, 3]], x0[[0, 3]], th0[[0, 3]], **kw)
+    for i, j in ((0, 0), (3, 1)):
+        assert res.status[i] == Status.OK
+        row = one_row(res, i)
+        for name, v in row.items():
+            assert np.all(np.isfinite(v)), f"row {i}: {name} not finite"
+        assert_rows_equal(row, one_row(alone, j))
+
+
+# --------------------------------------------------------------------------------------------
+# Finite-time escape, the minimum step and the step budget
+
+
+@pytest.mark.parametrize("controller", ["ii", "ii_paper"])
+def test_scenario_b_escape_drives_dopri5_to_its_minimum_step(controller):
+    # Scenario B of the model specification: x3 escapes in finite time (under a second).
+    # With no divergence threshold, Dormand-Prince must give up by itself, cheaply.
+    res = im.batch_sim(THETA, X0, TH_B, controller=controller, t_final=20.0, diverge_above=np.inf)
+    assert res.status[0] in (Status.STEP_TOO_SMALL, Status.NONFINITE)
+    work = int(res.n_steps[0] + res.n_rejected[0])
+    assert work < 2_000, work  # the default budget is 100 000 attempted steps
+    assert 0.3 < res.t_reached[0] < 1.0
+    assert np.all(np.isfinite(res.state_final[0]))
+    assert abs(res.state_final[0, 2]) > 1e4  # x3 was escaping
+    # With the default threshold the same run is DIVERGED, a little earlier.
+    div = im.batch_sim(THETA, X0, TH_B, controller=controller, t_final=20.0)
+    assert div.status[0] == Status.DIVERGED
+    assert div.t_reached[0] <= res.t_reached[0]
+
+
+@pytest.mark.parametrize("controller", ["ii", "ii_paper"])
+def test_min_step_ends_the_escape_earlier(controller):
+    kw = dict(controller=controller, t_final=20.0, diverge_above=np.inf)
+    free = im.batch_sim(THETA, X0, TH_B, **kw)
+    # 1e-4 is below the first step (about 3e-4), so only the escape reaches it.
+    floor = im.batch_sim(THETA, X0, TH_B, min_step=1e-4, **kw)
+    assert floor.status[0] == Status.STEP_TOO_SMALL
+    assert 0.3 < floor.t_reached[0] < free.t_reached[0]
+    assert floor.n_steps[0] + floor.n_rejected[0] < free.n_steps[0] + free.n_rejected[0]
+    # It stopped where the trajectory was still tame enough for 1e-4 steps.
+    assert abs(floor.state_final[0, 2]) < abs(free.state_final[0, 2])
+    # And a floor below every step the run takes changes nothing.
+    low = im.batch_sim(THETA, X0, TH_A, min_step=1e-5, controller=controller, t_final=20.0)
+    ref = im.batch_sim(THETA, X0, TH_A, controller=controller, t_final=20.0)
+    assert_rows_equal(one_row(low, 0), one_row(ref, 0))
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_max_steps_one(controller):
+    d = im.batch_sim(THETA, X0, TH_A, controller=controller, t_final=20.0, max_steps=1)
+    assert d.status[0] == Status.MAX_STEPS
+    assert d.n_steps[0] + d.n_rejected[0] == 1
+    assert 0.0 <= d.t_reached[0] < 20.0 and np.all(np.isfinite(d.state_final))
+    if d.n_steps[0] == 1:
+        assert d.t_reached[0] > 0.0
+    r = im.batch_sim(
+        THETA, X0, TH_A, controller=controller, method="rk4", dt=0.01, t_final=20.0, max_steps=1
+    )
+    assert r.status[0] == Status.MAX_STEPS
+    assert r.n_steps[0] == 1 and r.t_reached[0] == 0.01
+    np.testing.assert_allclose(
+        r.state_final[0], rk4_step(np.r_[X0, TH_A], 0.01, controller), rtol=1e-13
+    )
+    # One step that covers the whole span is enough.
+    whole = im.batch_sim(
+        THETA, X0, TH_A, controller=controller, method="rk4", dt=0.01, t_final=0.005, max_steps=1
+    )
+    assert whole.status[0] == Status.OK and whole.t_reached[0] == 0.005
+
+
+# --------------------------------------------------------------------------------------------
+# The examples of the failure-modes documentation produce the statuses they claim
+
+FAILURE_MODES_DOC = Path(__file__).resolve().parent.parent / "docs" / "failure_modes.md"
+
+
+def doc_examples() -> list:
+    text = FAILURE_MODES_DOC.read_text(encoding="utf-8")
+    out = []
+    heading = "intro"
+    for m in re.finditer(r"^## ([^\n]+)$|^```python\n(.*?)^```", text, re.S | re.M):
+        if m.group(1):
+            heading = re.sub(r"\W+", "-", m.group(1)).strip("-").lower()
+        else:
+            out.append(pytest.param(m.group(2), id=heading))
+    return out
+
+
+@pytest.mark.skipif(not FAILURE_MODES_DOC.exists(), reason="documentation not present")
+@pytest.mark.parametrize("code", doc_examples() if FAILURE_MODES_DOC.exists() else [])
+def test_failure_modes_doc_example(code):
+    exec(compile(code, str(FAILURE_MODES_DOC), "exec"), {"__name__": "__doc_example__"})
+
+
+# --------------------------------------------------------------------------------------------
+# Known bugs of the core (strict xfail)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="dopri5: when no finite step can be taken at t = 0 (the right-hand side overflows "
+    "there), the step floor max(min_step, 16*eps*|t|) is 0, h shrinks to 0 and is retried "
+    "until max_steps: status MAX_STEPS after 100 000 rejected attempts instead of NONFINITE "
+    "after a few hundred",
+)
+@pytest.mark.parametrize(
+    ("theta", "x0", "kw"),
+    [
+        ([1e308, 1e308, 1e308], X0, {}),
+        (THETA, [1e100, 0.0, 0.0], {"diverge_above": np.inf}),
+        (THETA, X0, {"gains": im.IIGains(1e308, 1e308, 1e308)}),
+    ],
+    ids=["huge-theta", "huge-x0", "huge-gains"],
+)
+def test_known_bug_nonfinite_at_t0_spins_to_max_steps(theta, x0, kw):
+    res = im.batch_sim(theta, x0, TH_A, t_final=1.0, **kw)
+    assert res.status[0] == Status.NONFINITE, Status(int(res.status[0])).name
+    assert res.n_steps[0] + res.n_rejected[0] < 2_000
+
+
+HANG = textwrap.dedent(
+    """
+    import ii_manip as im
+    r = im.batch_sim([1e308] * 3, [0.5, 0.0, 0.0], t_final=1.0, max_steps=2**62)
+    print(int(r.status[0]), int(r.n_rejected[0]))
+    """
+)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="consequence of the step floor of 0 at t = 0: with a large max_steps the same row "
+    "retries a zero step for days (and a one-row batch cannot be interrupted)",
+)
+def test_known_bug_nonfinite_at_t0_with_huge_budget_hangs():
+    try:
+        proc = subprocess.run(
+            [sys.executable, "-c", HANG], capture_output=True, text=True, timeout=5
+        )
+    except subprocess.TimeoutExpired:
+        pytest.fail("batch_sim still running after 5 s")
+    assert proc.returncode == 0, proc.stderr[-2000:]
+    assert int(proc.stdout.split()[0]) == Status.NONFINITE
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="a stage that overflows to NaN makes 1 + theta_hat3*x3^2 NaN, which the controllers "
+    "treat as a singular input gain: rk4 reports SINGULAR_INPUT for scenario B under 'ii' "
+    "with diverge_above=inf although theta_hat3 = 0 keeps the gain at exactly 1 (expected "
+    "NONFINITE); dopri5 names the same fault Singular when its step then collapses",
+)
+def test_known_bug_nan_stage_reported_as_singular():
+    res = im.batch_sim(THETA, X0, TH_B, method="rk4", t_final=2.0, diverge_above=np.inf)
+    assert res.state_final[0, 5] == 0.0  # the gain 1 + 0 * x3^2 is 1 throughout
+    assert res.status[0] == Status.NONFINITE, Status(int(res.status[0])).name
+
+
+def test_rk4_too_coarse_for_backstepping_adaptation_fails_cleanly():
+    # Documented behaviour: RK4 at the default dt = 1e-3 cannot follow backstepping's fastest
+    # adaptation; an intermediate stage crosses the singular surface (theta_hat3 < 0 there)
+    # although the trajectory keeps theta_hat3 > 0. The row must end with a failure status and
+    # a finite last point, and a smaller dt must cure it.
+    x0 = [-0.3, 0.2, 0.0]
+    coarse = im.batch_sim(THETA, x0, TH_A, controller="bs", method="rk4", t_final=20.0)
+    assert coarse.status[0] == Status.SINGULAR_INPUT
+    assert 0.0 < coarse.t_reached[0] < 1.0 and np.all(np.isfinite(coarse.state_final))
+    assert coarse.state_final[0, 5] > 0.0
+    fine = im.batch_sim(THETA, x0, TH_A, controller="bs", method="rk4", dt=1e-4, t_final=20.0)
+    assert fine.status[0] == Status.OK
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="dopri5: the first step is Hairer's guess even when it is below min_step, so any "
+    "min_step above it (scenario A: guess 2.9e-4, every later step >= 2.9e-3) ends the row "
+    "STEP_TOO_SMALL at t = 0 with no step taken; expected OK",
+)
+@pytest.mark.parametrize("min_step", [1e-3, 2e-3])
+def test_known_bug_min_step_above_initial_guess_fails_at_t0(min_step):
+    ref = im.batch_sim(THETA, X0, TH_A, t_final=20.0)
+    assert ref.status[0] == Status.OK
+    res = im.batch_sim(THETA, X0, TH_A, t_final=20.0, min_step=min_step)
+    assert res.status[0] == Status.OK, (Status(int(res.status[0])).name, res.t_reached[0])
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="dopri5: the last step, shortened to land on t_final, is compared with min_step: "
+    "a row whose remaining span happens to be shorter than min_step ends STEP_TOO_SMALL just "
+    "before t_final (e.g. rtol 1e-2, t_final = t_k + min_step/2)",
+)
+def test_known_bug_short_last_step_below_min_step():
+    kw = dict(rtol=1e-2, atol=1e-4)
+    # The accepted step times of the free run.
+    times = [
+        float(im.batch_sim(THETA, X0, TH_A, t_final=5.0, max_steps=k, **kw).t_reached[0])
+        for k in range(1, 8)
+    ]
+    steps = np.diff([0.0, *times])
+    min_step = 0.99 * steps[0]
+    # A step k of length in [min_step, 50 * min_step): ending t_final half a min_step after
+    # it leaves a last step shorter than the floor (the earlier steps are unchanged).
+    k = next(i for i in range(1, len(steps)) if min_step <= steps[i] < 50 * min_step)
+    t_final = times[k] + 0.5 * min_step
+    res = im.batch_sim(THETA, X0, TH_A, t_final=t_final, min_step=min_step, **kw)
+    assert res.n_steps[0] >= k + 1
+    assert res.status[0] == Status.OK, (Status(int(res.status[0])).name, res.t_reached[0], t_final)
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="dopri5 quadratures: once u^2 overflows, the negative Dormand-Prince weight turns "
+    "inf - inf into NaN, so u_energy of an OK row is NaN (rk4, with positive weights, "
+    "gives inf)",
+)
+def test_known_bug_overflowing_quadrature_is_nan():
+    # |u| ~ 1e300 from a plant whose derived constants are all finite (M0 = 1e-300).
+    plant = im.PlantParams(D=1e300, M=1e300, N=1e300)
+    res = im.batch_sim([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], plant=plant, t_final=0.2)
+    assert res.status[0] == Status.OK
+    assert not np.isnan(res.u_energy[0]), "u_energy is NaN"
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="samples inside a step that ends DIVERGED come from its interpolant even when the "
+    "step's end slope is not finite: with rk4, dt = 0.05, theta = (0, 0, 1e10), "
+    "x0 = (0, 0, 1), theta_hat0 = (0, 0, 1), the samples at t = 0.01 and 0.02 (before "
+    "t_reached = 0.05) hold NaN in x3 and -inf in theta_hat2 beside finite values; a sample "
+    "should be finite or entirely NaN",
+)
+def test_known_bug_partly_nan_samples_inside_a_diverging_step():
+    res = im.batch_sim(
+        [0.0, 0.0, 1e10],
+        [0.0, 0.0, 1.0],
+        [0.0, 0.0, 1.0],
+        method="rk4",
+        dt=0.05,
+        t_final=0.3,
+        t_eval=[0.0, 0.01, 0.02, 0.1],
+    )
+    assert res.status[0] == Status.DIVERGED and res.t_reached[0] == 0.05
+    for sample in res.states[0]:
+        assert np.all(np.isfinite(sample)) or np.all(np.isnan(sample)), sample
