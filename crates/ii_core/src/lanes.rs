@@ -17,7 +17,7 @@ use crate::batch::{BatchInputs, BatchSpec, MethodSpec};
 use crate::closed_loop::ClosedLoop;
 use crate::controller::IiController;
 use crate::integrate::dopri5::tableau::{A, E};
-use crate::integrate::dopri5::{FAC_MAX, FAC_MIN, SAFETY};
+use crate::integrate::dopri5::{overflowed, FAC_MAX, FAC_MIN, SAFETY};
 use crate::integrate::{
     Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
@@ -469,10 +469,6 @@ fn dopri5_round<'a>(
             Some(Status::MaxSteps)
         } else {
             let h_min = d.min_step.max(16.0 * f64::EPSILON * lane.t.abs());
-            let last = lane.t + 1.01 * lane.h >= t_final;
-            if last {
-                lane.h = t_final - lane.t;
-            }
             if lane.h < h_min || !lane.h.is_finite() {
                 Some(match lane.fault {
                     Fault::Singular => Status::SingularInput,
@@ -480,6 +476,10 @@ fn dopri5_round<'a>(
                     Fault::Accuracy => Status::StepTooSmall,
                 })
             } else {
+                let last = lane.t + 1.01 * lane.h >= t_final;
+                if last {
+                    lane.h = t_final - lane.t;
+                }
                 lane.t1 = if last { t_final } else { lane.t + lane.h };
                 None
             }
@@ -578,7 +578,7 @@ fn dopri5_round<'a>(
         (&k[5], E[5]),
         (&k[6], E[6]),
     ]);
-    let q1 = step_by(
+    let mut q1 = step_by(
         &regs.q,
         &lin(&[
             (&g[0], A[6][0]),
@@ -589,6 +589,11 @@ fn dopri5_round<'a>(
         ]),
         hv,
     );
+    for v in q1.iter_mut() {
+        for x in v.0.iter_mut() {
+            *x = overflowed(*x);
+        }
+    }
 
     // The error norm of every lane at once, in the order `Dopri5::attempt` uses.
     let mut acc = F4::splat(0.0);

@@ -103,8 +103,15 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 
     fn record(&mut self, s: &State) {
         let j = self.next_sample;
-        self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
-        self.u_out[j] = self.sys.control(s).unwrap_or(f64::NAN);
+        // A sample is a whole state or nothing: an interpolant with a non-finite slope in it
+        // (the step on which a row fails) can give partly finite garbage.
+        if s.iter().all(|v| v.is_finite()) {
+            self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
+            self.u_out[j] = self.sys.control(s).unwrap_or(f64::NAN);
+        } else {
+            self.states_out[6 * j..6 * j + 6].fill(f64::NAN);
+            self.u_out[j] = f64::NAN;
+        }
         self.next_sample += 1;
     }
 

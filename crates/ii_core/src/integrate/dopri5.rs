@@ -198,7 +198,20 @@ impl Dopri5 {
         } else {
             (0.01 / dmax).powf(1.0 / 5.0)
         };
-        (100.0 * h0).min(h1).min(span)
+        // Never below the floor: a guess under min_step would end the run before it starts.
+        (100.0 * h0).min(h1).max(self.min_step).min(span)
+    }
+}
+
+/// A quadrature whose integrand overflowed: the weights of opposite signs turn ∞ − ∞ into NaN,
+/// but the integral of an overflowing integrand is +∞ (the integrands of quadratures that can
+/// overflow, x1² and u², are nonnegative; x1 itself is finite on every accepted step).
+#[inline(always)]
+pub(crate) fn overflowed(q: f64) -> f64 {
+    if q.is_nan() {
+        f64::INFINITY
+    } else {
+        q
     }
 }
 
@@ -262,11 +275,9 @@ impl Integrator for Dopri5 {
             if c.n_steps + c.n_rejected >= max_steps {
                 return c.outcome(Status::MaxSteps, t, y, q);
             }
+            // The floor applies to the step the controller chose, not to a last step that is
+            // shortened only to land on t_final.
             let h_min = self.min_step.max(16.0 * f64::EPSILON * t.abs());
-            let last = t + 1.01 * h >= t_final;
-            if last {
-                h = t_final - t;
-            }
             if h < h_min || !h.is_finite() {
                 let status = match fault {
                     Fault::Singular => Status::SingularInput,
@@ -274,6 +285,10 @@ impl Integrator for Dopri5 {
                     Fault::Accuracy => Status::StepTooSmall,
                 };
                 return c.outcome(status, t, y, q);
+            }
+            let last = t + 1.01 * h >= t_final;
+            if last {
+                h = t_final - t;
             }
             let t1 = if last { t_final } else { t + h };
 
@@ -307,13 +322,14 @@ impl Integrator for Dopri5 {
             }
 
             c.n_steps += 1;
-            let q1 = q
+            let q1 = (q
                 + (g[0] * A[6][0]
                     + g[2] * A[6][2]
                     + g[3] * A[6][3]
                     + g[4] * A[6][4]
                     + g[5] * A[6][5])
-                    * h;
+                    * h)
+                .map(overflowed);
             let view = StepView {
                 t0: t,
                 t1,
