@@ -115,7 +115,7 @@ impl Loop4 {
         let mut singular = [false; W];
         for (l, sg) in singular.iter_mut().enumerate() {
             let g = gain.0[l];
-            *sg = g.is_nan() || g <= SINGULAR_EPS;
+            *sg = g <= SINGULAR_EPS;
         }
         (
             [dx[0], dx[1], dx[2], th1, th2, F4::splat(0.0)],
@@ -468,7 +468,9 @@ fn dopri5_round<'a>(
         } else if lane.c.n_steps + lane.c.n_rejected >= chunk.max_steps {
             Some(Status::MaxSteps)
         } else {
-            let h_min = d.min_step.max(16.0 * f64::EPSILON * lane.t.abs());
+            let h_min = d
+                .min_step
+                .max(16.0 * f64::EPSILON * lane.t.abs().max(t_final.abs()));
             if lane.h < h_min || !lane.h.is_finite() {
                 Some(match lane.fault {
                     Fault::Singular => Status::SingularInput,

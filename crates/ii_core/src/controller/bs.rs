@@ -114,7 +114,9 @@ impl Controller for BsController {
         } = self.gains;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
         let gain = 1.0 + s[5] * x3 * x3;
-        if gain.is_nan() || gain <= SINGULAR_EPS {
+        // A NaN gain (from a non-finite state) is not singular: it makes u NaN, which the
+        // integrators report as NONFINITE.
+        if gain <= SINGULAR_EPS {
             return Err(Singular);
         }
         let st = self.steps(k, s);

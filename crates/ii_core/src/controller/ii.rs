@@ -99,7 +99,9 @@ impl Controller for IiController {
     #[inline(always)]
     fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
         let gain = 1.0 + s[5] * s[2] * s[2];
-        if gain.is_nan() || gain <= SINGULAR_EPS {
+        // A NaN gain (from a non-finite state) is not singular: it makes u NaN, which the
+        // integrators report as NONFINITE.
+        if gain <= SINGULAR_EPS {
             return Err(Singular);
         }
         let (u, th1, th2, _) =
