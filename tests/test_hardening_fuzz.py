@@ -21,7 +21,7 @@ Every generated call is cheap: a few rows, ``t_final <= 1``, and a bounded ``max
 
 Example counts: the default (CI) run makes about 2,500 calls in total over the tests below.
 ``II_MANIP_FUZZ_EXAMPLES`` changes the total: an integer, or ``long`` for the "fuzz-long" run
-of 10^5 calls (about half an hour on one core)::
+of 10^5 calls (about a quarter of an hour)::
 
     II_MANIP_FUZZ_EXAMPLES=long python -m pytest tests/test_hardening_fuzz.py
 
@@ -461,7 +461,8 @@ def t_eval_arg(draw, t_final: float, corrupt: bool) -> Arg:
 
 
 def _cap_work(draw, call: Call) -> None:
-    """Keep a call cheap: bound ``max_steps`` where the work would otherwise be large."""
+    """Keep a call cheap: bound ``max_steps`` where the work would otherwise be large (tiny
+    steps, tight tolerances, or dynamics that overflow and make the steps tiny)."""
     a = call.args
 
     def small(name: str, default: float, limit: float) -> bool:
@@ -528,7 +529,7 @@ def _judge_row_counts(call: Call) -> int | None:
 def batch_case(draw, hostile_rows: bool = True) -> BatchCase:
     call = Call(aliases={"plant": (), "gains": ()})
     a = call.args
-    targets = [*(ROWS if hostile_rows else ()), *OPTIONS, "plant", "gains", "t_eval"]
+    targets = [*(ROWS if hostile_rows else ()), *OPTIONS, "plant", "gains", "t_eval", "tolerance"]
     bad = draw(corruptions(targets))
     n = draw(st.sampled_from([1, 1, 2, 3, 4, 0]))
     for name in ROWS:
@@ -556,6 +557,8 @@ def batch_case(draw, hostile_rows: bool = True) -> BatchCase:
     a["gains"] = gains_arg(draw, a.get("controller", Arg("ii")), "gains" in bad)
     tf = float(a["t_final"].value) if a["t_final"].kind == GOOD else 1.0
     a["t_eval"] = draw(t_eval_arg(tf, "t_eval" in bad))
+    if "tolerance" in bad:
+        a["tolerance"] = Arg(1e-6, BAD)  # not a keyword of batch_sim
     case = BatchCase(call, _judge_row_counts(call))
     if not bad and case.n and draw(st.integers(0, 40)) == 0:
         # Outputs far beyond the machine's memory (10^5 rows x 10^6 times x 56 bytes): they
@@ -670,27 +673,28 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         gain = 1.0 + sf[:, 5] * sf[:, 2] * sf[:, 2]
     assert np.all(gain[ok] > 1e-8)
     if e.controller in ("ii", "ii_paper"):
-        # theta_hat3' = 0 under I&I.
+        # theta_hat3' = 0 under I&I, so 1 + theta_hat3*x3^2 >= 1 at every state and stage
+        # unless theta_hat3(0) < 0 (a NaN there is non-finite, not singular).
         assert np.array_equal(sf[:, 5], e.theta_hat0[:, 2]), "theta_hat3 changed under I&I"
-        if e.diverge_above <= 1e20 and e.moderate:
-            # So 1 + theta_hat3*x3^2 >= 1 unless theta_hat3(0) < 0. (Where a stage can overflow
-            # to NaN the core reports SINGULAR_INPUT instead of NONFINITE: a known bug, see
-            # test_known_bug_nan_stage_reported_as_singular in test_numerical_edges.py.)
-            sing = status == 5
-            assert np.all(e.theta_hat0[sing, 2] < 0), "SINGULAR_INPUT with theta_hat3 >= 0"
+        sing = status == 5
+        assert np.all(e.theta_hat0[sing, 2] < 0), "SINGULAR_INPUT with theta_hat3 >= 0"
     # NaN only where the API allows it.
     settle = fields["settling_time"]
     assert np.all(np.isnan(settle[~ok])), "settling_time must be NaN for a failed row"
     has = ~np.isnan(settle)
     assert np.all((settle[has] >= 0.0) & (settle[has] <= e.t_final))
-    # The quadratures ise and u_energy become NaN (inf - inf through a negative Dormand-Prince
-    # weight) once x1^2 or u^2 overflow; that takes extreme inputs and is pinned by
-    # test_known_bug_overflowing_quadrature_is_nan in test_numerical_edges.py.
-    never_nan = ("overshoot", "iae", "u_peak", "est_error")
-    for name in never_nan + (() if not e.moderate else ("ise", "u_energy")):
+    # (Over a subnormal span the quadrature weight h/6 underflows to 0, and an overflowing
+    # integrand gives inf * 0 = NaN: test_known_bug_quadrature_nan_over_a_subnormal_span.)
+    subnormal_span = e.t_final < 1e-320
+    for name in ("overshoot", "iae", "u_peak", "est_error", "ise", "u_energy"):
+        if name in ("ise", "u_energy") and subnormal_span:
+            continue
         assert not np.any(np.isnan(fields[name])), f"{name} is NaN: {fields[name]}"
     for name in ("overshoot", "iae", "u_peak", "est_error"):
         assert np.all(fields[name] >= 0.0), (name, fields[name])
+    if e.method == "rk4":
+        # Positive weights: the quadratures of x1^2 and u^2 cannot be negative.
+        assert np.all(fields["ise"] >= 0.0) and np.all(fields["u_energy"] >= 0.0)
     if e.moderate:
         for name in ("iae", "ise", "u_energy", "u_peak", "est_error"):
             assert np.all(np.isfinite(fields[name][ok])), name
@@ -715,10 +719,7 @@ def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e:
         s = states[i]
         nan = np.isnan(s)
         row_nan = nan.all(axis=1)
-        if e.moderate:
-            # (With extreme inputs a step that ends DIVERGED can leave partly NaN samples
-            # inside it: test_known_bug_partly_nan_samples_inside_a_diverging_step.)
-            assert np.array_equal(nan.any(axis=1), row_nan), "a sample is partly NaN"
+        assert np.array_equal(nan.any(axis=1), row_nan), "a sample is partly NaN"
         if row_nan.any():
             assert row_nan[int(np.argmax(row_nan)) :].all(), "data after a NaN sample"
         assert np.all(row_nan[tt > fields["t_reached"][i]]), "samples after t_reached"
@@ -780,7 +781,7 @@ def simulate_case(draw) -> BatchCase:
     call = Call(aliases={"plant": (), "gains": ()})
     a = call.args
     options = [o for o in OPTIONS if o not in ("atol", "num_threads")]
-    bad = draw(corruptions([*ROWS, *options, "plant", "gains", "t_eval"]))
+    bad = draw(corruptions([*ROWS, *options, "plant", "gains", "t_eval", "tolerance"]))
     for name in ROWS:
         if name == "theta_hat0" and name not in bad and draw(st.integers(0, 4)) == 0:
             a[name] = Arg(None, GOOD, np.zeros(3))
@@ -798,6 +799,8 @@ def simulate_case(draw) -> BatchCase:
     a["t_eval"] = draw(t_eval_arg(tf, "t_eval" in bad))
     if a["t_eval"].value is None and a["t_final"].kind == GOOD:
         a["t_eval"].f64 = default_grid(tf)  # simulate's default: 0.01 s on [0, t_final]
+    if "tolerance" in bad:
+        a["tolerance"] = Arg(1e-6, BAD)  # not a keyword of simulate
     _cap_work(draw, call)
     return BatchCase(call, 1)
 
@@ -986,6 +989,7 @@ def sweep_case(draw) -> Call:
     a = call.args
     options = [o for o in OPTIONS if o not in ("controller", "atol")]
     targets = ["n", "controllers", *ROWS, "seed", "chunk_size", *options, "plant", "gains"]
+    targets.append("tolerance")
     bad = draw(corruptions(targets))
     a["n"] = (
         Arg(draw(st.sampled_from([0, -1, 1.5, "3", None, True, 2.0])), BAD)
@@ -1021,6 +1025,8 @@ def sweep_case(draw) -> Call:
     if "t_final" not in a:
         a["t_final"] = Arg(0.1)
     a["max_in_flight"] = Arg(draw(st.sampled_from([None, 1, 2, 5])))
+    if "tolerance" in bad:
+        a["tolerance"] = Arg(1e-6, BAD)  # not a keyword of sweep
     a["plant"] = plant_arg(draw, "plant" in bad)
     ctrls = a["controllers"].value
     ctrls = [ctrls] if isinstance(ctrls, str) else list(ctrls)

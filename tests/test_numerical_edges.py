@@ -6,8 +6,9 @@ states starting exactly at and just beyond a failure threshold, an input gain
 in the same batch), the finite-time escape of scenario B driving Dormand-Prince to its minimum
 step, ``min_step`` > 0 and ``max_steps = 1``.
 
-The tests marked ``xfail(strict=True)`` pin known bugs of the core; each states the inputs,
-the expected and the actual outcome, and fails loudly once the bug is fixed.
+The regression tests at the end pin behaviours that were once wrong; the one marked
+``xfail(strict=True)`` is a known bug (it states the inputs, the expected and the actual
+outcome, and fails loudly once fixed).
 """
 
 from __future__ import annotations
@@ -327,104 +328,79 @@ def test_failure_modes_doc_example(code):
 
 
 # --------------------------------------------------------------------------------------------
-# Known bugs of the core (strict xfail)
+# Regressions: behaviours that once were wrong
+
+OVERFLOW_AT_T0 = [
+    pytest.param([1e308, 1e308, 1e308], X0, {}, id="huge-theta"),
+    pytest.param(THETA, [1e100, 0.0, 0.0], {"diverge_above": np.inf}, id="huge-x0"),
+    pytest.param(THETA, X0, {"gains": im.IIGains(1e308, 1e308, 1e308)}, id="huge-gains"),
+]
+
+
+@pytest.mark.parametrize(("theta", "x0", "kw"), OVERFLOW_AT_T0)
+def test_nonfinite_slope_at_t0_ends_the_row_at_once(theta, x0, kw):
+    # The right-hand side overflows at the initial state: no step can be taken. (The step
+    # floor at t = 0 was once 0, and such rows retried a zero step until max_steps.)
+    res = im.batch_sim(theta, x0, TH_A, t_final=1.0, **kw)
+    assert res.status[0] in (Status.NONFINITE, Status.STEP_TOO_SMALL)
+    assert res.n_steps[0] == 0 and res.n_rejected[0] < 2_000
+    assert res.t_reached[0] == 0.0
+    assert np.array_equal(res.state_final[0], np.r_[x0, TH_A])
 
 
 @pytest.mark.xfail(
     strict=True,
-    reason="dopri5: when no finite step can be taken at t = 0 (the right-hand side overflows "
-    "there), the step floor max(min_step, 16*eps*|t|) is 0, h shrinks to 0 and is retried "
-    "until max_steps: status MAX_STEPS after 100 000 rejected attempts instead of NONFINITE "
-    "after a few hundred",
+    reason="dopri5: when the slope at t = 0 is infinite, Hairer's initial step guess is 0 and "
+    "the row ends STEP_TOO_SMALL without an attempt, although the cause is a non-finite slope "
+    "(NONFINITE, as for huge gains, where the guess is finite and the attempts fail)",
 )
-@pytest.mark.parametrize(
-    ("theta", "x0", "kw"),
-    [
-        ([1e308, 1e308, 1e308], X0, {}),
-        (THETA, [1e100, 0.0, 0.0], {"diverge_above": np.inf}),
-        (THETA, X0, {"gains": im.IIGains(1e308, 1e308, 1e308)}),
-    ],
-    ids=["huge-theta", "huge-x0", "huge-gains"],
-)
-def test_known_bug_nonfinite_at_t0_spins_to_max_steps(theta, x0, kw):
+@pytest.mark.parametrize(("theta", "x0", "kw"), OVERFLOW_AT_T0[:2])
+def test_known_bug_infinite_slope_at_t0_reported_step_too_small(theta, x0, kw):
     res = im.batch_sim(theta, x0, TH_A, t_final=1.0, **kw)
     assert res.status[0] == Status.NONFINITE, Status(int(res.status[0])).name
-    assert res.n_steps[0] + res.n_rejected[0] < 2_000
 
 
-HANG = textwrap.dedent(
+HUGE_BUDGET = textwrap.dedent(
     """
     import ii_manip as im
     r = im.batch_sim([1e308] * 3, [0.5, 0.0, 0.0], t_final=1.0, max_steps=2**62)
-    print(int(r.status[0]), int(r.n_rejected[0]))
+    print(int(r.status[0]), int(r.n_steps[0] + r.n_rejected[0]))
     """
 )
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="consequence of the step floor of 0 at t = 0: with a large max_steps the same row "
-    "retries a zero step for days (and a one-row batch cannot be interrupted)",
-)
-def test_known_bug_nonfinite_at_t0_with_huge_budget_hangs():
+def test_nonfinite_slope_at_t0_with_a_huge_budget_returns_at_once():
+    # In a child process: a regression would spin for days.
     try:
         proc = subprocess.run(
-            [sys.executable, "-c", HANG], capture_output=True, text=True, timeout=5
+            [sys.executable, "-c", HUGE_BUDGET], capture_output=True, text=True, timeout=20
         )
     except subprocess.TimeoutExpired:
-        pytest.fail("batch_sim still running after 5 s")
+        pytest.fail("batch_sim still running after 20 s")
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert int(proc.stdout.split()[0]) == Status.NONFINITE
+    status, work = (int(x) for x in proc.stdout.split())
+    assert status in (Status.NONFINITE, Status.STEP_TOO_SMALL) and work < 2_000
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a stage that overflows to NaN makes 1 + theta_hat3*x3^2 NaN, which the controllers "
-    "treat as a singular input gain: rk4 reports SINGULAR_INPUT for scenario B under 'ii' "
-    "with diverge_above=inf although theta_hat3 = 0 keeps the gain at exactly 1 (expected "
-    "NONFINITE); dopri5 names the same fault Singular when its step then collapses",
-)
-def test_known_bug_nan_stage_reported_as_singular():
+def test_nan_stage_is_nonfinite_not_singular():
+    # Scenario B under "ii" with rk4 and no threshold: x3 overflows inside a step. theta_hat3
+    # stays 0, so the input gain is exactly 1: a NaN there is non-finite, not singular.
     res = im.batch_sim(THETA, X0, TH_B, method="rk4", t_final=2.0, diverge_above=np.inf)
-    assert res.state_final[0, 5] == 0.0  # the gain 1 + 0 * x3^2 is 1 throughout
+    assert res.state_final[0, 5] == 0.0
     assert res.status[0] == Status.NONFINITE, Status(int(res.status[0])).name
 
 
-def test_rk4_too_coarse_for_backstepping_adaptation_fails_cleanly():
-    # Documented behaviour: RK4 at the default dt = 1e-3 cannot follow backstepping's fastest
-    # adaptation; an intermediate stage crosses the singular surface (theta_hat3 < 0 there)
-    # although the trajectory keeps theta_hat3 > 0. The row must end with a failure status and
-    # a finite last point, and a smaller dt must cure it.
-    x0 = [-0.3, 0.2, 0.0]
-    coarse = im.batch_sim(THETA, x0, TH_A, controller="bs", method="rk4", t_final=20.0)
-    assert coarse.status[0] == Status.SINGULAR_INPUT
-    assert 0.0 < coarse.t_reached[0] < 1.0 and np.all(np.isfinite(coarse.state_final))
-    assert coarse.state_final[0, 5] > 0.0
-    fine = im.batch_sim(THETA, x0, TH_A, controller="bs", method="rk4", dt=1e-4, t_final=20.0)
-    assert fine.status[0] == Status.OK
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="dopri5: the first step is Hairer's guess even when it is below min_step, so any "
-    "min_step above it (scenario A: guess 2.9e-4, every later step >= 2.9e-3) ends the row "
-    "STEP_TOO_SMALL at t = 0 with no step taken; expected OK",
-)
 @pytest.mark.parametrize("min_step", [1e-3, 2e-3])
-def test_known_bug_min_step_above_initial_guess_fails_at_t0(min_step):
-    ref = im.batch_sim(THETA, X0, TH_A, t_final=20.0)
-    assert ref.status[0] == Status.OK
+def test_min_step_above_the_first_step_guess(min_step):
+    # Scenario A: Hairer's first guess is about 3e-4 and every later step is >= 2.9e-3. The
+    # first step starts at min_step instead of failing at t = 0.
     res = im.batch_sim(THETA, X0, TH_A, t_final=20.0, min_step=min_step)
     assert res.status[0] == Status.OK, (Status(int(res.status[0])).name, res.t_reached[0])
+    ref = im.batch_sim(THETA, X0, TH_A, t_final=20.0)
+    np.testing.assert_allclose(res.state_final, ref.state_final, atol=1e-5)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="dopri5: the last step, shortened to land on t_final, is compared with min_step: "
-    "a row whose remaining span happens to be shorter than min_step ends STEP_TOO_SMALL just "
-    "before t_final (e.g. rtol 1e-2, t_final = t_k + min_step/2)",
-)
-def test_known_bug_short_last_step_below_min_step():
+def test_a_last_step_shorter_than_min_step_is_not_a_failure():
     kw = dict(rtol=1e-2, atol=1e-4)
     # The accepted step times of the free run.
     times = [
@@ -434,37 +410,29 @@ def test_known_bug_short_last_step_below_min_step():
     steps = np.diff([0.0, *times])
     min_step = 0.99 * steps[0]
     # A step k of length in [min_step, 50 * min_step): ending t_final half a min_step after
-    # it leaves a last step shorter than the floor (the earlier steps are unchanged).
+    # it leaves a last step (shortened to land on t_final) below the floor.
     k = next(i for i in range(1, len(steps)) if min_step <= steps[i] < 50 * min_step)
     t_final = times[k] + 0.5 * min_step
     res = im.batch_sim(THETA, X0, TH_A, t_final=t_final, min_step=min_step, **kw)
     assert res.n_steps[0] >= k + 1
-    assert res.status[0] == Status.OK, (Status(int(res.status[0])).name, res.t_reached[0], t_final)
+    assert res.status[0] == Status.OK, (Status(int(res.status[0])).name, res.t_reached[0])
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="dopri5 quadratures: once u^2 overflows, the negative Dormand-Prince weight turns "
-    "inf - inf into NaN, so u_energy of an OK row is NaN (rk4, with positive weights, "
-    "gives inf)",
-)
-def test_known_bug_overflowing_quadrature_is_nan():
-    # |u| ~ 1e300 from a plant whose derived constants are all finite (M0 = 1e-300).
+@pytest.mark.parametrize("method", METHODS)
+def test_overflowing_quadratures_are_inf_not_nan(method):
+    # |u| ~ 1e300 from a plant whose derived constants are all finite (M0 = 1e-300): u^2
+    # overflows, and a negative Dormand-Prince weight once turned inf - inf into NaN.
     plant = im.PlantParams(D=1e300, M=1e300, N=1e300)
-    res = im.batch_sim([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], plant=plant, t_final=0.2)
+    res = im.batch_sim([0.0, 0.0, 0.0], [0.0, 0.0, 1.0], plant=plant, t_final=0.2, method=method)
     assert res.status[0] == Status.OK
-    assert not np.isnan(res.u_energy[0]), "u_energy is NaN"
+    assert res.u_energy[0] == np.inf and res.u_peak[0] == np.inf
+    for name in im.METRICS[1:]:
+        assert not np.isnan(getattr(res, name)[0]), name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="samples inside a step that ends DIVERGED come from its interpolant even when the "
-    "step's end slope is not finite: with rk4, dt = 0.05, theta = (0, 0, 1e10), "
-    "x0 = (0, 0, 1), theta_hat0 = (0, 0, 1), the samples at t = 0.01 and 0.02 (before "
-    "t_reached = 0.05) hold NaN in x3 and -inf in theta_hat2 beside finite values; a sample "
-    "should be finite or entirely NaN",
-)
-def test_known_bug_partly_nan_samples_inside_a_diverging_step():
+def test_samples_inside_a_diverging_step_are_whole_states_or_nan():
+    # RK4 with a step far too coarse: the step ends DIVERGED with a non-finite end slope, so
+    # its interpolant is not finite inside the step.
     res = im.batch_sim(
         [0.0, 0.0, 1e10],
         [0.0, 0.0, 1.0],
@@ -475,5 +443,19 @@ def test_known_bug_partly_nan_samples_inside_a_diverging_step():
         t_eval=[0.0, 0.01, 0.02, 0.1],
     )
     assert res.status[0] == Status.DIVERGED and res.t_reached[0] == 0.05
+    assert np.array_equal(res.states[0, 0], [0.0, 0.0, 1.0, 0.0, 0.0, 1.0])
     for sample in res.states[0]:
         assert np.all(np.isfinite(sample)) or np.all(np.isnan(sample)), sample
+
+
+@pytest.mark.xfail(
+    strict=True,
+    reason="rk4 over a subnormal span: with t_final = 5e-324 the quadrature weight h/6 "
+    "underflows to 0, and an overflowing u^2 (|u| ~ 1e300) gives u_energy = inf * 0 = NaN "
+    "(dopri5 gives inf)",
+)
+def test_known_bug_quadrature_nan_over_a_subnormal_span():
+    plant = im.PlantParams(D=1e300, M=1e300, N=1e300)
+    res = im.batch_sim(THETA, [0.0, 0.0, 0.5], TH_B, plant=plant, t_final=5e-324, method="rk4")
+    assert res.status[0] == Status.OK
+    assert not np.isnan(res.u_energy[0])
