@@ -683,9 +683,9 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
     assert np.all(np.isnan(settle[~ok])), "settling_time must be NaN for a failed row"
     has = ~np.isnan(settle)
     assert np.all((settle[has] >= 0.0) & (settle[has] <= e.t_final))
-    # (Over a subnormal span the quadrature weight h/6 underflows to 0, and an overflowing
+    # (Over a subnormal step the quadrature weight h/6 underflows to 0, and an overflowing
     # integrand gives inf * 0 = NaN: test_known_bug_quadrature_nan_over_a_subnormal_span.)
-    subnormal_span = e.t_final < 1e-320
+    subnormal_span = e.t_final < 1e-320 or (e.method == "rk4" and e.dt < 1e-320)
     for name in ("overshoot", "iae", "u_peak", "est_error", "ise", "u_energy"):
         if name in ("ise", "u_energy") and subnormal_span:
             continue
@@ -694,7 +694,9 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         assert np.all(fields[name] >= 0.0), (name, fields[name])
     if e.method == "rk4":
         # Positive weights: the quadratures of x1^2 and u^2 cannot be negative.
-        assert np.all(fields["ise"] >= 0.0) and np.all(fields["u_energy"] >= 0.0)
+        for name in ("ise", "u_energy"):
+            v = fields[name]
+            assert np.all((v >= 0.0) | (np.isnan(v) & subnormal_span)), (name, v)
     if e.moderate:
         for name in ("iae", "ise", "u_energy", "u_peak", "est_error"):
             assert np.all(np.isfinite(fields[name][ok])), name
@@ -702,7 +704,9 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         # subnormal x1(0).
         big = np.abs(e.x0[:, 0]) > 1e-290
         assert np.all(np.isfinite(fields["overshoot"][ok & big]))
-        assert np.all(fields["ise"][ok] >= 0.0) and np.all(fields["u_energy"][ok] >= 0.0)
+        # Dormand-Prince has a negative weight: a quadrature of a square can come out
+        # negative, but only by rounding.
+        assert np.all(fields["ise"][ok] >= -1e-12) and np.all(fields["u_energy"][ok] >= -1e-12)
 
 
 def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e: Expect) -> None:
@@ -720,7 +724,10 @@ def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e:
         nan = np.isnan(s)
         row_nan = nan.all(axis=1)
         assert np.array_equal(nan.any(axis=1), row_nan), "a sample is partly NaN"
-        if row_nan.any():
+        # Near the float64 limit (states ~1e300, reachable only with diverge_above that
+        # large) an interpolated sample can overflow: it is then NaN even before t_reached.
+        near_limit = bool(np.any(np.abs(s[~row_nan]) > 1e290))
+        if row_nan.any() and not near_limit:
             assert row_nan[int(np.argmax(row_nan)) :].all(), "data after a NaN sample"
         assert np.all(row_nan[tt > fields["t_reached"][i]]), "samples after t_reached"
         assert np.all(np.isnan(u[i][row_nan])), "u at a NaN sample must be NaN"

@@ -450,12 +450,15 @@ def test_samples_inside_a_diverging_step_are_whole_states_or_nan():
 
 @pytest.mark.xfail(
     strict=True,
-    reason="rk4 over a subnormal span: with t_final = 5e-324 the quadrature weight h/6 "
+    reason="rk4 with a subnormal step (t_final or dt = 5e-324): the quadrature weight h/6 "
     "underflows to 0, and an overflowing u^2 (|u| ~ 1e300) gives u_energy = inf * 0 = NaN "
     "(dopri5 gives inf)",
 )
-def test_known_bug_quadrature_nan_over_a_subnormal_span():
+@pytest.mark.parametrize(
+    "kw", [{"t_final": 5e-324}, {"t_final": 0.3, "dt": 5e-324, "max_steps": 1}]
+)
+def test_known_bug_quadrature_nan_over_a_subnormal_span(kw):
     plant = im.PlantParams(D=1e300, M=1e300, N=1e300)
-    res = im.batch_sim(THETA, [0.0, 0.0, 0.5], TH_B, plant=plant, t_final=5e-324, method="rk4")
-    assert res.status[0] == Status.OK
+    res = im.batch_sim(THETA, [0.0, 0.0, 0.5], TH_B, plant=plant, method="rk4", **kw)
+    assert res.status[0] in (Status.OK, Status.MAX_STEPS)
     assert not np.isnan(res.u_energy[0])
