@@ -454,7 +454,9 @@ pub fn run_batch(
     let k = spec.validate()?;
     let n = inputs.validate()?;
     check_output_size(n, spec.t_eval.len())?;
-    if let ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) = spec.controller {
+    // The lane path and the scalar path give identical results (tests/lanes.rs), so the
+    // choice is only about speed: lanes pay off once four rows can share them.
+    if let (ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g), true) = (spec.controller, n >= 4) {
         let law = if matches!(spec.controller, ControllerSpec::Ii(_)) {
             IiLaw::Corrected
         } else {
