@@ -155,8 +155,9 @@ def batch_sim(
         Attempted-step budget per trajectory: default 100 000 for ``dopri5``, unlimited for
         ``rk4``. Exhausting it gives status ``MAX_STEPS``.
     min_step : float
-        Smallest step ``dopri5`` may take (besides ``16 * eps * |t|``); below it the row ends
-        with ``STEP_TOO_SMALL``.
+        Smallest step ``dopri5`` may take (besides ``16 * eps * |t|`` and the smallest normal
+        double; a last step covering the rest of the span is always allowed); below it the
+        row ends with ``STEP_TOO_SMALL``.
     t_eval : array_like, shape (T,), optional
         Strictly increasing output times in ``[0, t_final]``. With it the result holds
         ``t``, ``states`` and ``u``.

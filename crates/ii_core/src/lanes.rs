@@ -470,7 +470,9 @@ fn dopri5_round<'a>(
         } else {
             let h_min = d
                 .min_step
-                .max(16.0 * f64::EPSILON * lane.t.abs().max(t_final.abs()));
+                .max(16.0 * f64::EPSILON * lane.t.abs())
+                .max(f64::MIN_POSITIVE)
+                .min(t_final - lane.t);
             if lane.h < h_min || !lane.h.is_finite() {
                 Some(match lane.fault {
                     Fault::Singular => Status::SingularInput,

@@ -93,8 +93,9 @@ pub(crate) const FAC_MAX: f64 = 10.0;
 pub struct Dopri5 {
     pub rtol: f64,
     pub atol: f64,
-    /// Steps shorter than `max(min_step, 16·ε·max(|t|, |t_final|))` end the trajectory
-    /// (STEP_TOO_SMALL); the floor is never 0, even at t = 0.
+    /// Steps shorter than `max(min_step, 16·ε·|t|)` end the trajectory (STEP_TOO_SMALL); the
+    /// floor is never below the smallest normal double, so even at t = 0 a step that keeps
+    /// failing ends the run after a few hundred attempts.
     pub min_step: f64,
     /// Initial step; `None` for the automatic choice.
     pub h0: Option<f64>,
@@ -277,10 +278,13 @@ impl Integrator for Dopri5 {
                 return c.outcome(Status::MaxSteps, t, y, q);
             }
             // The floor applies to the step the controller chose, not to a last step that is
-            // shortened only to land on t_final.
+            // shortened only to land on t_final; a step covering the rest of the span is
+            // always allowed.
             let h_min = self
                 .min_step
-                .max(16.0 * f64::EPSILON * t.abs().max(t_final.abs()));
+                .max(16.0 * f64::EPSILON * t.abs())
+                .max(f64::MIN_POSITIVE)
+                .min(t_final - t);
             if h < h_min || !h.is_finite() {
                 let status = match fault {
                     Fault::Singular => Status::SingularInput,
