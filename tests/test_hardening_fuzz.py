@@ -1093,12 +1093,6 @@ def assert_named_refusal(fn: Callable[[], Any], arg: str) -> None:
     assert names_in(str(exc), [arg], {}), f"{arg!r} not named in {str(exc)!r}"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=OverflowError,
-    reason="params.py: a Python int beyond the float range (10**400) raises OverflowError "
-    "from float() in PlantParams/IIGains/BSGains instead of a ValueError naming the field",
-)
 @pytest.mark.parametrize(
     ("make", "arg"),
     [
@@ -1108,7 +1102,7 @@ def assert_named_refusal(fn: Callable[[], Any], arg: str) -> None:
     ],
     ids=["PlantParams", "IIGains", "BSGains"],
 )
-def test_known_bug_parameter_classes_overflow(make, arg):
+def test_parameter_classes_refuse_overflowing_ints(make, arg):
     try:
         make()
     except ALLOWED as exc:
@@ -1117,34 +1111,18 @@ def test_known_bug_parameter_classes_overflow(make, arg):
         pytest.fail("10**400 accepted")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="params.py: strings, bytes and bools are converted by float() and accepted as "
-    "plant parameters and gains (PlantParams(D='1'), IIGains(k1=True)), while batch_sim "
-    "refuses them for its own options",
-)
 @pytest.mark.parametrize("value", FIELD_LENIENT, ids=["str", "bytes", "bool"])
-def test_known_bug_parameter_classes_accept_non_numbers(value):
+def test_parameter_classes_refuse_non_numbers(value):
     assert_named_refusal(lambda: im.PlantParams(D=value), "plant.D")
     assert_named_refusal(lambda: im.IIGains(k1=value), "gains.k1")
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sweep: max_in_flight <= 0 submits no chunk and returns a SweepResult of "
-    "uninitialised memory (np.empty) instead of refusing the argument",
-)
 @pytest.mark.parametrize("value", [0, -1])
 def test_known_bug_sweep_max_in_flight_not_positive(value):
     _, exc = outcome(lambda: im.sweep(3, max_in_flight=value, t_final=0.1, progress=False))
     assert isinstance(exc, ValueError) and "max_in_flight" in str(exc), exc
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sweep: some wrong argument types raise errors that do not name the argument "
-    "(TypeError \"'int' object is not iterable\", AttributeError for an executor, ...)",
-)
 @pytest.mark.parametrize(
     ("kwargs", "arg"),
     [
@@ -1160,12 +1138,6 @@ def test_known_bug_sweep_unnamed_type_errors(kwargs, arg):
     assert_named_refusal(lambda: im.sweep(3, t_final=0.1, progress=False, **kwargs), arg)
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sweep: numpy scalar or Fraction options (t_final=np.float32(0.25), "
-    "max_steps=np.int64(50)) fail with TypeError 'Object of type float32 is not JSON "
-    "serializable', which names no argument; batch_sim accepts the same values",
-)
 @pytest.mark.parametrize(
     "kwargs",
     [{"t_final": np.float32(0.25)}, {"max_steps": np.int64(50)}, {"t_final": Fraction(1, 4)}],
@@ -1192,11 +1164,6 @@ sys.exit(1)
 """
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="sweep: n = 10**10 preallocates its summaries (MemoryError; with enough address "
-    "space, a run of 10**10 samples) instead of refusing n before allocating",
-)
 def test_known_bug_sweep_huge_n_refused_before_allocating():
     # In a child limited to 3 GiB of address space, so that the bug cannot exhaust the memory
     # of the machine running the tests.

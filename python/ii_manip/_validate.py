@@ -8,14 +8,15 @@ from __future__ import annotations
 
 import math
 import numbers
-from typing import Any, Optional, Sequence, Tuple
+from collections.abc import Sequence
+from typing import Any
 
 import numpy as np
 
 from .params import BSGains, IIGains, PlantParams
 
-CONTROLLERS: Tuple[str, ...] = ("ii", "ii_paper", "bs")
-METHODS: Tuple[str, ...] = ("dopri5", "rk4")
+CONTROLLERS: tuple[str, ...] = ("ii", "ii_paper", "bs")
+METHODS: tuple[str, ...] = ("dopri5", "rk4")
 
 
 def real_array(name: str, value: Any) -> np.ndarray:
@@ -56,8 +57,8 @@ def _ready_rows(value: Any) -> bool:
 
 
 def rows3(
-    inputs: Sequence[Tuple[str, Any]],
-) -> Tuple[int, Tuple[np.ndarray, ...]]:
+    inputs: Sequence[tuple[str, Any]],
+) -> tuple[int, tuple[np.ndarray, ...]]:
     """Reads (N, 3) row arrays (a (3,) array broadcasts to all rows) with a common N."""
     # The common case, taken without copies or conversions (it matters for small batches).
     if all(_ready_rows(v) for _, v in inputs):
@@ -65,7 +66,7 @@ def rows3(
         if all(v.shape[0] == n for _, v in inputs):
             return n, tuple(v for _, v in inputs)
     arrays = []
-    n: Optional[int] = None
+    n: int | None = None
     for name, value in inputs:
         arr = real_array(name, value)
         if arr.ndim == 1 and arr.shape[0] == 3:
@@ -86,9 +87,7 @@ def rows3(
             raise ValueError(f"{name}: expected shape (N, 3) or (3,), got {arr.shape}")
         arrays.append(arr)
     n = 1 if n is None else n
-    out = tuple(
-        np.ascontiguousarray(np.broadcast_to(a, (n, 3)), dtype=np.float64) for a in arrays
-    )
+    out = tuple(np.ascontiguousarray(np.broadcast_to(a, (n, 3)), dtype=np.float64) for a in arrays)
     return n, out
 
 
@@ -142,7 +141,7 @@ def method(value: Any) -> str:
     return value
 
 
-def gains(ctrl: str, value: Any) -> Optional[list]:
+def gains(ctrl: str, value: Any) -> list | None:
     """The gains as the flat list the core takes, checked against the controller."""
     if value is None:
         return None
@@ -158,7 +157,7 @@ def gains(ctrl: str, value: Any) -> Optional[list]:
 _DEFAULT_PLANT = PlantParams().as_tuple()
 
 
-def plant(value: Any) -> Tuple[float, ...]:
+def plant(value: Any) -> tuple[float, ...]:
     if value is None:
         return _DEFAULT_PLANT
     if not isinstance(value, PlantParams):

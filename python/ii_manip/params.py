@@ -3,19 +3,24 @@
 from __future__ import annotations
 
 import math
+import numbers
 from dataclasses import dataclass
-from typing import Tuple, Union
+from typing import Union
+
+import numpy as np
 
 __all__ = ["PlantParams", "IIGains", "BSGains", "Gains"]
 
 
 def _check(name: str, value: object, positive: bool) -> float:
-    if isinstance(value, bool) or not isinstance(value, (int, float)):
-        try:
-            value = float(value)  # numpy scalars
-        except (TypeError, ValueError):
-            raise TypeError(f"{name}: expected a real number, got {type(value).__name__}") from None
-    value = float(value)
+    # Real numbers only (numpy scalars included): float() would also take strings, bytes and
+    # bools, which are almost certainly mistakes in a parameter.
+    if isinstance(value, (bool, np.bool_, str, bytes)) or not isinstance(value, numbers.Real):
+        raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
+    try:
+        value = float(value)
+    except OverflowError:
+        raise ValueError(f"{name}: {value!r} is beyond the float64 range") from None
     if not math.isfinite(value) or (positive and value <= 0.0):
         need = "finite and > 0" if positive else "finite"
         raise ValueError(f"{name}: must be {need}, got {value}")
@@ -74,7 +79,7 @@ class PlantParams:
     def H0(self) -> float:
         return self.H / self.M
 
-    def as_tuple(self) -> Tuple[float, float, float, float, float, float]:
+    def as_tuple(self) -> tuple[float, float, float, float, float, float]:
         """``(D, M, B, Km, H, N)``."""
         return (self.D, self.M, self.B, self.Km, self.H, self.N)
 
@@ -99,11 +104,11 @@ class IIGains:
         for name in ("delta", "k1", "k2"):
             object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
 
-    def as_tuple(self) -> Tuple[float, ...]:
+    def as_tuple(self) -> tuple[float, ...]:
         return (self.delta, self.k1, self.k2)
 
 
-def _triple(name: str, value: object) -> Tuple[float, float, float]:
+def _triple(name: str, value: object) -> tuple[float, float, float]:
     try:
         items = tuple(value)  # type: ignore[arg-type]
     except TypeError:
@@ -127,8 +132,8 @@ class BSGains:
         Projection bound: ``theta_hat3`` is not allowed to decrease below it.
     """
 
-    c: Tuple[float, float, float] = (1.0, 1.0, 1.0)
-    gamma: Tuple[float, float, float] = (1.0, 1.0, 1.0)
+    c: tuple[float, float, float] = (1.0, 1.0, 1.0)
+    gamma: tuple[float, float, float] = (1.0, 1.0, 1.0)
     theta3_min: float = 0.0
 
     def __post_init__(self) -> None:
@@ -136,7 +141,7 @@ class BSGains:
         object.__setattr__(self, "gamma", _triple("gains.gamma", self.gamma))
         object.__setattr__(self, "theta3_min", _check("gains.theta3_min", self.theta3_min, False))
 
-    def as_tuple(self) -> Tuple[float, ...]:
+    def as_tuple(self) -> tuple[float, ...]:
         return (*self.c, *self.gamma, self.theta3_min)
 
 

@@ -6,7 +6,7 @@ exactly what is simulated.
 
 from __future__ import annotations
 
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -30,8 +30,8 @@ def closed_loop_rhs(
     theta: Any,
     *,
     controller: str = "ii",
-    plant: Optional[PlantParams] = None,
-    gains: Optional[Gains] = None,
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
 ) -> np.ndarray:
     """Time derivative of the closed-loop state.
 
@@ -56,8 +56,12 @@ def closed_loop_rhs(
     Examples
     --------
     >>> import ii_manip
-    >>> ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3]).tolist()
-    [0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+    >>> import numpy as np
+    >>> ds = ii_manip.closed_loop_rhs([0.1, 0.0, 0.0, 0.0, 0.0, 0.3], [0.1, 0.2, 0.3])
+    >>> ds.shape, bool(np.all(ds == 0.0))  # away from the origin the state moves
+    ((6,), False)
+    >>> bool(np.all(ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3]) == 0.0))
+    True
     """
     s = _validate.vector("state", state, 6)
     th = _validate.vector("theta", theta, 3)
@@ -68,8 +72,8 @@ def control(
     state: Any,
     *,
     controller: str = "ii",
-    plant: Optional[PlantParams] = None,
-    gains: Optional[Gains] = None,
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
 ) -> float:
     """The control input ``u`` at ``state`` (shape (6,)).
 
@@ -88,8 +92,8 @@ def lyapunov(
     theta: Any,
     *,
     controller: str = "ii",
-    plant: Optional[PlantParams] = None,
-    gains: Optional[Gains] = None,
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
 ) -> float:
     """The controller's Lyapunov function at ``state`` for true parameters ``theta``.
 

@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any
 
 import numpy as np
 
@@ -55,9 +55,9 @@ class BatchResult:
     u_energy: np.ndarray
     u_peak: np.ndarray
     est_error: np.ndarray
-    t: Optional[np.ndarray] = None
-    states: Optional[np.ndarray] = None
-    u: Optional[np.ndarray] = None
+    t: np.ndarray | None = None
+    states: np.ndarray | None = None
+    u: np.ndarray | None = None
 
     def __len__(self) -> int:
         return int(self.status.shape[0])
@@ -119,13 +119,13 @@ def batch_sim(
     rtol: float = 1e-6,
     atol: float = 1e-9,
     dt: float = 1e-3,
-    max_steps: Optional[int] = None,
+    max_steps: int | None = None,
     min_step: float = 0.0,
     t_eval: Any = None,
-    plant: Optional[PlantParams] = None,
-    gains: Optional[Gains] = None,
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
     diverge_above: float = 1e4,
-    num_threads: Optional[int] = None,
+    num_threads: int | None = None,
 ) -> BatchResult:
     """Simulate N closed-loop trajectories in parallel.
 
@@ -194,7 +194,11 @@ def batch_sim(
     ctrl = _validate.controller(controller)
     meth = _validate.method(method)
     n, (theta_a, x0_a, th0_a) = _validate.rows3(
-        [("theta", theta), ("x0", x0), ("theta_hat0", [0.0, 0.0, 0.0] if theta_hat0 is None else theta_hat0)]
+        [
+            ("theta", theta),
+            ("x0", x0),
+            ("theta_hat0", [0.0, 0.0, 0.0] if theta_hat0 is None else theta_hat0),
+        ]
     )
     t_final = _validate.real("t_final", t_final, positive=True)
     rtol = _validate.real("rtol", rtol, positive=True)
@@ -247,7 +251,7 @@ def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
     return np.append(t, t_final)
 
 
-def _available_memory() -> Optional[int]:
+def _available_memory() -> int | None:
     """``MemAvailable`` in bytes where the system reports it (Linux), else None."""
     try:
         with open("/proc/meminfo") as f:
@@ -321,9 +325,7 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
     if options.get("t_eval") is None:
         t_final = _validate.real("t_final", options.get("t_final", 20.0), positive=True)
         options["t_eval"] = _checked_default_grid(t_final)
-    res = batch_sim(
-        [vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options
-    )
+    res = batch_sim([vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options)
     return Trajectory(
         status=Status(int(res.status[0])),
         t_reached=float(res.t_reached[0]),
