@@ -11,7 +11,10 @@ from __future__ import annotations
 import dataclasses
 import hashlib
 import json
+import numbers
 from typing import Any
+
+import numpy as np
 
 from .distributions import (
     Distribution,
@@ -63,6 +66,41 @@ def _plain(value: Any) -> Any:
     return json.loads(json.dumps(value, allow_nan=True))
 
 
+def _plain_option(key: str, value: Any) -> Any:
+    """An option value as JSON sees it: numpy and other number types become int or float.
+
+    ``batch_sim`` accepts numpy scalars and Fractions for its float options, so a sweep must
+    too; the values go into the JSON configuration, which takes only built-in numbers. Only
+    exact conversions are made for ``max_steps`` (integers), so that a float there is still
+    refused by ``batch_sim`` as it would be in a direct call.
+    """
+    if isinstance(value, (bool, np.bool_, int, float, str)) or value is None:
+        pass
+    elif isinstance(value, (np.integer, numbers.Integral)):
+        value = int(value)
+    elif key != "max_steps" and isinstance(value, numbers.Real):
+        value = float(value)
+    try:
+        return _plain(value)
+    except (TypeError, ValueError, OverflowError):
+        raise TypeError(
+            f"{key}: expected a number (or a string/None where allowed), got {type(value).__name__}"
+        ) from None
+
+
+def _controller_names(controllers: Any) -> tuple[Any, ...]:
+    """``controllers`` as a tuple, with a TypeError naming the argument if it is no sequence."""
+    if isinstance(controllers, str):
+        return (controllers,)
+    try:
+        return tuple(controllers)
+    except TypeError:
+        raise TypeError(
+            "controllers must be a controller name or a sequence of names, "
+            f"got {type(controllers).__name__}"
+        ) from None
+
+
 def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
     import ii_manip as im
 
@@ -112,9 +150,7 @@ def build_config(
 
     if isinstance(n, bool) or not isinstance(n, int) or n < 1:
         raise ValueError(f"n must be a positive integer, got {n!r}")
-    if isinstance(controllers, str):
-        controllers = (controllers,)
-    controllers = tuple(controllers)
+    controllers = _controller_names(controllers)
     if not controllers:
         raise ValueError("controllers must name at least one controller")
     for c in controllers:
@@ -137,7 +173,7 @@ def build_config(
                 )
             raise TypeError(f"unexpected keyword argument {key!r}")
     opts = dict(BATCH_OPTIONS)
-    opts.update(options)
+    opts.update({key: _plain_option(key, value) for key, value in options.items()})
     if opts["method"] not in im.METHODS:
         raise ValueError(f"method must be one of {im.METHODS}, got {opts['method']!r}")
     if plant is not None and not isinstance(plant, im.PlantParams):

@@ -48,6 +48,52 @@ def _version() -> str:
     return str(getattr(im, "__version__", "unknown"))
 
 
+#: Bytes of summaries per sample and controller (outputs, final state, and the sample's share
+#: of its inputs), rounded up: what :meth:`SweepResult.allocate` needs.
+_BYTES_PER_ROW = 400
+
+
+def _check_runtime_args(out: Any, executor: Any, max_in_flight: Any) -> None:
+    """Refuse wrong ``out``, ``executor`` and ``max_in_flight`` before anything is done."""
+    if out is not None and not isinstance(out, (str, os.PathLike)):
+        raise TypeError(
+            f"out must be a path (str or os.PathLike) or None, got {type(out).__name__}"
+        )
+    if executor is not None and not callable(getattr(executor, "submit", None)):
+        raise TypeError(
+            "executor must be a concurrent.futures.Executor (an object with submit()) or None, "
+            f"got {type(executor).__name__}"
+        )
+    if max_in_flight is not None:
+        if isinstance(max_in_flight, (bool, np.bool_)) or not isinstance(
+            max_in_flight, (int, np.integer)
+        ):
+            raise TypeError(
+                f"max_in_flight must be a positive integer or None, "
+                f"got {type(max_in_flight).__name__}"
+            )
+        if max_in_flight < 1:
+            raise ValueError(f"max_in_flight must be a positive integer, got {max_in_flight!r}")
+
+
+def _check_memory(n: int, n_controllers: int) -> None:
+    """Refuse an ``n`` whose summaries cannot fit in memory, before allocating them.
+
+    Without this a huge ``n`` fails inside numpy (MemoryError) or, with enough address space,
+    starts a run that can never finish or be held.
+    """
+    from ..simulate import _available_memory
+
+    need = float(n) * n_controllers * _BYTES_PER_ROW
+    available = _available_memory()
+    if need > 2.0**62 or (available is not None and need > available):
+        have = "" if available is None else f" but only {available / 2**30:.3f} GiB is available"
+        raise ValueError(
+            f"n: {n} samples under {n_controllers} controller(s) need about "
+            f"{need / 2**30:.4g} GiB of summaries{have}; split the sweep into smaller ones"
+        )
+
+
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     """Compute one chunk: long-format columns, rows ordered by (controller, sample).
 
@@ -119,7 +165,8 @@ def sweep(
         None runs chunks one after another in this process, each on all cores
     progress : show a progress bar on stderr
     num_threads : threads per ``batch_sim`` call (does not change results)
-    max_in_flight : bound on submitted unfinished chunks (default: suited to the executor)
+    max_in_flight : positive bound on submitted unfinished chunks (default: suited to the
+        executor)
     plant : ``PlantParams`` or None
     gains : ``IIGains``/``BSGains`` (applied to the controllers of that kind), a dict
         ``{controller: gains}``, or None for defaults
@@ -135,6 +182,7 @@ def sweep(
     KeyboardInterrupt
         After Ctrl-C, once pending chunks are cancelled; finished chunks stay in ``out``.
     """
+    _check_runtime_args(out, executor, max_in_flight)
     if out is not None and resume and chunk_size is None:
         try:
             chunk_size = read_manifest(out)["config"]["chunk_size"]
@@ -152,6 +200,7 @@ def sweep(
         gains=gains,
         **options,
     )
+    _check_memory(config["n"], len(config["controllers"]))
     ranges = chunk_ranges(config["n"], config["chunk_size"])
     result = SweepResult.allocate(config, np.arange(config["n"], dtype=np.int64))
     directory = None
