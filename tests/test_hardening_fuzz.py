@@ -25,9 +25,7 @@ of 10^5 calls (about a quarter of an hour)::
 
     II_MANIP_FUZZ_EXAMPLES=long python -m pytest tests/test_hardening_fuzz.py
 
-Inputs that trigger known bugs are kept out of the generated calls, each pinned instead by a
-strict xfail test at the end of this module (they fail loudly once fixed; the input should then
-go back into the strategies).
+Inputs that once triggered bugs are pinned by regression tests at the end of this module.
 """
 
 from __future__ import annotations
@@ -1084,7 +1082,7 @@ def test_fuzz_sweep(call: Call) -> None:
 
 
 # --------------------------------------------------------------------------------------------
-# Known bugs kept out of the strategies above (strict xfail: each fails loudly once fixed).
+# Former known bugs, kept as regression tests for the inputs the strategies above leave out.
 
 
 def assert_named_refusal(fn: Callable[[], Any], arg: str) -> None:
@@ -1118,7 +1116,7 @@ def test_parameter_classes_refuse_non_numbers(value):
 
 
 @pytest.mark.parametrize("value", [0, -1])
-def test_known_bug_sweep_max_in_flight_not_positive(value):
+def test_sweep_refuses_max_in_flight_not_positive(value):
     _, exc = outcome(lambda: im.sweep(3, max_in_flight=value, t_final=0.1, progress=False))
     assert isinstance(exc, ValueError) and "max_in_flight" in str(exc), exc
 
@@ -1134,7 +1132,7 @@ def test_known_bug_sweep_max_in_flight_not_positive(value):
     ],
     ids=["controllers-int", "controllers-none", "max_in_flight-str", "executor-str", "out-int"],
 )
-def test_known_bug_sweep_unnamed_type_errors(kwargs, arg):
+def test_sweep_type_errors_name_the_argument(kwargs, arg):
     assert_named_refusal(lambda: im.sweep(3, t_final=0.1, progress=False, **kwargs), arg)
 
 
@@ -1143,7 +1141,7 @@ def test_known_bug_sweep_unnamed_type_errors(kwargs, arg):
     [{"t_final": np.float32(0.25)}, {"max_steps": np.int64(50)}, {"t_final": Fraction(1, 4)}],
     ids=["float32", "int64", "fraction"],
 )
-def test_known_bug_sweep_numpy_scalar_options(kwargs):
+def test_sweep_accepts_numpy_scalar_options(kwargs):
     res = im.sweep(3, progress=False, **{"t_final": 0.1, **kwargs})
     assert res.n_samples == 3
 
@@ -1164,7 +1162,7 @@ sys.exit(1)
 """
 
 
-def test_known_bug_sweep_huge_n_refused_before_allocating():
+def test_sweep_refuses_huge_n_before_allocating():
     # In a child limited to 3 GiB of address space, so that the bug cannot exhaust the memory
     # of the machine running the tests.
     proc = subprocess.run(
