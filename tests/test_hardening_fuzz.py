@@ -894,11 +894,13 @@ def test_fuzz_pointwise(case: tuple[str, Call]) -> None:
 # PlantParams, IIGains, BSGains
 
 FIELD_GOOD = (1.0, 0.5, 2, np.float32(3.0), np.int64(2), 1e308, TINY, Fraction(1, 2))
-FIELD_BAD = (math.nan, math.inf, -math.inf, None, 1j, [1.0], "abc", object())
-FIELD_SIGNED = (0.0, -1.0, -TINY)  # valid where the field may be <= 0
-# Accepted today although batch_sim refuses such values for its own options: a known bug,
-# see test_known_bug_parameter_classes_accept_non_numbers.
+# Strings, bytes and bools were once converted by float() and accepted (FIELD_LENIENT, also
+# pinned by test_parameter_classes_refuse_non_numbers), ints beyond the float64 range raised
+# OverflowError.
 FIELD_LENIENT = ("1", b"1", True)
+FIELD_BAD = (math.nan, math.inf, -math.inf, None, 1j, [1.0], "abc", object(), 10**400)
+FIELD_BAD += FIELD_LENIENT
+FIELD_SIGNED = (0.0, -1.0, -TINY)  # valid where the field may be <= 0
 CLASS_FIELDS = {
     "PlantParams": ("D", "M", "B", "Km", "H", "N"),
     "IIGains": ("delta", "k1", "k2"),
@@ -912,8 +914,6 @@ def field_arg(draw, name: str, corrupt: bool) -> Arg:
     if corrupt:
         pool = FIELD_BAD + (FIELD_SIGNED if positive else ())
         return Arg(draw(st.sampled_from(pool)), BAD)
-    if draw(st.integers(0, 9)) == 0:
-        return Arg(draw(st.sampled_from(FIELD_LENIENT)), MAYBE)
     return Arg(draw(st.sampled_from(FIELD_GOOD + (() if positive else FIELD_SIGNED))))
 
 
@@ -955,17 +955,6 @@ def test_fuzz_parameter_classes(case: tuple[str, Call]) -> None:
 # --------------------------------------------------------------------------------------------
 # sweep
 
-# Plain Python values only: numpy scalars and Fractions as sweep options are a known bug
-# (test_known_bug_sweep_numpy_scalar_options).
-PLAIN = (int, float, str, type(None), bool, list, tuple)
-
-
-def plain_arg(draw, name: str, corrupt: bool) -> Arg:
-    pool = POOLS[name]
-    good = tuple(v for v in pool.good if type(v) in PLAIN)
-    bad = tuple(v for v in pool.bad if type(v) in PLAIN and not isinstance(v, bytes))
-    return Pool(good, bad).arg(draw, corrupt)
-
 
 def distribution_arg(draw, name: str, corrupt: bool) -> Arg:
     if corrupt:
@@ -994,16 +983,18 @@ def sweep_case(draw) -> Call:
     a = call.args
     options = [o for o in OPTIONS if o not in ("controller", "atol")]
     targets = ["n", "controllers", *ROWS, "seed", "chunk_size", *options, "plant", "gains"]
-    targets.append("tolerance")
+    targets += ["max_in_flight", "executor", "out", "tolerance"]
     bad = draw(corruptions(targets))
+    # (10**10 samples: summaries far beyond memory, refused before anything is allocated.)
     a["n"] = (
-        Arg(draw(st.sampled_from([0, -1, 1.5, "3", None, True, 2.0])), BAD)
+        Arg(draw(st.sampled_from([0, -1, 1.5, "3", None, True, 2.0, 10**10, 10**12])), BAD)
         if "n" in bad
         else Arg(draw(st.sampled_from([1, 2, 3, 5, 8])))
     )
     good_ctrls = [("ii",), ("bs",), ("ii", "bs"), "ii_paper", ["ii_paper", "ii"], im.CONTROLLERS]
+    wrong_ctrls = [(), ("pid",), ("ii", "ii"), ("",), (None,), ("ii", 1), 1, None, b"ii"]
     a["controllers"] = (
-        Arg(draw(st.sampled_from([(), ("pid",), ("ii", "ii"), ("",), (None,), ("ii", 1)])), BAD)
+        Arg(draw(st.sampled_from(wrong_ctrls)), BAD)
         if "controllers" in bad
         else Arg(draw(st.sampled_from(good_ctrls)))
     )
@@ -1022,19 +1013,28 @@ def sweep_case(draw) -> Call:
     )
     for name in options:
         if name in bad or draw(st.booleans()):
-            a[name] = (
-                POOLS[name].arg(draw, name in bad)
-                if name == "num_threads"
-                else plain_arg(draw, name, name in bad)
-            )
+            a[name] = POOLS[name].arg(draw, name in bad)
     if "t_final" not in a:
         a["t_final"] = Arg(0.1)
-    a["max_in_flight"] = Arg(draw(st.sampled_from([None, 1, 2, 5])))
+    a["max_in_flight"] = (
+        Arg(draw(st.sampled_from([0, -1, 1.5, "2", True, [1]])), BAD)
+        if "max_in_flight" in bad
+        else Arg(draw(st.sampled_from([None, 1, 2, 5])))
+    )
+    if "executor" in bad:
+        a["executor"] = Arg(draw(st.sampled_from(["a", 1, object()])), BAD)
+    if "out" in bad:
+        a["out"] = Arg(draw(st.sampled_from([5, ["a"], 1.5])), BAD)
     if "tolerance" in bad:
         a["tolerance"] = Arg(1e-6, BAD)  # not a keyword of sweep
     a["plant"] = plant_arg(draw, "plant" in bad)
     ctrls = a["controllers"].value
-    ctrls = [ctrls] if isinstance(ctrls, str) else list(ctrls)
+    if a["controllers"].kind != GOOD:
+        ctrls = []
+    elif isinstance(ctrls, str):
+        ctrls = [ctrls]
+    else:
+        ctrls = list(ctrls)
     first = Arg(ctrls[0] if ctrls else None, a["controllers"].kind)
     g = gains_arg(draw, first, "gains" in bad)
     if isinstance(g.value, (im.IIGains, im.BSGains)) and a["controllers"].kind == GOOD:
