@@ -681,20 +681,11 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
     assert np.all(np.isnan(settle[~ok])), "settling_time must be NaN for a failed row"
     has = ~np.isnan(settle)
     assert np.all((settle[has] >= 0.0) & (settle[has] <= e.t_final))
-    # (Over a subnormal step the quadrature weight h/6 underflows to 0, and an overflowing
-    # integrand gives inf * 0 = NaN: test_known_bug_quadrature_nan_over_a_subnormal_span.)
-    subnormal_span = e.t_final < 1e-320 or (e.method == "rk4" and e.dt < 1e-320)
     for name in ("overshoot", "iae", "u_peak", "est_error", "ise", "u_energy"):
-        if name in ("ise", "u_energy") and subnormal_span:
-            continue
         assert not np.any(np.isnan(fields[name])), f"{name} is NaN: {fields[name]}"
-    for name in ("overshoot", "iae", "u_peak", "est_error"):
         assert np.all(fields[name] >= 0.0), (name, fields[name])
-    if e.method == "rk4":
-        # Positive weights: the quadratures of x1^2 and u^2 cannot be negative.
-        for name in ("ise", "u_energy"):
-            v = fields[name]
-            assert np.all((v >= 0.0) | (np.isnan(v) & subnormal_span)), (name, v)
+    for name in ("ise", "u_energy"):
+        assert not np.any(np.signbit(fields[name])), (name, fields[name])
     if e.moderate:
         for name in ("iae", "ise", "u_energy", "u_peak", "est_error"):
             assert np.all(np.isfinite(fields[name][ok])), name
@@ -702,9 +693,6 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         # subnormal x1(0).
         big = np.abs(e.x0[:, 0]) > 1e-290
         assert np.all(np.isfinite(fields["overshoot"][ok & big]))
-        # Dormand-Prince has a negative weight: a quadrature of a square can come out
-        # negative, but only by rounding.
-        assert np.all(fields["ise"][ok] >= -1e-12) and np.all(fields["u_energy"][ok] >= -1e-12)
 
 
 def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e: Expect) -> None:

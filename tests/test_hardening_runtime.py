@@ -3,8 +3,9 @@
 - A panic inside a Rust worker thread is a RuntimeError (not pyo3's PanicException, a
   BaseException), the interpreter survives it and the next batch works; in a subprocess too,
   so that an abort would show as a signal exit.
-- SIGINT during a long multi-row ``batch_sim`` (in a subprocess) raises KeyboardInterrupt
-  within a second, stops the workers, and leaves the interpreter usable.
+- SIGINT during a long ``batch_sim`` (in a subprocess), of one row or many, raises
+  KeyboardInterrupt within a second, stops the workers, and leaves the interpreter usable.
+- Worker threads stay bounded: one pool serves every thread count.
 - ``batch_sim`` releases the GIL: a Python thread keeps counting while it runs, and two Python
   threads calling it at once get results bit-identical to serial calls.
 - Outputs that cannot fit in memory are refused at once with a ValueError giving the size; a
@@ -166,7 +167,7 @@ except KeyboardInterrupt:
     c0 = time.process_time()
     time.sleep(0.5)
     busy = time.process_time() - c0
-    r = im.batch_sim(theta[:4], x0[:4], th0[:4], t_final=1.0)
+    r = im.batch_sim(np.tile(theta[0], (4, 1)), x0[0], th0[0], t_final=1.0)
     print("after", busy, r.status.tolist(), flush=True)
     sys.exit(0)
 print("finished", flush=True)
@@ -202,13 +203,9 @@ def test_sigint_interrupts_a_long_batch_within_a_second():
     assert latency < 1.0, f"KeyboardInterrupt {latency:.3f} s after SIGINT"
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="a one-row batch (and so every simulate() call) runs inline on the calling thread "
-    "without polling for signals: Ctrl-C is only seen when the whole run has finished",
-)
 def test_sigint_interrupts_a_long_single_row_batch_within_a_second():
-    # One row of 5 * 10^8 RK4 steps: about two minutes.
+    # A one-row batch (so every simulate()) runs on the calling thread, which looks for
+    # signals from inside the integration loop. One row of 5 * 10^8 RK4 steps: minutes.
     latency = interrupt_child(rows=1, dt=1e-6, t_final=500.0, patience=3.0)
     assert latency < 1.0, f"KeyboardInterrupt {latency:.3f} s after SIGINT"
 
@@ -370,12 +367,6 @@ print(len(os.listdir("/proc/self/task")))
 
 
 @pytest.mark.skipif(not os.path.isdir("/proc/self/task"), reason="needs /proc")
-@pytest.mark.xfail(
-    strict=True,
-    reason="a worker pool is created per distinct num_threads and kept for the life of the "
-    "process: calls with num_threads = 1..16 leave 136 idle threads behind (1..1024 would "
-    "leave half a million)",
-)
 def test_worker_threads_stay_bounded_across_thread_counts():
     proc = subprocess.run(
         [sys.executable, "-c", THREADS_CHILD], capture_output=True, text=True, timeout=60

@@ -6,9 +6,7 @@ states starting exactly at and just beyond a failure threshold, an input gain
 in the same batch), the finite-time escape of scenario B driving Dormand-Prince to its minimum
 step, ``min_step`` > 0 and ``max_steps = 1``.
 
-The regression tests at the end pin behaviours that were once wrong; the one marked
-``xfail(strict=True)`` is a known bug (it states the inputs, the expected and the actual
-outcome, and fails loudly once fixed).
+The regression tests at the end pin behaviours that were once wrong.
 """
 
 from __future__ import annotations
@@ -330,34 +328,33 @@ def test_failure_modes_doc_example(code):
 # --------------------------------------------------------------------------------------------
 # Regressions: behaviours that once were wrong
 
+# Right-hand sides too large to step from, with the status each must end with: a slope of
+# 2.5e307 is finite, but no step above the smallest normal double passes the error test
+# (STEP_TOO_SMALL); a slope that is infinite, or gains that overflow every stage, leave no
+# finite step at all (NONFINITE).
 OVERFLOW_AT_T0 = [
-    pytest.param([1e308, 1e308, 1e308], X0, {}, id="huge-theta"),
-    pytest.param(THETA, [1e100, 0.0, 0.0], {"diverge_above": np.inf}, id="huge-x0"),
-    pytest.param(THETA, X0, {"gains": im.IIGains(1e308, 1e308, 1e308)}, id="huge-gains"),
+    pytest.param([1e308, 1e308, 1e308], X0, {}, Status.STEP_TOO_SMALL, id="huge-theta"),
+    pytest.param(
+        THETA, [1e100, 0.0, 0.0], {"diverge_above": np.inf}, Status.NONFINITE, id="huge-x0"
+    ),
+    pytest.param(
+        THETA, X0, {"gains": im.IIGains(1e308, 1e308, 1e308)}, Status.NONFINITE, id="huge-gains"
+    ),
 ]
 
 
-@pytest.mark.parametrize(("theta", "x0", "kw"), OVERFLOW_AT_T0)
-def test_nonfinite_slope_at_t0_ends_the_row_at_once(theta, x0, kw):
-    # The right-hand side overflows at the initial state: no step can be taken. (The step
-    # floor at t = 0 was once 0, and such rows retried a zero step until max_steps.)
+@pytest.mark.parametrize("rows", [1, 4], ids=["scalar", "lanes"])
+@pytest.mark.parametrize(("theta", "x0", "kw", "status"), OVERFLOW_AT_T0)
+def test_overflowing_slope_at_t0_ends_the_row_at_once(theta, x0, kw, status, rows):
+    # No step can be taken from the initial state. (The step floor at t = 0 was once 0, and
+    # such rows retried a zero step until max_steps. Later an infinite slope made the initial
+    # step guess 0 and the row ended STEP_TOO_SMALL instead of NONFINITE.)
+    theta = np.tile(theta, (rows, 1))
     res = im.batch_sim(theta, x0, TH_A, t_final=1.0, **kw)
-    assert res.status[0] in (Status.NONFINITE, Status.STEP_TOO_SMALL)
-    assert res.n_steps[0] == 0 and res.n_rejected[0] < 2_000
-    assert res.t_reached[0] == 0.0
-    assert np.array_equal(res.state_final[0], np.r_[x0, TH_A])
-
-
-@pytest.mark.xfail(
-    strict=True,
-    reason="dopri5: when the slope at t = 0 is infinite, Hairer's initial step guess is 0 and "
-    "the row ends STEP_TOO_SMALL without an attempt, although the cause is a non-finite slope "
-    "(NONFINITE, as for huge gains, where the guess is finite and the attempts fail)",
-)
-@pytest.mark.parametrize(("theta", "x0", "kw"), OVERFLOW_AT_T0[:2])
-def test_known_bug_infinite_slope_at_t0_reported_step_too_small(theta, x0, kw):
-    res = im.batch_sim(theta, x0, TH_A, t_final=1.0, **kw)
-    assert res.status[0] == Status.NONFINITE, Status(int(res.status[0])).name
+    assert np.all(res.status == status), [Status(int(s)).name for s in res.status]
+    assert np.all(res.n_steps == 0) and np.all(res.n_rejected < 2_000)
+    assert np.all(res.t_reached == 0.0)
+    assert np.array_equal(res.state_final, np.tile(np.r_[x0, TH_A], (rows, 1)))
 
 
 HUGE_BUDGET = textwrap.dedent(
@@ -379,7 +376,7 @@ def test_nonfinite_slope_at_t0_with_a_huge_budget_returns_at_once():
         pytest.fail("batch_sim still running after 20 s")
     assert proc.returncode == 0, proc.stderr[-2000:]
     status, work = (int(x) for x in proc.stdout.split())
-    assert status in (Status.NONFINITE, Status.STEP_TOO_SMALL) and work < 2_000
+    assert status == Status.STEP_TOO_SMALL and work < 2_000
 
 
 def test_nan_stage_is_nonfinite_not_singular():
@@ -448,17 +445,29 @@ def test_samples_inside_a_diverging_step_are_whole_states_or_nan():
         assert np.all(np.isfinite(sample)) or np.all(np.isnan(sample)), sample
 
 
-@pytest.mark.xfail(
-    strict=True,
-    reason="rk4 with a subnormal step (t_final or dt = 5e-324): the quadrature weight h/6 "
-    "underflows to 0, and an overflowing u^2 (|u| ~ 1e300) gives u_energy = inf * 0 = NaN "
-    "(dopri5 gives inf)",
-)
 @pytest.mark.parametrize(
     "kw", [{"t_final": 5e-324}, {"t_final": 0.3, "dt": 5e-324, "max_steps": 1}]
 )
-def test_known_bug_quadrature_nan_over_a_subnormal_span(kw):
+@pytest.mark.parametrize("rows", [1, 4], ids=["scalar", "lanes"])
+def test_quadrature_over_a_subnormal_span_is_never_nan(kw, rows):
+    # rk4's quadrature weight h/6 underflows to 0 while u^2 (|u| ~ 1e300) overflows: the
+    # integral of an overflowing integrand is reported +inf, as dopri5 does, not inf * 0 = NaN.
     plant = im.PlantParams(D=1e300, M=1e300, N=1e300)
-    res = im.batch_sim(THETA, [0.0, 0.0, 0.5], TH_B, plant=plant, method="rk4", **kw)
-    assert res.status[0] in (Status.OK, Status.MAX_STEPS)
-    assert not np.isnan(res.u_energy[0])
+    theta = np.tile(THETA, (rows, 1))
+    res = im.batch_sim(theta, [0.0, 0.0, 0.5], TH_B, plant=plant, method="rk4", **kw)
+    assert np.all(np.isin(res.status, [Status.OK, Status.MAX_STEPS]))
+    assert np.all(res.u_energy == np.inf) and not np.any(np.isnan(res.ise))
+
+
+@pytest.mark.parametrize("method", ["dopri5", "rk4"])
+@pytest.mark.parametrize("scale", [1e-155, 1e-158, 1e-161])
+def test_integrals_of_squares_are_never_negative(method, scale):
+    # Subnormal integrands: Dormand-Prince's negative weight once left ise and u_energy at
+    # about -1e-307 for such rows.
+    rng = np.random.default_rng(7)
+    x0 = rng.uniform(-1.0, 1.0, (40, 3)) * scale
+    x0[:, 2] = 0.0
+    res = im.batch_sim(np.tile(THETA, (40, 1)), x0, TH_A, t_final=1.0, method=method, dt=1e-2)
+    assert np.all(res.status == Status.OK)
+    assert np.all(res.ise >= 0.0) and np.all(res.u_energy >= 0.0)
+    assert not np.any(np.signbit(res.ise)) and not np.any(np.signbit(res.u_energy))

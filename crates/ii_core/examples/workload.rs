@@ -1,5 +1,5 @@
-//! Runs the performance workload once on one thread: `cargo run --release --example workload --
-//! [dopri5|rk4] [N]`. Meant for profilers (perf, callgrind), which need a plain binary.
+//! Runs the performance workload once (one thread unless told): `cargo run --release --example workload --
+//! [dopri5|rk4] [N] [threads]`. Meant for profilers (perf, callgrind), which need a plain binary.
 
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::ControllerSpec;
@@ -24,8 +24,9 @@ fn main() {
         x0.extend([b - 0.5, c - 0.5, 0.0]);
         th0.extend([0.0, 0.0, 0.5 * c]);
     }
+    let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
     let spec = BatchSpec {
-        num_threads: Some(1),
+        num_threads: Some(threads),
         ..BatchSpec::new(ControllerSpec::by_name("ii").unwrap(), method)
     };
     let t = std::time::Instant::now();

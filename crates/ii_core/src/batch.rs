@@ -4,19 +4,14 @@
 //! shared between trajectories but read-only parameters, so a row's result cannot depend on the
 //! number of threads, on which thread ran it, or on which other rows are in the batch.
 
-use std::collections::HashMap;
-use std::sync::atomic::AtomicBool;
-use std::sync::{Arc, Mutex, OnceLock};
-
-use rayon::prelude::*;
-
+use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::{Controller, ControllerSpec, IiController, IiLaw};
 use crate::error::{positive, CoreError};
 use crate::integrate::{Dopri5, Integrator, Rk4};
-use crate::lanes;
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::{Constants, PlantParams};
+use crate::{lanes, workers};
 use crate::{with_controller, State, Vec3};
 
 /// The integration method and its settings.
@@ -245,7 +240,7 @@ fn run_row<C: Controller, I: Integrator>(
     i: usize,
     states: &mut [f64],
     u: &mut [f64],
-    cancel: Option<&AtomicBool>,
+    cancel: Option<&Cancel<'_>>,
 ) -> Option<RowSummary> {
     let theta = Vec3::from(row3(inputs.theta, i));
     let x0 = row3(inputs.x0, i);
@@ -261,151 +256,57 @@ fn run_row<C: Controller, I: Integrator>(
     Some(obs.finish(&out))
 }
 
-/// The worker pool of `n` threads for this process.
-///
-/// Pools are created on first use and kept. They are keyed by process id as well: a child
-/// created by `fork` inherits the parent's pool objects but none of their threads, and using
-/// them would hang, so a forked child builds pools of its own (rayon's global pool is not used
-/// for the same reason).
-fn thread_pool(n: usize) -> Arc<rayon::ThreadPool> {
-    type Pools = HashMap<(u32, usize), Arc<rayon::ThreadPool>>;
-    static POOLS: OnceLock<Mutex<Pools>> = OnceLock::new();
-    let mut pools = POOLS
-        .get_or_init(Default::default)
-        .lock()
-        .unwrap_or_else(|e| e.into_inner());
-    pools
-        .entry((std::process::id(), n))
-        .or_insert_with(|| {
-            Arc::new(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .thread_name(|i| format!("ii_core-{i}"))
-                    .build()
-                    .expect("failed to start worker threads"),
-            )
-        })
-        .clone()
-}
-
 /// One worker per available core.
 fn default_threads() -> usize {
     std::thread::available_parallelism().map_or(1, |n| n.get())
 }
 
-fn run_generic<C: Controller + Copy, I: Integrator>(
-    integrator: &I,
-    k: &Constants,
-    ctrl: C,
-    spec: &BatchSpec,
-    inputs: &BatchInputs<'_>,
-    n: usize,
-    cancel: Option<&AtomicBool>,
-) -> Result<BatchOutput, CoreError> {
-    let n_t = spec.t_eval.len();
-    let max_steps = spec
-        .max_steps
-        .unwrap_or_else(|| spec.method.default_max_steps());
-    let mut states = vec![f64::NAN; n * n_t * 6];
-    let mut u = vec![f64::NAN; n * n_t];
-    let row = |(i, (s, uu)): (usize, (&mut [f64], &mut [f64]))| {
-        run_row(
-            integrator, k, ctrl, spec, max_steps, inputs, i, s, uu, cancel,
-        )
-    };
-    let rows: Vec<Option<RowSummary>> = if n <= 1 {
-        // A single row gains nothing from a pool and would pay its wake-up latency.
-        if n_t == 0 {
-            (0..n)
-                .map(|i| row((i, (&mut [][..], &mut [][..]))))
-                .collect()
-        } else {
-            states
-                .chunks_mut(n_t * 6)
-                .zip(u.chunks_mut(n_t))
-                .enumerate()
-                .map(row)
-                .collect()
-        }
-    } else {
-        let threads = spec.num_threads.unwrap_or_else(default_threads);
-        thread_pool(threads).install(|| {
-            if n_t == 0 {
-                (0..n)
-                    .into_par_iter()
-                    .map(|i| row((i, (&mut [][..], &mut [][..]))))
-                    .collect()
-            } else {
-                states
-                    .par_chunks_mut(n_t * 6)
-                    .zip(u.par_chunks_mut(n_t))
-                    .enumerate()
-                    .map(row)
-                    .collect()
-            }
-        })
-    };
-    let mut out = BatchOutput::with_capacity(n);
-    for r in &rows {
-        match r {
-            Some(r) => out.push(r),
-            None => return Err(CoreError::Cancelled),
-        }
-    }
-    out.states = states;
-    out.u = u;
-    Ok(out)
+/// The rows `first..first + len` of a batch and their part of the sample outputs.
+pub(crate) struct RowChunk<'a> {
+    pub first: usize,
+    pub len: usize,
+    pub states: &'a mut [f64],
+    pub u: &'a mut [f64],
 }
 
-/// The I&I controllers: rows in chunks, each chunk four rows at a time in SIMD lanes.
-fn run_lanes(
-    k: &Constants,
-    ctrl: IiController,
+/// Splits the rows into chunks, runs `chunk_rows` on each on the worker threads and gathers
+/// the rows' summaries. `chunk_rows` gives one summary per row, `None` when cancelled.
+fn run_chunks<F>(
     spec: &BatchSpec,
-    inputs: &BatchInputs<'_>,
     n: usize,
-    cancel: Option<&AtomicBool>,
-) -> Result<BatchOutput, CoreError> {
+    chunk: usize,
+    chunk_rows: F,
+) -> Result<BatchOutput, CoreError>
+where
+    F: Fn(RowChunk<'_>) -> Vec<Option<RowSummary>> + Sync,
+{
     let n_t = spec.t_eval.len();
-    let max_steps = spec
-        .max_steps
-        .unwrap_or_else(|| spec.method.default_max_steps());
     let mut states = vec![f64::NAN; n * n_t * 6];
     let mut u = vec![f64::NAN; n * n_t];
     let threads = spec.num_threads.unwrap_or_else(default_threads);
-    // Chunks small enough to balance the threads, large enough to keep four lanes busy; the
-    // results do not depend on this choice.
-    let chunk = n.div_ceil(4 * threads).clamp(4, 64);
-    let run = |(c, (s, uu)): (usize, (&mut [f64], &mut [f64]))| {
-        let first = c * chunk;
-        let len = chunk.min(n - first);
-        lanes::run_chunk(k, ctrl, spec, max_steps, inputs, first, len, s, uu, cancel)
-    };
-    let n_chunks = n.div_ceil(chunk);
-    let parts: Vec<Vec<Option<RowSummary>>> = if n_t == 0 {
-        let body = |c: usize| run((c, (&mut [][..], &mut [][..])));
-        if n_chunks <= 1 {
-            (0..n_chunks).map(body).collect()
-        } else {
-            thread_pool(threads).install(|| (0..n_chunks).into_par_iter().map(body).collect())
-        }
-    } else if n_chunks <= 1 {
+    let tasks: Vec<RowChunk<'_>> = if n_t == 0 {
+        (0..n.div_ceil(chunk))
+            .map(|c| RowChunk {
+                first: c * chunk,
+                len: chunk.min(n - c * chunk),
+                states: &mut [],
+                u: &mut [],
+            })
+            .collect()
+    } else {
         states
             .chunks_mut(chunk * n_t * 6)
             .zip(u.chunks_mut(chunk * n_t))
             .enumerate()
-            .map(run)
+            .map(|(c, (states, u))| RowChunk {
+                first: c * chunk,
+                len: chunk.min(n - c * chunk),
+                states,
+                u,
+            })
             .collect()
-    } else {
-        thread_pool(threads).install(|| {
-            states
-                .par_chunks_mut(chunk * n_t * 6)
-                .zip(u.par_chunks_mut(chunk * n_t))
-                .enumerate()
-                .map(run)
-                .collect()
-        })
     };
+    let parts = workers::map_tasks(threads, tasks, chunk_rows);
     let mut out = BatchOutput::with_capacity(n);
     for r in parts.iter().flatten() {
         match r {
@@ -416,6 +317,72 @@ fn run_lanes(
     out.states = states;
     out.u = u;
     Ok(out)
+}
+
+/// Rows per chunk: small enough to balance the threads, at most 64 so that a cancel or a
+/// slow row holds up little; the results do not depend on this choice.
+fn chunk_len(n: usize, threads: Option<usize>, at_least: usize) -> usize {
+    let threads = threads.unwrap_or_else(default_threads);
+    n.div_ceil(4 * threads).clamp(at_least, 64)
+}
+
+fn run_generic<C: Controller + Copy, I: Integrator>(
+    integrator: &I,
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&Cancel<'_>>,
+) -> Result<BatchOutput, CoreError> {
+    let n_t = spec.t_eval.len();
+    let max_steps = spec
+        .max_steps
+        .unwrap_or_else(|| spec.method.default_max_steps());
+    run_chunks(spec, n, chunk_len(n, spec.num_threads, 1), |c| {
+        (0..c.len)
+            .map(|r| {
+                let (s, uu) = if n_t == 0 {
+                    (&mut [][..], &mut [][..])
+                } else {
+                    (
+                        &mut c.states[r * n_t * 6..(r + 1) * n_t * 6],
+                        &mut c.u[r * n_t..(r + 1) * n_t],
+                    )
+                };
+                run_row(
+                    integrator,
+                    k,
+                    ctrl,
+                    spec,
+                    max_steps,
+                    inputs,
+                    c.first + r,
+                    s,
+                    uu,
+                    cancel,
+                )
+            })
+            .collect()
+    })
+}
+
+/// The I&I controllers: rows in chunks, each chunk four rows at a time in SIMD lanes.
+fn run_lanes(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&Cancel<'_>>,
+) -> Result<BatchOutput, CoreError> {
+    let max_steps = spec
+        .max_steps
+        .unwrap_or_else(|| spec.method.default_max_steps());
+    // At least four rows a chunk, to keep the four lanes busy.
+    run_chunks(spec, n, chunk_len(n, spec.num_threads, 4), |c| {
+        lanes::run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel)
+    })
 }
 
 /// The largest output buffer the machine can give, in bytes (`None` when unknown).
@@ -430,6 +397,12 @@ fn available_memory() -> Option<u64> {
 fn check_output_size(n: usize, n_t: usize) -> Result<(), CoreError> {
     // states (6), u (1) per sample plus about 15 summary values per row, 8 bytes each.
     let bytes = (n as u128) * ((n_t as u128) * 7 + 15) * 8;
+    // Reading the system's figure costs more than a small batch itself; below this size a
+    // request is not worth refusing.
+    const ALWAYS_FITS: u128 = 64 << 20;
+    if bytes <= ALWAYS_FITS {
+        return Ok(());
+    }
     if let Some(available) = available_memory() {
         if bytes > available as u128 {
             return Err(CoreError::TooLarge { bytes, available });
@@ -449,7 +422,7 @@ fn check_output_size(n: usize, n_t: usize) -> Result<(), CoreError> {
 pub fn run_batch(
     spec: &BatchSpec,
     inputs: &BatchInputs<'_>,
-    cancel: Option<&AtomicBool>,
+    cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
     let k = spec.validate()?;
     let n = inputs.validate()?;
@@ -482,16 +455,10 @@ pub fn run_batch(
     })
 }
 
-/// Panics inside a worker thread of a pool of `num_threads`. Exists only so that tests of the
-/// bindings can check that a panic in a worker becomes an exception and leaves the caller usable.
+/// Panics inside a worker thread. Exists only so that tests of the bindings can check that a
+/// panic in a worker becomes an exception and leaves the caller usable.
 #[doc(hidden)]
 pub fn panic_in_worker(num_threads: usize) -> Result<(), CoreError> {
-    thread_pool(num_threads.max(1)).install(|| {
-        (0..4usize).into_par_iter().for_each(|i| {
-            if i == 3 {
-                panic!("deliberate panic in worker item {i}");
-            }
-        })
-    });
+    workers::panic_in_job(num_threads);
     Ok(())
 }

@@ -11,15 +11,14 @@
 // Lane loops index several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use std::sync::atomic::AtomicBool;
-
-use crate::batch::{BatchInputs, BatchSpec, MethodSpec};
+use crate::batch::{BatchInputs, BatchSpec, MethodSpec, RowChunk};
+use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::IiController;
 use crate::integrate::dopri5::tableau::{A, E};
-use crate::integrate::dopri5::{overflowed, FAC_MAX, FAC_MIN, SAFETY};
+use crate::integrate::dopri5::{FAC_MAX, FAC_MIN, SAFETY};
 use crate::integrate::{
-    Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
+    overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
@@ -154,7 +153,7 @@ struct Chunk<'a, 'b> {
     inputs: &'a BatchInputs<'b>,
     systems: &'a [ClosedLoop<IiController>],
     first_row: usize,
-    cancel: Option<&'a AtomicBool>,
+    cancel: Option<&'a Cancel<'a>>,
 }
 
 /// The lanes' vector state.
@@ -227,6 +226,10 @@ impl<'a> Chunk<'a, '_> {
             let out = c.outcome(Status::SingularInput, 0.0, y0, q0);
             return Started::Done(Self::finish(lane(obs, c), out));
         };
+        if dopri.is_some() && !f0.iter().all(|v| v.is_finite()) {
+            let out = c.outcome(Status::NonFinite, 0.0, y0, q0);
+            return Started::Done(Self::finish(lane(obs, c), out));
+        }
         let h = match dopri {
             Some(d) => d.initial_step(sys, 0.0, &y0, &f0, self.spec.t_final, &mut c),
             None => 0.0,
@@ -237,8 +240,8 @@ impl<'a> Chunk<'a, '_> {
     }
 }
 
-/// Runs rows `first_row..first_row + n` of a batch four at a time, writing their samples into
-/// `states`/`u` (this chunk's part of the outputs). `None` for a row means cancelled.
+/// Runs a chunk of rows four at a time, writing their samples into the chunk's part of the
+/// outputs. `None` for a row means cancelled.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_chunk(
     k: &Constants,
@@ -246,26 +249,17 @@ pub(crate) fn run_chunk(
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
-    first_row: usize,
-    n: usize,
-    states: &mut [f64],
-    u: &mut [f64],
-    cancel: Option<&AtomicBool>,
+    rows: RowChunk<'_>,
+    cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
     #[cfg(target_arch = "x86_64")]
     {
         if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe {
-                run_chunk_avx2(
-                    k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
-                )
-            };
+            return unsafe { run_chunk_avx2(k, ctrl, spec, max_steps, inputs, rows, cancel) };
         }
     }
-    run_chunk_body(
-        k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
-    )
+    run_chunk_body(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 /// The same code compiled for AVX2's 256-bit registers. No fused multiply-add is enabled, so
@@ -279,15 +273,10 @@ unsafe fn run_chunk_avx2(
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
-    first_row: usize,
-    n: usize,
-    states: &mut [f64],
-    u: &mut [f64],
-    cancel: Option<&AtomicBool>,
+    rows: RowChunk<'_>,
+    cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
-    run_chunk_body(
-        k, ctrl, spec, max_steps, inputs, first_row, n, states, u, cancel,
-    )
+    run_chunk_body(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 #[inline(always)]
@@ -298,12 +287,15 @@ fn run_chunk_body(
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
-    first_row: usize,
-    n: usize,
-    states: &mut [f64],
-    u: &mut [f64],
-    cancel: Option<&AtomicBool>,
+    rows: RowChunk<'_>,
+    cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
+    let RowChunk {
+        first: first_row,
+        len: n,
+        states,
+        u,
+    } = rows;
     let systems: Vec<ClosedLoop<IiController>> = (0..n)
         .map(|r| {
             let i = first_row + r;
@@ -781,7 +773,12 @@ fn rk4_round<'a>(
     for i in 0..3 {
         dq[i] = g[i] + (g2[i] + g3[i]) * F4::splat(2.0) + g4[i];
     }
-    let q1 = step_by(&q, &dq, sixth);
+    let mut q1 = step_by(&q, &dq, sixth);
+    for v in q1.iter_mut() {
+        for x in v.0.iter_mut() {
+            *x = overflowed(*x);
+        }
+    }
     let (f1, g1, s1) = sys.rhs(&y1);
     let ok = ok_lanes(&y1, chunk.spec.diverge_above);
 

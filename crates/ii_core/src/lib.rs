@@ -10,6 +10,7 @@
 //! integrator's accuracy.
 
 pub mod batch;
+pub mod cancel;
 pub mod closed_loop;
 pub mod controller;
 pub mod dual;
@@ -21,8 +22,10 @@ pub mod plant;
 pub mod pointwise;
 pub mod real;
 pub mod status;
+mod workers;
 
 pub use batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
+pub use cancel::Cancel;
 pub use controller::{BsGains, ControllerSpec, IiGains};
 pub use error::CoreError;
 pub use plant::PlantParams;

@@ -1,7 +1,7 @@
 //! The per-trajectory observer: failure detection, the metrics of the model specification §6
 //! and sampling at the requested output times, written straight into the caller's buffers.
 
-use std::sync::atomic::{AtomicBool, Ordering};
+use crate::cancel::{Cancel, POLL_EVERY};
 
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
@@ -56,7 +56,9 @@ pub struct TrajectoryObserver<'a, C> {
     states_out: &'a mut [f64],
     /// `len(t_eval)` inputs.
     u_out: &'a mut [f64],
-    cancel: Option<&'a AtomicBool>,
+    cancel: Option<&'a Cancel<'a>>,
+    /// Steps to the next poll of `cancel`.
+    countdown: u32,
     x1_0: f64,
     band: f64,
     /// Last time |x1| was outside the settling band (None: never).
@@ -76,7 +78,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         t_eval: &'a [f64],
         states_out: &'a mut [f64],
         u_out: &'a mut [f64],
-        cancel: Option<&'a AtomicBool>,
+        cancel: Option<&'a Cancel<'a>>,
     ) -> Self {
         TrajectoryObserver {
             sys,
@@ -86,6 +88,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             states_out,
             u_out,
             cancel,
+            countdown: POLL_EVERY,
             x1_0: 0.0,
             band: 1e-3,
             last_outside: None,
@@ -187,8 +190,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             return None;
         }
         self.u_peak = self.u_peak.max(u2_0.max(u2_1).sqrt());
-        if let Some(flag) = self.cancel {
-            if flag.load(Ordering::Relaxed) {
+        if let Some(c) = self.cancel {
+            if c.should_stop(&mut self.countdown) {
                 return Some(Flow::Cancel);
             }
         }
@@ -310,8 +313,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             settling_time,
             overshoot,
             iae: self.iae,
-            ise: out.q[1],
-            u_energy: out.q[2],
+            ise: nonnegative(out.q[1]),
+            u_energy: nonnegative(out.q[2]),
             u_peak: self.u_peak,
             est_error,
         }
@@ -346,12 +349,25 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         if status != Status::Ok {
             return Flow::Stop(status);
         }
-        if let Some(flag) = self.cancel {
-            if flag.load(Ordering::Relaxed) {
+        if let Some(c) = self.cancel {
+            if c.should_stop(&mut self.countdown) {
                 return Flow::Cancel;
             }
         }
         Flow::Continue
+    }
+}
+
+/// The integral of a nonnegative integrand, which cannot be negative. Dormand–Prince's
+/// quadrature has a negative weight, and can leave a negative sum by rounding (seen with
+/// subnormal integrands, about -1e-307) or where the integrand varies too fast within a step
+/// (the quadratures are not part of the error norm); 0 is then the nearest possible value.
+/// NaN stays NaN.
+fn nonnegative(q: f64) -> f64 {
+    if q <= 0.0 {
+        0.0
+    } else {
+        q
     }
 }
 

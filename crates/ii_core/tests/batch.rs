@@ -1,7 +1,9 @@
 //! Batch runner guarantees: rows are independent of threads, grouping and each other.
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
-use ii_core::{ControllerSpec, CoreError, Status};
+use std::sync::atomic::{AtomicU32, Ordering};
+
+use ii_core::{Cancel, ControllerSpec, CoreError, Status};
 
 fn inputs(n: usize) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     // A deterministic spread of parameters and initial angles (no RNG crate needed).
@@ -186,16 +188,75 @@ fn bad_rows_and_settings_are_errors_naming_the_argument() {
 
 #[test]
 fn a_raised_cancel_flag_stops_the_batch() {
-    let (theta, x0, th0) = inputs(4);
-    let flag = std::sync::atomic::AtomicBool::new(true);
-    let r = run_batch(
-        &spec("ii", None),
-        &BatchInputs {
-            theta: &theta,
-            x0: &x0,
-            theta_hat0: &th0,
-        },
-        Some(&flag),
+    for (n, ctrl) in [(4, "ii"), (1, "ii"), (3, "bs")] {
+        let (theta, x0, th0) = inputs(n);
+        let cancel = Cancel::new();
+        cancel.cancel();
+        let r = run_batch(
+            &spec(ctrl, None),
+            &BatchInputs {
+                theta: &theta,
+                x0: &x0,
+                theta_hat0: &th0,
+            },
+            Some(&cancel),
+        );
+        assert_eq!(r, Err(CoreError::Cancelled), "{n} rows of {ctrl}");
+    }
+}
+
+/// A long one-row RK4 run: 10^6 steps.
+fn long_row_spec(ctrl: &str) -> BatchSpec {
+    BatchSpec {
+        t_final: 10.0,
+        num_threads: Some(1),
+        ..BatchSpec::new(
+            ControllerSpec::by_name(ctrl).unwrap(),
+            MethodSpec::Rk4 { dt: 1e-5 },
+        )
+    }
+}
+
+#[test]
+fn a_poll_answering_yes_stops_a_running_row() {
+    let (theta, x0, th0) = inputs(1);
+    let one = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+    };
+    for ctrl in ["ii", "bs"] {
+        let calls = AtomicU32::new(0);
+        let poll = || calls.fetch_add(1, Ordering::Relaxed) + 1 >= 5;
+        let cancel = Cancel::with_poll(&poll);
+        let r = run_batch(&long_row_spec(ctrl), &one, Some(&cancel));
+        assert_eq!(r, Err(CoreError::Cancelled), "{ctrl}");
+        assert_eq!(calls.load(Ordering::Relaxed), 5, "{ctrl}");
+    }
+}
+
+#[test]
+fn a_poll_answering_no_changes_nothing() {
+    let (theta, x0, th0) = inputs(1);
+    let one = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+    };
+    let calls = AtomicU32::new(0);
+    let poll = || {
+        calls.fetch_add(1, Ordering::Relaxed);
+        false
+    };
+    let cancel = Cancel::with_poll(&poll);
+    let s = long_row_spec("ii");
+    let polled = run_batch(&s, &one, Some(&cancel)).unwrap();
+    let plain = run_batch(&s, &one, None).unwrap();
+    assert_eq!(bits(&polled), bits(&plain));
+    // Once per POLL_EVERY steps of the row.
+    let steps = polled.n_steps[0] as u32;
+    assert_eq!(
+        calls.load(Ordering::Relaxed),
+        steps / ii_core::cancel::POLL_EVERY
     );
-    assert_eq!(r, Err(CoreError::Cancelled));
 }

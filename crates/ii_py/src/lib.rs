@@ -2,12 +2,11 @@
 //! releases the GIL around the core call, and converts the outputs once. No mathematics here.
 
 use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::atomic::{AtomicBool, Ordering};
-use std::sync::mpsc;
+use std::sync::{mpsc, Mutex};
 use std::time::Duration;
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
-use ii_core::{pointwise, ControllerSpec, CoreError, PlantParams};
+use ii_core::{pointwise, Cancel, ControllerSpec, CoreError, PlantParams};
 use numpy::ndarray::Array;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
@@ -56,13 +55,30 @@ fn plant_params(p: [f64; 6]) -> PlantParams {
     }
 }
 
-/// Polls for signals on the calling thread while the batch runs on another, so Ctrl-C stops
-/// the workers (through the cancel flag) and surfaces as KeyboardInterrupt.
+/// A pending Python signal (Ctrl-C) as an error; takes the GIL for the look.
+fn pending_signal() -> PyResult<()> {
+    Python::attach(|py| py.check_signals())
+}
+
+/// Runs the batch so that Ctrl-C stops it (through the cancel flag) and surfaces as
+/// KeyboardInterrupt. A one-row batch runs on the calling thread and looks for signals from
+/// inside the integration loop; a larger one runs on another thread while this one looks.
 fn run_interruptible(spec: &BatchSpec, inputs: &BatchInputs<'_>) -> PyResult<BatchOutput> {
-    let cancel = AtomicBool::new(false);
     if inputs.rows() <= 1 {
-        return guarded(|| run_batch(spec, inputs, Some(&cancel)));
+        let signal: Mutex<Option<PyErr>> = Mutex::new(None);
+        let poll = || match pending_signal() {
+            Ok(()) => false,
+            Err(e) => {
+                *signal.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
+                true
+            }
+        };
+        let cancel = Cancel::with_poll(&poll);
+        let result = guarded(|| run_batch(spec, inputs, Some(&cancel)));
+        let signal = signal.into_inner().unwrap_or_else(|e| e.into_inner());
+        return signal.map_or(result, Err);
     }
+    let cancel = Cancel::new();
     std::thread::scope(|scope| {
         let (tx, rx) = mpsc::channel();
         let cancel = &cancel;
@@ -75,8 +91,8 @@ fn run_interruptible(spec: &BatchSpec, inputs: &BatchInputs<'_>) -> PyResult<Bat
                 Ok(result) => return interrupt.map_or(result, Err),
                 Err(mpsc::RecvTimeoutError::Timeout) => {
                     if interrupt.is_none() {
-                        if let Err(e) = Python::attach(|py| py.check_signals()) {
-                            cancel.store(true, Ordering::Relaxed);
+                        if let Err(e) = pending_signal() {
+                            cancel.cancel();
                             interrupt = Some(e);
                         }
                     }

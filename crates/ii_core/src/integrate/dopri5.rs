@@ -2,7 +2,8 @@
 //! (Dormand & Prince 1980; Hairer, Nørsett & Wanner, *Solving ODEs I*, §II.4–II.6).
 
 use super::{
-    all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad, StepView,
+    all_finite, overflowed, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad,
+    StepView,
 };
 use crate::Status;
 use nalgebra::SVector;
@@ -205,18 +206,6 @@ impl Dopri5 {
     }
 }
 
-/// A quadrature whose integrand overflowed: the weights of opposite signs turn ∞ − ∞ into NaN,
-/// but the integral of an overflowing integrand is +∞ (the integrands of quadratures that can
-/// overflow, x1² and u², are nonnegative; x1 itself is finite on every accepted step).
-#[inline(always)]
-pub(crate) fn overflowed(q: f64) -> f64 {
-    if q.is_nan() {
-        f64::INFINITY
-    } else {
-        q
-    }
-}
-
 /// The DOPRI5 continuous extension at `s ∈ [0, 1]` of a step of length `h`.
 #[inline]
 pub(super) fn dense<const N: usize>(
@@ -263,6 +252,10 @@ impl Integrator for Dopri5 {
         let Ok((f0, g0)) = sys.rhs_quad(t0, &y) else {
             return c.outcome(Status::SingularInput, t0, y, q);
         };
+        if !all_finite(&f0) {
+            // Every stage of every attempt would start from this slope: no step can succeed.
+            return c.outcome(Status::NonFinite, t0, y, q);
+        }
         let span = t_final - t0;
         let mut h = match self.h0 {
             Some(h) => h.min(span),

@@ -199,3 +199,16 @@ impl Counters {
 pub(crate) fn all_finite<const N: usize>(y: &SVector<f64, N>) -> bool {
     y.iter().all(|v| v.is_finite())
 }
+
+/// A quadrature whose integrand overflowed: the weights of opposite signs turn ∞ − ∞ into NaN,
+/// but the integral of an overflowing integrand is +∞ (the integrands of quadratures that can
+/// overflow, x1² and u², are nonnegative; x1 itself is finite on every accepted step). RK4
+/// meets it as ∞ · 0 when a subnormal step's weight h/6 underflows.
+#[inline(always)]
+pub(crate) fn overflowed(q: f64) -> f64 {
+    if q.is_nan() {
+        f64::INFINITY
+    } else {
+        q
+    }
+}

@@ -1,7 +1,8 @@
 //! Classic fourth-order Runge–Kutta with a fixed step.
 
 use super::{
-    all_finite, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad, StepView,
+    all_finite, overflowed, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad,
+    StepView,
 };
 use crate::controller::Singular;
 use crate::Status;
@@ -67,7 +68,7 @@ impl Integrator for Rk4 {
                 let (k3, g3) = sys.rhs_quad(t + 0.5 * h, &(y + k2 * (0.5 * h)))?;
                 let (k4, g4) = sys.rhs_quad(t1, &(y + k3 * h))?;
                 let y1 = y + (f + (k2 + k3) * 2.0 + k4) * (h / 6.0);
-                let q1 = q + (g + (g2 + g3) * 2.0 + g4) * (h / 6.0);
+                let q1 = (q + (g + (g2 + g3) * 2.0 + g4) * (h / 6.0)).map(overflowed);
                 Ok((y1, q1, sys.rhs_quad(t1, &y1)))
             })();
             let Ok((y1, q1, end)) = stages else {
