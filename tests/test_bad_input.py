@@ -115,11 +115,26 @@ def test_batch_wrong_shapes(arg, value):
         np.array([[0.1, None, 0.3]] * N, dtype=object),
         np.array([["a", "b", "c"]] * N),
         np.ones((N, 3), dtype=bool),
+        # astype(float) would parse the string and take the bool as 1.0.
+        np.array([["0.1", 0.2, 0.3]] * N, dtype=object),
+        np.array([[True, 0.2, 0.3]] * N, dtype=object),
     ],
-    ids=["complex", "object", "str", "bool"],
+    ids=["complex", "object", "str", "bool", "object-numeric-str", "object-bool"],
 )
 def test_batch_wrong_dtypes(arg, value):
     assert_rejected(lambda: batch(**{arg: value}), arg)
+
+
+@pytest.mark.parametrize("arg", ["theta", "x0", "theta_hat0"])
+def test_batch_refuses_masked_values(arg):
+    good = {"theta": THETA, "x0": X0, "theta_hat0": THETA_HAT0}[arg]
+    mask = np.zeros(good.shape, dtype=bool)
+    mask[BAD_ROW, 1] = True
+    masked = np.ma.masked_array(good, mask=mask)
+    with pytest.raises(ValueError, match=rf"^{arg}: has masked values"):
+        batch(**{arg: masked})
+    # Without masked values it is just its data.
+    assert_identical(batch(**{arg: np.ma.masked_array(good)}), batch(**{arg: good}))
 
 
 @pytest.mark.parametrize("arg", ["theta", "x0", "theta_hat0"])
@@ -363,6 +378,11 @@ def test_batch_accepts_array_likes(transform):
         t_eval=np.linspace(0.0, T_FINAL, 11).tolist(),
     )
     assert_identical(got, expected)
+
+
+def test_batch_accepts_object_arrays_of_numbers():
+    mixed = np.array([[0.1, 0, 10**3]] * N, dtype=object)
+    assert_identical(batch(theta=mixed), batch(theta=mixed.astype(np.float64)))
 
 
 def test_batch_accepts_int_and_float32():

@@ -118,6 +118,9 @@ def test_bad_distributions(make):
     ("kwargs", "error", "match"),
     [
         ({"n": 0}, ValueError, "n must be"),
+        ({"n": 4.0}, TypeError, "n must be"),
+        ({"n": True}, TypeError, "n must be"),
+        ({"chunk_size": np.float64(2)}, TypeError, "chunk_size"),
         ({"controllers": ("ii", "nope")}, ValueError, "nope"),
         ({"theta_hat0": "guess"}, ValueError, "theta_hat0"),
         ({"t_eval": [0.0, 1.0]}, TypeError, "t_eval"),
@@ -156,6 +159,11 @@ def test_rows_are_batch_sim_of_the_sampled_inputs(reference):
 @pytest.mark.parametrize("chunk_size", [1, 7, 20])
 def test_same_rows_for_any_chunk_size(reference, chunk_size):
     assert sweep(N, chunk_size=chunk_size, **BASE).equals(reference)
+
+
+def test_numpy_integers_for_n_and_chunk_size(reference):
+    got = sweep(np.int64(N), chunk_size=np.int32(7), **BASE)
+    assert got.equals(reference) and type(got.config["n"]) is int
 
 
 def test_same_rows_for_any_thread_count(reference):

@@ -21,7 +21,13 @@ METHODS: tuple[str, ...] = ("dopri5", "rk4")
 
 def real_array(name: str, value: Any) -> np.ndarray:
     """``value`` as a float64 array; only real numeric input (ints, floats) is accepted."""
-    if isinstance(value, np.ndarray):
+    if isinstance(value, np.ma.MaskedArray):
+        # The mask says which values not to use; the core has no such notion, and reading the
+        # data underneath would silently use them.
+        if np.ma.is_masked(value):
+            raise ValueError(f"{name}: has masked values; fill or drop them first")
+        arr = np.asarray(value.data)
+    elif isinstance(value, np.ndarray):
         arr = value
     else:
         try:
@@ -30,6 +36,9 @@ def real_array(name: str, value: Any) -> np.ndarray:
             raise ValueError(f"{name}: cannot be read as an array ({exc})") from None
     kind = arr.dtype.kind
     if kind == "O" and arr.size > 0:
+        # astype would also parse strings ("1.5") and take bools as numbers.
+        if not all(_is_real_number(v) for v in arr.flat):
+            raise TypeError(f"{name}: expected real numbers, got an object array")
         try:
             arr = arr.astype(np.float64)
         except OverflowError:
@@ -43,6 +52,10 @@ def real_array(name: str, value: Any) -> np.ndarray:
     # np.asarray keeps a 0-d input 0-d (np.ascontiguousarray would make it shape (1,), so a
     # scalar would pass for a one-element vector and the error messages would show (1,)).
     return np.asarray(arr, dtype=np.float64, order="C")
+
+
+def _is_real_number(v: Any) -> bool:
+    return isinstance(v, numbers.Real) and not isinstance(v, (bool, np.bool_))
 
 
 def _ready_rows(value: Any) -> bool:
@@ -100,15 +113,19 @@ def vector(name: str, value: Any, length: int) -> list:
 
 
 def real(name: str, value: Any, *, positive: bool = False, allow_inf: bool = False) -> float:
-    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
-        raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
-    try:
-        x = float(value)
-    except OverflowError:
-        # An int (or Fraction) beyond the float64 range, e.g. 10**400.
-        raise ValueError(
-            f"{name}: must be finite, got a {type(value).__name__} too large for a float64"
-        ) from None
+    if type(value) is float:
+        # The common case, without the abstract-class checks (they dominate small calls).
+        x = value
+    else:
+        if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Real):
+            raise TypeError(f"{name}: expected a real number, got {type(value).__name__}")
+        try:
+            x = float(value)
+        except OverflowError:
+            # An int (or Fraction) beyond the float64 range, e.g. 10**400.
+            raise ValueError(
+                f"{name}: must be finite, got a {type(value).__name__} too large for a float64"
+            ) from None
     if math.isnan(x) or (math.isinf(x) and not allow_inf):
         raise ValueError(f"{name}: must be finite, got {x}")
     if positive and x <= 0.0:

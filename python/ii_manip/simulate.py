@@ -2,7 +2,7 @@
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Any
 
 import numpy as np
@@ -59,6 +59,14 @@ class BatchResult:
     states: np.ndarray | None = None
     u: np.ndarray | None = None
 
+    @classmethod
+    def _from_fields(cls, values: dict) -> BatchResult:
+        # The frozen dataclass's __init__ sets each field through object.__setattr__, which
+        # costs more than a small batch's integration; the fields come complete from the core.
+        obj = object.__new__(cls)
+        obj.__dict__.update(values)
+        return obj
+
     def __len__(self) -> int:
         return int(self.status.shape[0])
 
@@ -70,6 +78,9 @@ class BatchResult:
     def metrics(self) -> dict:
         """The metric arrays by name."""
         return {name: getattr(self, name) for name in METRICS}
+
+
+_FIELDS = frozenset(f.name for f in fields(BatchResult))
 
 
 @dataclass(frozen=True)
@@ -235,10 +246,11 @@ def batch_sim(
         diverge_above=diverge_above,
         num_threads=num_threads,
     )
-    if t_arr is not None:
-        out["t"] = t_arr
-    assert out["status"].shape == (n,)
-    return BatchResult(**out)
+    out["t"] = t_arr
+    out.setdefault("states", None)
+    out.setdefault("u", None)
+    assert out["status"].shape == (n,) and out.keys() == _FIELDS
+    return BatchResult._from_fields(out)
 
 
 def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:

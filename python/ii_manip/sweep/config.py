@@ -148,8 +148,7 @@ def build_config(
     """Validate the arguments of :func:`ii_manip.sweep` and return the configuration dict."""
     import ii_manip as im
 
-    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
-        raise ValueError(f"n must be a positive integer, got {n!r}")
+    n = _positive_int("n", n)
     controllers = _controller_names(controllers)
     if not controllers:
         raise ValueError("controllers must name at least one controller")
@@ -162,8 +161,7 @@ def build_config(
         raise ValueError(f"controllers: duplicates in {controllers}")
     if chunk_size is None:
         chunk_size = default_chunk_size(n)
-    if isinstance(chunk_size, bool) or not isinstance(chunk_size, int) or chunk_size < 1:
-        raise ValueError(f"chunk_size must be a positive integer, got {chunk_size!r}")
+    chunk_size = _positive_int("chunk_size", chunk_size)
     for key in options:
         if key not in BATCH_OPTIONS:
             if key in ("t_eval",):
@@ -195,6 +193,15 @@ def build_config(
         "options": opts,
     }
     return _plain(config)
+
+
+def _positive_int(name: str, value: Any) -> int:
+    """A Python or numpy integer >= 1, as an int (TypeError for other types)."""
+    if isinstance(value, (bool, np.bool_)) or not isinstance(value, numbers.Integral):
+        raise TypeError(f"{name} must be a positive integer, got {type(value).__name__}")
+    if value < 1:
+        raise ValueError(f"{name} must be a positive integer, got {value!r}")
+    return int(value)
 
 
 def config_hash(config: dict[str, Any]) -> str:
