@@ -18,7 +18,7 @@ use crate::controller::IiController;
 use crate::integrate::dopri5::tableau::{A, E};
 use crate::integrate::dopri5::{FAC_MAX, FAC_MIN, SAFETY};
 use crate::integrate::{
-    overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
+    overflowed, Counters, Dense, Dopri5, Flow, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
@@ -93,6 +93,18 @@ fn ok_lanes(y: &S4, diverge_above: f64) -> [bool; W] {
             && gain.partial_cmp(&SINGULAR_EPS) == Some(std::cmp::Ordering::Greater);
     }
     ok
+}
+
+/// Whether each lane's state is finite.
+#[inline(always)]
+fn finite_lanes(y: &S4) -> [bool; W] {
+    let mut finite = [true; W];
+    for l in 0..W {
+        for i in 0..6 {
+            finite[l] &= y[i].0[l].is_finite();
+        }
+    }
+    finite
 }
 
 /// The closed loop of four rows at once.
@@ -371,6 +383,7 @@ fn run_chunk_body(
 }
 
 type Lanes<'a> = [Option<Lane<'a>>; W];
+type Ended<'a> = [Option<(Lane<'a>, Outcome<6>)>; W];
 
 /// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
 /// function of its own, outside the AVX2 build of the chunk runner.
@@ -398,6 +411,9 @@ fn drive<'a>(
     let n = outs.len();
     let mut next = 0;
     let mut lanes: Lanes<'a> = [None, None, None, None];
+    // Lanes that ended in a round, with their outcomes; kept across rounds so that a round
+    // does not build and return this (large) array each time.
+    let mut ended: Ended<'a> = [None, None, None, None];
     loop {
         for (l, slot) in lanes.iter_mut().enumerate() {
             while slot.is_none() && next < n {
@@ -426,14 +442,16 @@ fn drive<'a>(
         if lanes.iter().all(Option::is_none) {
             break;
         }
-        let ended = match method {
-            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes),
-            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes),
-        };
-        for (lane, out) in ended.into_iter().flatten() {
-            let r = lane.row;
-            results[r] = Chunk::finish(lane, out);
-            done[r] = true;
+        match method {
+            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes, &mut ended),
+            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes, &mut ended),
+        }
+        for slot in ended.iter_mut() {
+            if let Some((lane, out)) = slot.take() {
+                let r = lane.row;
+                results[r] = Chunk::finish(lane, out);
+                done[r] = true;
+            }
         }
     }
 }
@@ -445,9 +463,9 @@ fn dopri5_round<'a>(
     d: &Dopri5,
     regs: &mut Regs,
     lanes: &mut Lanes<'a>,
-) -> [Option<(Lane<'a>, Outcome<6>)>; W] {
+    ended: &mut Ended<'a>,
+) {
     let t_final = chunk.spec.t_final;
-    let mut ended: [Option<(Lane<'a>, Outcome<6>)>; W] = [None, None, None, None];
     let mut hv = F4::splat(0.0);
     let mut attempting = [false; W];
     for l in 0..W {
@@ -493,7 +511,7 @@ fn dopri5_round<'a>(
         }
     }
     if !attempting.iter().any(|&a| a) {
-        return ended;
+        return;
     }
 
     // The stages, for all lanes at once; `failed[l]` is the number of evaluations a lane made
@@ -683,9 +701,10 @@ fn dopri5_round<'a>(
         };
         lane.t = lane.t1;
         accepted[l] = true;
-        if let Some(out) = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l)) {
+        if !matches!(flow, Flow::Continue) {
+            let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();
-            ended[l] = Some((lane, out));
+            ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
             continue;
         }
         let fac_max = if lane.last_rejected { 1.0 } else { FAC_MAX };
@@ -707,7 +726,6 @@ fn dopri5_round<'a>(
         regs.q[i] = regs.q[i].blend(accepted, q1[i]);
         g[0][i] = g[0][i].blend(accepted, g[6][i]);
     }
-    ended
 }
 
 /// One RK4 step in every busy lane, mirroring `Rk4::integrate`.
@@ -717,10 +735,10 @@ fn rk4_round<'a>(
     rk: &Rk4,
     regs: &mut Regs,
     lanes: &mut Lanes<'a>,
-) -> [Option<(Lane<'a>, Outcome<6>)>; W] {
+    ended: &mut Ended<'a>,
+) {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
-    let mut ended: [Option<(Lane<'a>, Outcome<6>)>; W] = [None, None, None, None];
     let mut half = F4::splat(0.0);
     let mut full = F4::splat(0.0);
     let mut sixth = F4::splat(0.0);
@@ -756,7 +774,7 @@ fn rk4_round<'a>(
         stepping[l] = true;
     }
     if !stepping.iter().any(|&s| s) {
-        return ended;
+        return;
     }
     let sys = &regs.sys;
     let (y, q) = (regs.y, regs.q);
@@ -781,6 +799,8 @@ fn rk4_round<'a>(
     }
     let (f1, g1, s1) = sys.rhs(&y1);
     let ok = ok_lanes(&y1, chunk.spec.diverge_above);
+    let finite = finite_lanes(&y1);
+    let mut advanced = [false; W];
 
     for l in 0..W {
         if !stepping[l] {
@@ -788,16 +808,22 @@ fn rk4_round<'a>(
         }
         let lane = lanes[l].as_mut().unwrap();
         lane.c.n_rhs += 4;
-        let (yl, ql) = (get6(&y, l), get3(&q, l));
-        let y1l = get6(&y1, l);
-        let q1l = get3(&q1, l);
         let end = if s2[l] || s3[l] || s4[l] {
-            Some(lane.c.outcome(Status::SingularInput, lane.t, yl, ql))
-        } else if !y1l.iter().all(|v| v.is_finite()) {
-            Some(lane.c.outcome(Status::NonFinite, lane.t, yl, ql))
+            Some(
+                lane.c
+                    .outcome(Status::SingularInput, lane.t, get6(&y, l), get3(&q, l)),
+            )
+        } else if !finite[l] {
+            Some(
+                lane.c
+                    .outcome(Status::NonFinite, lane.t, get6(&y, l), get3(&q, l)),
+            )
         } else if s1[l] {
             lane.c.n_steps += 1;
-            Some(lane.c.outcome(Status::SingularInput, lane.t1, y1l, q1l))
+            Some(
+                lane.c
+                    .outcome(Status::SingularInput, lane.t1, get6(&y1, l), get3(&q1, l)),
+            )
         } else {
             None
         };
@@ -819,8 +845,8 @@ fn rk4_round<'a>(
         let flow = match quiet {
             Some(flow) => flow,
             None => {
-                let (fl, f1l) = (get6(&f, l), get6(&f1, l));
-                let (gl, g1l) = (get3(&g, l), get3(&g1, l));
+                let (yl, y1l, fl, f1l) = (get6(&y, l), get6(&y1, l), get6(&f, l), get6(&f1, l));
+                let (gl, g1l, q1l) = (get3(&g, l), get3(&g1, l), get3(&q1, l));
                 let view = StepView {
                     t0: lane.t,
                     t1: lane.t1,
@@ -838,14 +864,20 @@ fn rk4_round<'a>(
         };
         lane.t = lane.t1;
         lane.i += 1;
-        set6(&mut regs.y, l, &y1l);
-        set3(&mut regs.q, l, &q1l);
-        set6(&mut regs.k[0], l, &get6(&f1, l));
-        set3(&mut regs.g[0], l, &get3(&g1, l));
-        if let Some(out) = lane.c.flow(flow, lane.t, y1l, q1l) {
+        advanced[l] = true;
+        if !matches!(flow, Flow::Continue) {
+            let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();
-            ended[l] = Some((lane, out));
+            ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
         }
     }
-    ended
+    // Lanes that took the step move to its end (the first stage of their next step).
+    for i in 0..6 {
+        regs.y[i] = regs.y[i].blend(advanced, y1[i]);
+        regs.k[0][i] = regs.k[0][i].blend(advanced, f1[i]);
+    }
+    for i in 0..3 {
+        regs.q[i] = regs.q[i].blend(advanced, q1[i]);
+        regs.g[0][i] = regs.g[0][i].blend(advanced, g1[i]);
+    }
 }

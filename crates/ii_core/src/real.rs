@@ -127,17 +127,25 @@ impl Real for F4 {
     }
     #[inline(always)]
     fn sin(self) -> F4 {
-        // The arithmetic in vector registers; only the quadrant select is per lane.
+        let mut near_zero = [false; 4];
+        for i in 0..4 {
+            let a = self.0[i].abs();
+            near_zero[i] = (a >= TINY) & (a <= NO_REDUCTION);
+        }
+        if near_zero == [true; 4] {
+            return sin_kernel(self);
+        }
+        // Everything in vector registers, the quadrant select included (a branch-free select
+        // per lane); only arguments outside the reduced range leave them.
         let (s, c, shifted) = reduce(self);
         let mut r = [0.0; 4];
+        let mut outside = [false; 4];
         for i in 0..4 {
             r[i] = quadrant(s.0[i], c.0[i], shifted.0[i]);
+            let a = self.0[i].abs();
+            outside[i] = !(a <= REDUCE_MAX) | (a < TINY);
         }
-        if self
-            .0
-            .iter()
-            .any(|x| !(x.abs() <= REDUCE_MAX) || x.abs() < TINY)
-        {
+        if outside != [false; 4] {
             for i in 0..4 {
                 r[i] = sin_outside(self.0[i], r[i]);
             }
@@ -154,6 +162,10 @@ const P3: f64 = 2.022_266_248_795_950_6e-21;
 const REDUCE_MAX: f64 = 1e5;
 /// Below this, x³/6 is under half an ulp of x and sin(x) rounds to x (keeping the sign of zero).
 const TINY: f64 = 1e-8;
+/// Up to here the reduction is the identity (k = 0, so r = x exactly, quadrant 0): the
+/// kernel alone gives the same bits and skips the reduction and the cosine kernel.
+/// 0.785 · 2/π < 0.4998 rounds to k = 0 with room to spare; π/4 ≈ 0.7854.
+const NO_REDUCTION: f64 = 0.785;
 /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
 const SHIFT: f64 = 6_755_399_441_055_744.0;
 
@@ -205,13 +217,10 @@ fn reduce<T: Real>(x: T) -> (T, T, T) {
 /// Picks the kernel and sign for the quadrant `q` (the low bits of the shifted value).
 #[inline(always)]
 fn quadrant(s: f64, c: f64, shifted: f64) -> f64 {
-    let q = shifted.to_bits() & 3;
+    let q = shifted.to_bits();
     let v = if q & 1 == 0 { s } else { c };
-    if q & 2 == 0 {
-        v
-    } else {
-        -v
-    }
+    // Quadrants 2 and 3 negate: the sign bit flipped, as `-v` does.
+    f64::from_bits(v.to_bits() ^ ((q & 2) << 62))
 }
 
 /// The reduced-range formula, valid for `TINY ≤ |x| ≤ REDUCE_MAX`.
@@ -241,6 +250,10 @@ fn sin_outside(x: f64, reduced: f64) -> f64 {
 /// paths: Cody–Waite reduction by π/2, Taylor kernels on [−π/4, π/4].
 #[inline(always)]
 pub fn sin(x: f64) -> f64 {
+    let a = x.abs();
+    if (TINY..=NO_REDUCTION).contains(&a) {
+        return sin_kernel(x);
+    }
     sin_outside(x, sin_reduced(x))
 }
 
@@ -286,6 +299,28 @@ mod tests {
     }
 
     #[test]
+    fn the_shortcut_near_zero_is_the_reduction_bit_for_bit() {
+        // Every double in a sample of [TINY, NO_REDUCTION] and its negative, the ends included.
+        let n = 200_000;
+        let xs = (0..=n)
+            .map(|i| TINY + (NO_REDUCTION - TINY) * i as f64 / n as f64)
+            .chain([
+                TINY,
+                NO_REDUCTION,
+                f64::from_bits(NO_REDUCTION.to_bits() - 1),
+            ]);
+        for x in xs {
+            for x in [x, -x] {
+                assert_eq!(sin_kernel(x).to_bits(), sin_reduced(x).to_bits(), "x = {x}");
+            }
+        }
+        // Just beyond the shortcut the reduction is still the identity, so the two agree there
+        // too; the bound has room.
+        let past = f64::from_bits(NO_REDUCTION.to_bits() + 1);
+        assert_eq!(sin_kernel(past).to_bits(), sin_reduced(past).to_bits());
+    }
+
+    #[test]
     fn sine_special_values() {
         assert_eq!(sin(0.0).to_bits(), 0.0f64.to_bits());
         assert_eq!(sin(-0.0).to_bits(), (-0.0f64).to_bits());
@@ -300,7 +335,21 @@ mod tests {
 
     #[test]
     fn lanes_equal_the_scalar_path_bit_for_bit() {
-        let xs = [0.3, -1e-9, 2e5, f64::NAN, -7.25, 1e-300, 3.0, -0.0];
+        // Mixed groups (general path) and groups all near zero (the shortcut).
+        let xs = [
+            0.3,
+            -1e-9,
+            2e5,
+            f64::NAN,
+            -7.25,
+            1e-300,
+            3.0,
+            -0.0,
+            0.1,
+            -0.5,
+            0.785,
+            1e-8,
+        ];
         for chunk in xs.chunks(4) {
             let v = F4([chunk[0], chunk[1], chunk[2], chunk[3]]);
             let s = Real::sin(v);
