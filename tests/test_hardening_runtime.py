@@ -238,8 +238,8 @@ class Spinner:
 @pytest.mark.parametrize("rows", [1, 4], ids=["inline-one-row", "worker-threads"])
 def test_the_gil_is_released_while_batch_sim_runs(rows):
     theta = np.tile(THETA, (rows, 1))
-    # About 1-2 s of RK4 on one worker thread (the other core is left to the spinner).
-    kw = dict(method="rk4", dt=1e-5, t_final=50.0 / rows, num_threads=1)
+    # About a second of RK4 on one worker thread (the other core is left to the spinner).
+    kw = dict(method="rk4", dt=1e-5, t_final=150.0 / rows, num_threads=1)
     with Spinner() as alone:
         time.sleep(0.3)
         t0, c0 = time.perf_counter(), alone.count

@@ -16,7 +16,7 @@ use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::IiController;
 use crate::integrate::dopri5::tableau::{A, E};
-use crate::integrate::dopri5::{FAC_MAX, FAC_MIN, SAFETY};
+use crate::integrate::dopri5::{step_scale, FAC_MAX, FAC_MIN};
 use crate::integrate::{
     overflowed, Counters, Dense, Dopri5, Flow, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
@@ -647,7 +647,7 @@ fn dopri5_round<'a>(
             lane.c.n_rejected += 1;
             lane.fault = Fault::Accuracy;
             lane.last_rejected = true;
-            lane.h *= (SAFETY * err.powf(-0.2)).max(FAC_MIN);
+            lane.h *= step_scale(err).max(FAC_MIN);
             continue;
         }
         lane.c.n_steps += 1;
@@ -711,7 +711,7 @@ fn dopri5_round<'a>(
         let fac = if err == 0.0 {
             fac_max
         } else {
-            (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, fac_max)
+            step_scale(err).clamp(FAC_MIN, fac_max)
         };
         lane.h *= fac;
         lane.last_rejected = false;

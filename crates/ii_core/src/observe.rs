@@ -244,7 +244,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         for w in pts.windows(2) {
             let (va, vb) = (cubic.at(w[0]), cubic.at(w[1]));
             if (va < 0.0 && vb > 0.0) || (va > 0.0 && vb < 0.0) {
-                roots[n_roots] = cubic.root_between(w[0], w[1], va);
+                roots[n_roots] = cubic.solve(w[0], w[1], 0.0);
                 n_roots += 1;
             }
         }
@@ -263,21 +263,12 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             self.last_outside = Some(step.t1);
             return;
         }
-        // Ends inside: find the last candidate outside; the crossing lies before the next one.
+        // Ends inside: find the last candidate outside; the crossing lies before the next one,
+        // where p (monotone in between) meets the band edge on the side it was outside.
         if let Some(i) = pts.iter().rposition(|&s| cubic.at(s).abs() > band) {
-            let (mut lo, mut hi) = (pts[i], pts[i + 1]);
-            for _ in 0..60 {
-                let mid = 0.5 * (lo + hi);
-                if cubic.at(mid).abs() > band {
-                    lo = mid;
-                } else {
-                    hi = mid;
-                }
-                if hi - lo <= 1e-14 {
-                    break;
-                }
-            }
-            self.last_outside = Some(step.t0 + hi * h);
+            let edge = if cubic.at(pts[i]) > 0.0 { band } else { -band };
+            let s = cubic.solve(pts[i], pts[i + 1], edge);
+            self.last_outside = Some(step.t0 + s * h);
         }
     }
 
@@ -391,21 +382,41 @@ impl Cubic {
         (((self.a / 4.0 * s + self.b / 3.0) * s + self.c / 2.0) * s + self.d) * s
     }
 
-    /// The root in `[lo, hi]`, where p changes sign (`p(lo) = v_lo`), by bisection.
-    fn root_between(&self, mut lo: f64, mut hi: f64, v_lo: f64) -> f64 {
-        let positive_lo = v_lo > 0.0;
-        for _ in 0..60 {
-            let mid = 0.5 * (lo + hi);
-            if (self.at(mid) > 0.0) == positive_lo {
-                lo = mid;
+    #[inline]
+    fn slope(&self, s: f64) -> f64 {
+        (3.0 * self.a * s + 2.0 * self.b) * s + self.c
+    }
+
+    /// The `s` in `[lo, hi]` where `p(s) = target`, for an interval on which `p − target`
+    /// changes sign once (no extremum inside): Newton steps kept inside the shrinking bracket,
+    /// a bisection whenever a step would leave it. A few steps instead of the ~50 bisections
+    /// that reach the same precision.
+    fn solve(&self, mut lo: f64, mut hi: f64, target: f64) -> f64 {
+        let rising = self.at(lo) - target < 0.0;
+        let mut s = 0.5 * (lo + hi);
+        for _ in 0..100 {
+            let f = self.at(s) - target;
+            if f == 0.0 {
+                return s;
+            }
+            if (f < 0.0) == rising {
+                lo = s;
             } else {
-                hi = mid;
+                hi = s;
             }
-            if hi - lo <= 1e-15 {
-                break;
+            let newton = s - f / self.slope(s);
+            // NaN (a zero slope) fails both tests and bisects.
+            let next = if newton > lo && newton < hi {
+                newton
+            } else {
+                0.5 * (lo + hi)
+            };
+            if (next - s).abs() <= 1e-15 || hi - lo <= 1e-15 {
+                return next;
             }
+            s = next;
         }
-        0.5 * (lo + hi)
+        s
     }
 
     /// Roots of the derivative inside (0, 1), in increasing order.
@@ -463,5 +474,32 @@ mod tests {
             d: 0.0,
         };
         assert_eq!(lin.extrema().collect::<Vec<_>>(), vec![0.5]);
+    }
+
+    #[test]
+    fn solve_finds_the_level_crossing_inside_a_monotone_bracket() {
+        // p(s) = s(s - 0.25)(s - 0.75): extrema near 0.1127 and 0.5540.
+        let p = Cubic {
+            a: 1.0,
+            b: -1.0,
+            c: 0.1875,
+            d: 0.0,
+        };
+        let e: Vec<f64> = p.extrema().collect();
+        assert!((p.solve(e[0], e[1], 0.0) - 0.25).abs() < 1e-15);
+        assert!((p.solve(e[1], 1.0, 0.0) - 0.75).abs() < 1e-15);
+        // A level other than 0, on a falling stretch and on a rising one.
+        for (lo, hi, level) in [(e[0], e[1], 0.004), (e[1], 1.0, 0.05)] {
+            let s = p.solve(lo, hi, level);
+            assert!(s > lo && s < hi && (p.at(s) - level).abs() < 1e-15, "{s}");
+        }
+        // A triple root (zero slope there): Newton slows, the bracket keeps it converging.
+        let q = Cubic {
+            a: 1.0,
+            b: -1.5,
+            c: 0.75,
+            d: -0.125,
+        };
+        assert!((q.solve(0.0, 1.0, 0.0) - 0.5).abs() < 1e-13);
     }
 }

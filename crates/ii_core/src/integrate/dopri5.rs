@@ -89,6 +89,30 @@ pub(crate) const SAFETY: f64 = 0.9;
 pub(crate) const FAC_MIN: f64 = 0.2;
 pub(crate) const FAC_MAX: f64 = 10.0;
 
+/// Outside `[ERR_LO, ERR_HI]` the clamps alone decide the step factor: `SAFETY·ERR_LO^(-1/5)`
+/// is above `FAC_MAX` and `SAFETY·ERR_HI^(-1/5)` below `FAC_MIN`.
+const ERR_LO: f64 = 1e-6;
+const ERR_HI: f64 = 1e4;
+
+/// `SAFETY · err^(-1/5)`, the step factor before its clamps, for `err > 0`.
+///
+/// libm's `pow` cost as much as a right-hand side evaluation per step. On the bounded range
+/// that matters, five Newton steps for `y⁻⁵ = x` from an exponent-bit estimate (within 7 %)
+/// give `x^(-1/5)` to a few ulps; the same code runs on every path, so results stay
+/// identical across them.
+#[inline(always)]
+pub(crate) fn step_scale(err: f64) -> f64 {
+    // bits(y) ≈ 1.2·bits(1.0) − bits(x)/5, from log2 y = −(log2 x)/5 on the biased exponents.
+    const MAGIC: u64 = (1023u64 << 52) / 5 * 6;
+    let x = err.clamp(ERR_LO, ERR_HI);
+    let mut y = f64::from_bits(MAGIC - x.to_bits() / 5);
+    for _ in 0..5 {
+        let y2 = y * y;
+        y = y * (6.0 - x * (y2 * y2 * y)) * 0.2;
+    }
+    SAFETY * y
+}
+
 /// Dormand–Prince 5(4) with error tolerance `rtol`, `atol` and a floor on the step.
 #[derive(Clone, Copy, Debug)]
 pub struct Dopri5 {
@@ -317,7 +341,7 @@ impl Integrator for Dopri5 {
                 c.n_rejected += 1;
                 fault = Fault::Accuracy;
                 last_rejected = true;
-                h *= (SAFETY * err.powf(-0.2)).max(FAC_MIN);
+                h *= step_scale(err).max(FAC_MIN);
                 continue;
             }
 
@@ -353,12 +377,49 @@ impl Integrator for Dopri5 {
             let fac = if err == 0.0 {
                 fac_max
             } else {
-                (SAFETY * err.powf(-0.2)).clamp(FAC_MIN, fac_max)
+                step_scale(err).clamp(FAC_MIN, fac_max)
             };
             h *= fac;
             last_rejected = false;
             fault = Fault::Accuracy;
         }
         c.outcome(Status::Ok, t, y, q)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn step_scale_is_the_fifth_root_to_a_few_ulps_on_its_range() {
+        let mut worst = 0.0f64;
+        for i in 0..=200_000 {
+            // Log-spaced over [ERR_LO, ERR_HI], both ends included.
+            let err = ERR_LO * (ERR_HI / ERR_LO).powf(i as f64 / 200_000.0);
+            let exact = SAFETY * err.powf(-0.2);
+            worst = worst.max(((step_scale(err) - exact) / exact).abs());
+        }
+        assert!(worst < 4.0 * f64::EPSILON, "relative error {worst:e}");
+    }
+
+    #[test]
+    fn beyond_its_range_the_clamps_decide_as_with_the_exact_power() {
+        for err in [1e-300, 1e-12, 5e-7, 0.999e-6, 1.001e4, 1e6, 1e300, f64::MAX] {
+            let exact = SAFETY * err.powf(-0.2);
+            // Accepted steps clamp to [FAC_MIN, fac_max]; rejected ones (err > 1) floor at FAC_MIN.
+            for fac_max in [1.0, FAC_MAX] {
+                let got = step_scale(err).clamp(FAC_MIN, fac_max);
+                assert_eq!(got, exact.clamp(FAC_MIN, fac_max), "err = {err:e}");
+            }
+            if err > 1.0 {
+                assert_eq!(
+                    step_scale(err).max(FAC_MIN),
+                    exact.max(FAC_MIN),
+                    "err = {err:e}"
+                );
+            }
+        }
+        assert!(SAFETY * ERR_LO.powf(-0.2) > FAC_MAX && SAFETY * ERR_HI.powf(-0.2) < FAC_MIN);
     }
 }
