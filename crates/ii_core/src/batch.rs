@@ -4,6 +4,8 @@
 //! shared between trajectories but read-only parameters, so a row's result cannot depend on the
 //! number of threads, on which thread ran it, or on which other rows are in the batch.
 
+use std::sync::OnceLock;
+
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::{Controller, ControllerSpec, IiController, IiLaw};
@@ -256,9 +258,11 @@ fn run_row<C: Controller, I: Integrator>(
     Some(obs.finish(&out))
 }
 
-/// One worker per available core.
+/// One worker per available core, looked up once: the lookup reads the cgroup limits from
+/// files, which costs more than a small batch.
 fn default_threads() -> usize {
-    std::thread::available_parallelism().map_or(1, |n| n.get())
+    static CORES: OnceLock<usize> = OnceLock::new();
+    *CORES.get_or_init(|| std::thread::available_parallelism().map_or(1, |n| n.get()))
 }
 
 /// The rows `first..first + len` of a batch and their part of the sample outputs.

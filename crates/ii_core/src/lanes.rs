@@ -75,34 +75,42 @@ fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
     out
 }
 
+/// `|v|` as an integer: for doubles without their sign the integer order is the numeric order
+/// (NaN above infinity), so range checks become integer ops that stay in vector registers.
+#[inline(always)]
+fn magnitude_bits(v: f64) -> i64 {
+    (v.to_bits() & !(1u64 << 63)) as i64
+}
+
 /// Whether each lane's state passes the observer's checks (`state_status(..) == Ok`), computed
 /// from the registers without gathering the states.
 #[inline(always)]
 fn ok_lanes(y: &S4, diverge_above: f64) -> [bool; W] {
+    // Finite and not beyond the threshold: |v| <= min(diverge_above, f64::MAX).
+    let limit = magnitude_bits(diverge_above.min(f64::MAX));
+    let gain = F4::splat(1.0) + y[5] * y[2] * y[2];
     let mut ok = [false; W];
     for l in 0..W {
-        let (mut finite, mut beyond) = (true, false);
+        let mut over = 0i64;
         for i in 0..6 {
-            let a = y[i].0[l].abs();
-            finite &= a.is_finite();
-            beyond |= a > diverge_above;
+            over |= limit - magnitude_bits(y[i].0[l]);
         }
-        let gain = 1.0 + y[5].0[l] * y[2].0[l] * y[2].0[l];
-        ok[l] = finite
-            && !beyond
-            && gain.partial_cmp(&SINGULAR_EPS) == Some(std::cmp::Ordering::Greater);
+        ok[l] = over >= 0 && gain.0[l] > SINGULAR_EPS;
     }
     ok
 }
 
-/// Whether each lane's state is finite.
+/// Whether each lane's six values are finite.
 #[inline(always)]
 fn finite_lanes(y: &S4) -> [bool; W] {
-    let mut finite = [true; W];
+    let limit = magnitude_bits(f64::MAX);
+    let mut finite = [false; W];
     for l in 0..W {
+        let mut over = 0i64;
         for i in 0..6 {
-            finite[l] &= y[i].0[l].is_finite();
+            over |= limit - magnitude_bits(y[i].0[l]);
         }
+        finite[l] = over >= 0;
     }
     finite
 }
@@ -618,6 +626,8 @@ fn dopri5_round<'a>(
     }
     let errs = (acc / F4::splat(6.0)).sqrt();
     let ok = ok_lanes(&y1, chunk.spec.diverge_above);
+    let (fin_y1, fin_k6) = (finite_lanes(&y1), finite_lanes(&k[6]));
+    let finite: [bool; W] = std::array::from_fn(|l| fin_y1[l] && fin_k6[l]);
     let mut accepted = [false; W];
 
     for l in 0..W {
@@ -635,8 +645,7 @@ fn dopri5_round<'a>(
         }
         lane.c.n_rhs += 6;
         let err = errs.0[l];
-        let finite = (0..6).all(|i| y1[i].0[l].is_finite() && k[6][i].0[l].is_finite());
-        if !err.is_finite() || !finite {
+        if !err.is_finite() || !finite[l] {
             lane.c.n_rejected += 1;
             lane.fault = Fault::NonFinite;
             lane.last_rejected = true;

@@ -127,12 +127,17 @@ impl Real for F4 {
     }
     #[inline(always)]
     fn sin(self) -> F4 {
-        let mut near_zero = [false; 4];
+        // Every |x| in [TINY, NO_REDUCTION], decided on the bit patterns (for doubles without
+        // their sign the integer order is the numeric order, NaN above all): integer ops
+        // that stay in vector registers.
+        const LO: i64 = TINY.to_bits() as i64;
+        const HI: i64 = NO_REDUCTION.to_bits() as i64;
+        let mut outside = 0i64;
         for i in 0..4 {
-            let a = self.0[i].abs();
-            near_zero[i] = (a >= TINY) & (a <= NO_REDUCTION);
+            let a = (self.0[i].to_bits() & !(1u64 << 63)) as i64;
+            outside |= (a - LO) | (HI - a);
         }
-        if near_zero == [true; 4] {
+        if outside >= 0 {
             return sin_kernel(self);
         }
         // Everything in vector registers, the quadrant select included (a branch-free select
