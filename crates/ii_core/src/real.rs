@@ -50,11 +50,11 @@ impl F4 {
     /// Lane `i` of `a` where `take[i]`, else of `self`.
     #[inline(always)]
     pub fn blend(self, take: [bool; 4], a: F4) -> F4 {
-        let mut r = self.0;
+        // On the bits with an all-ones or all-zeros mask per lane: a select without branches.
+        let mut r = [0.0; 4];
         for i in 0..4 {
-            if take[i] {
-                r[i] = a.0[i];
-            }
+            let m = (take[i] as u64).wrapping_neg();
+            r[i] = f64::from_bits((a.0[i].to_bits() & m) | (self.0[i].to_bits() & !m));
         }
         F4(r)
     }
