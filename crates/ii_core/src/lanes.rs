@@ -748,9 +748,7 @@ fn rk4_round<'a>(
 ) {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
-    let mut half = F4::splat(0.0);
     let mut full = F4::splat(0.0);
-    let mut sixth = F4::splat(0.0);
     let mut stepping = [false; W];
     for l in 0..W {
         let Some(lane) = lanes[l].as_mut() else {
@@ -776,15 +774,15 @@ fn rk4_round<'a>(
         } else {
             lane.i as f64 * rk.dt
         };
-        let h = lane.t1 - lane.t;
-        half.0[l] = 0.5 * h;
-        full.0[l] = h;
-        sixth.0[l] = h / 6.0;
+        full.0[l] = lane.t1 - lane.t;
         stepping[l] = true;
     }
     if !stepping.iter().any(|&s| s) {
         return;
     }
+    // The scalar integrator's 0.5·h and h/6, for all lanes at once.
+    let half = F4::splat(0.5) * full;
+    let sixth = full / F4::splat(6.0);
     let sys = &regs.sys;
     let (y, q) = (regs.y, regs.q);
     let (f, g) = (regs.k[0], regs.g[0]);

@@ -65,7 +65,9 @@ pub struct TrajectoryObserver<'a, C> {
     last_outside: Option<f64>,
     /// Largest excursion of x1 to the side opposite x1(0).
     overshoot: f64,
-    u_peak: f64,
+    /// The largest u² so far: its square root at the end is the largest |u| (the root is
+    /// monotone and correctly rounded), without a root per step.
+    u2_peak: f64,
     /// ∫|x1| so far, and the signed quadrature ∫x1 at the previous step's end.
     iae: f64,
     q0_prev: f64,
@@ -93,7 +95,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             band: 1e-3,
             last_outside: None,
             overshoot: 0.0,
-            u_peak: 0.0,
+            u2_peak: 0.0,
             iae: 0.0,
             q0_prev: 0.0,
         }
@@ -189,7 +191,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         if !self.quiet_metrics(t1, p0, p1, h * f0, h * f1, q1_0) {
             return None;
         }
-        self.u_peak = self.u_peak.max(u2_0.max(u2_1).sqrt());
+        self.u2_peak = self.u2_peak.max(u2_0.max(u2_1));
         if let Some(c) = self.cancel {
             if c.should_stop(&mut self.countdown) {
                 return Some(Flow::Cancel);
@@ -227,10 +229,15 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         pts[n] = 1.0;
         n += 1;
         let pts = &pts[..n];
+        let mut at = [0.0f64; 4];
+        for (v, &s) in at.iter_mut().zip(pts) {
+            *v = cubic.at(s);
+        }
+        let at = &at[..n];
 
         if self.x1_0 != 0.0 {
-            for &s in pts {
-                self.overshoot = self.overshoot.max(self.excursion(cubic.at(s)));
+            for &v in at {
+                self.overshoot = self.overshoot.max(self.excursion(v));
             }
         }
 
@@ -241,10 +248,10 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         self.q0_prev = step.q1[0];
         let mut roots = [0.0f64; 3];
         let mut n_roots = 0;
-        for w in pts.windows(2) {
-            let (va, vb) = (cubic.at(w[0]), cubic.at(w[1]));
+        for j in 1..n {
+            let (va, vb) = (at[j - 1], at[j]);
             if (va < 0.0 && vb > 0.0) || (va > 0.0 && vb < 0.0) {
-                roots[n_roots] = cubic.solve(w[0], w[1], 0.0);
+                roots[n_roots] = cubic.solve(pts[j - 1], pts[j], 0.0);
                 n_roots += 1;
             }
         }
@@ -265,8 +272,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         }
         // Ends inside: find the last candidate outside; the crossing lies before the next one,
         // where p (monotone in between) meets the band edge on the side it was outside.
-        if let Some(i) = pts.iter().rposition(|&s| cubic.at(s).abs() > band) {
-            let edge = if cubic.at(pts[i]) > 0.0 { band } else { -band };
+        if let Some(i) = at.iter().rposition(|v| v.abs() > band) {
+            let edge = if at[i] > 0.0 { band } else { -band };
             let s = cubic.solve(pts[i], pts[i + 1], edge);
             self.last_outside = Some(step.t0 + s * h);
         }
@@ -306,7 +313,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             iae: self.iae,
             ise: nonnegative(out.q[1]),
             u_energy: nonnegative(out.q[2]),
-            u_peak: self.u_peak,
+            u_peak: self.u2_peak.sqrt(),
             est_error,
         }
     }
@@ -336,7 +343,7 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         // Metrics cover [0, t_reached], the failing step included, like the quadratures.
         self.metrics(step);
         // f0 of the first step is the initial point's; later f0s repeat the previous f1.
-        self.u_peak = self.u_peak.max(step.g0[2].max(step.g1[2]).sqrt());
+        self.u2_peak = self.u2_peak.max(step.g0[2].max(step.g1[2]));
         if status != Status::Ok {
             return Flow::Stop(status);
         }
