@@ -480,7 +480,6 @@ fn dopri5_round<'a>(
         let Some(lane) = lanes[l].as_mut() else {
             continue;
         };
-        let (y, q) = (get6(&regs.y, l), get3(&regs.q, l));
         let stop = if lane.t >= t_final {
             Some(Status::Ok)
         } else if lane.c.n_steps + lane.c.n_rejected >= chunk.max_steps {
@@ -509,7 +508,9 @@ fn dopri5_round<'a>(
         match stop {
             Some(status) => {
                 let lane = lanes[l].take().unwrap();
-                let out = lane.c.outcome(status, lane.t, y, q);
+                let out = lane
+                    .c
+                    .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
                 ended[l] = Some((lane, out));
             }
             None => {

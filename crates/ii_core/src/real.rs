@@ -130,12 +130,11 @@ impl Real for F4 {
         // Every |x| in [TINY, NO_REDUCTION], decided on the bit patterns (for doubles without
         // their sign the integer order is the numeric order, NaN above all): integer ops
         // that stay in vector registers.
-        const LO: i64 = TINY.to_bits() as i64;
-        const HI: i64 = NO_REDUCTION.to_bits() as i64;
+        let (lo, hi) = (TINY.to_bits() as i64, NO_REDUCTION.to_bits() as i64);
         let mut outside = 0i64;
         for i in 0..4 {
             let a = (self.0[i].to_bits() & !(1u64 << 63)) as i64;
-            outside |= (a - LO) | (HI - a);
+            outside |= (a - lo) | (hi - a);
         }
         if outside >= 0 {
             return sin_kernel(self);
