@@ -75,6 +75,12 @@ fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
     out
 }
 
+/// Whether lane `l` is in `mask`.
+#[inline(always)]
+fn has(mask: u8, l: usize) -> bool {
+    mask >> l & 1 != 0
+}
+
 /// `|v|` as an integer: for doubles without their sign the integer order is the numeric order
 /// (NaN above infinity), so range checks become integer ops that stay in vector registers.
 #[inline(always)]
@@ -82,37 +88,33 @@ fn magnitude_bits(v: f64) -> i64 {
     (v.to_bits() & !(1u64 << 63)) as i64
 }
 
-/// Whether each lane's state passes the observer's checks (`state_status(..) == Ok`), computed
-/// from the registers without gathering the states.
-#[inline(always)]
-fn ok_lanes(y: &S4, diverge_above: f64) -> [bool; W] {
-    // Finite and not beyond the threshold: |v| <= min(diverge_above, f64::MAX).
-    let limit = magnitude_bits(diverge_above.min(f64::MAX));
-    let gain = F4::splat(1.0) + y[5] * y[2] * y[2];
-    let mut ok = [false; W];
-    for l in 0..W {
-        let mut over = 0i64;
-        for i in 0..6 {
-            over |= limit - magnitude_bits(y[i].0[l]);
-        }
-        ok[l] = over >= 0 && gain.0[l] > SINGULAR_EPS;
-    }
-    ok
-}
-
 /// Whether each lane's six values are finite.
 #[inline(always)]
 fn finite_lanes(y: &S4) -> [bool; W] {
-    let limit = magnitude_bits(f64::MAX);
-    let mut finite = [false; W];
-    for l in 0..W {
-        let mut over = 0i64;
-        for i in 0..6 {
-            over |= limit - magnitude_bits(y[i].0[l]);
+    checked_lanes(y, f64::INFINITY).0
+}
+
+/// Per lane: all six values finite; and the state OK for the observer (`state_status(..) ==
+/// Ok`: finite, none beyond `diverge_above`, input gain `1 + θ̂3·x3²` above `SINGULAR_EPS`),
+/// computed from the registers without gathering the states.
+#[inline(always)]
+fn checked_lanes(y: &S4, diverge_above: f64) -> ([bool; W], [bool; W]) {
+    // |v| <= f64::MAX, and |v| <= min(diverge_above, f64::MAX), lane by lane across the six
+    // components (the inner loop runs over the lanes, so it is one vector operation).
+    let finite_limit = magnitude_bits(f64::MAX);
+    let ok_limit = magnitude_bits(diverge_above.min(f64::MAX));
+    let (mut over_finite, mut over_ok) = ([0i64; W], [0i64; W]);
+    for v in y {
+        for l in 0..W {
+            let a = magnitude_bits(v.0[l]);
+            over_finite[l] |= finite_limit - a;
+            over_ok[l] |= ok_limit - a;
         }
-        finite[l] = over >= 0;
     }
-    finite
+    let gain = F4::splat(1.0) + y[5] * y[2] * y[2];
+    let finite = std::array::from_fn(|l| over_finite[l] >= 0);
+    let ok = std::array::from_fn(|l| over_ok[l] >= 0 && gain.0[l] > SINGULAR_EPS);
+    (finite, ok)
 }
 
 /// The closed loop of four rows at once.
@@ -123,18 +125,18 @@ struct Loop4 {
 }
 
 impl Loop4 {
-    /// State and quadrature derivatives, and which lanes hit a singular input gain.
+    /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
+    /// of the mask for lane `l`).
     #[inline(always)]
-    fn rhs(&self, s: &S4) -> (S4, Q4, [bool; W]) {
+    fn rhs(&self, s: &S4) -> (S4, Q4, u8) {
         let x1 = s[0];
         let s01 = (F4::splat(0.1) * x1).sin();
         let s1 = x1.sin();
         let (u, th1, th2, gain) = self.ctrl.law(&self.k, s, s01, s1);
         let dx = self.k.plant_of([s[0], s[1], s[2]], self.theta, u, s01, s1);
-        let mut singular = [false; W];
-        for (l, sg) in singular.iter_mut().enumerate() {
-            let g = gain.0[l];
-            *sg = g <= SINGULAR_EPS;
+        let mut singular = 0u8;
+        for l in 0..W {
+            singular |= ((gain.0[l] <= SINGULAR_EPS) as u8) << l;
         }
         (
             [dx[0], dx[1], dx[2], th1, th2, F4::splat(0.0)],
@@ -526,9 +528,12 @@ fn dopri5_round<'a>(
     // The stages, for all lanes at once; `failed[l]` is the number of evaluations a lane made
     // up to its first singular one (as `Dopri5::attempt` counts them).
     let mut failed = [0u64; W];
-    let mut note = |i: u64, sing: [bool; W]| {
+    let mut note = |i: u64, sing: u8| {
+        if sing == 0 {
+            return;
+        }
         for l in 0..W {
-            if failed[l] == 0 && sing[l] {
+            if failed[l] == 0 && has(sing, l) {
                 failed[l] = i;
             }
         }
@@ -626,8 +631,8 @@ fn dopri5_round<'a>(
         acc = acc + r * r;
     }
     let errs = (acc / F4::splat(6.0)).sqrt();
-    let ok = ok_lanes(&y1, chunk.spec.diverge_above);
-    let (fin_y1, fin_k6) = (finite_lanes(&y1), finite_lanes(&k[6]));
+    let (fin_y1, ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let fin_k6 = finite_lanes(&k[6]);
     let finite: [bool; W] = std::array::from_fn(|l| fin_y1[l] && fin_k6[l]);
     let mut accepted = [false; W];
 
@@ -806,8 +811,7 @@ fn rk4_round<'a>(
         }
     }
     let (f1, g1, s1) = sys.rhs(&y1);
-    let ok = ok_lanes(&y1, chunk.spec.diverge_above);
-    let finite = finite_lanes(&y1);
+    let (finite, ok) = checked_lanes(&y1, chunk.spec.diverge_above);
     let mut advanced = [false; W];
 
     for l in 0..W {
@@ -816,7 +820,7 @@ fn rk4_round<'a>(
         }
         let lane = lanes[l].as_mut().unwrap();
         lane.c.n_rhs += 4;
-        let end = if s2[l] || s3[l] || s4[l] {
+        let end = if has(s2 | s3 | s4, l) {
             Some(
                 lane.c
                     .outcome(Status::SingularInput, lane.t, get6(&y, l), get3(&q, l)),
@@ -826,7 +830,7 @@ fn rk4_round<'a>(
                 lane.c
                     .outcome(Status::NonFinite, lane.t, get6(&y, l), get3(&q, l)),
             )
-        } else if s1[l] {
+        } else if has(s1, l) {
             lane.c.n_steps += 1;
             Some(
                 lane.c
