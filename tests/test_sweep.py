@@ -22,6 +22,10 @@ from ii_manip.sweep.sampling import philox4x32, sample_inputs, uniforms
 # regulating and diverging runs so that both branches of every statistic are exercised.
 THETA = Uniform((0.0, 0.0, 0.0), (0.4, 0.4, 0.4))
 X0 = Uniform((-1.2, -0.5, 0.0), (1.2, 0.5, 0.0))
+# THETA and X0 as options of `ii-manip sweep`.
+BOX_ARGS = (
+    "--theta-low 0 0 0 --theta-high 0.4 0.4 0.4 --x0-low -1.2 -0.5 0 --x0-high 1.2 0.5 0"
+).split()
 BASE = dict(theta=THETA, x0=X0, seed=7, t_final=3.0, progress=False)
 N = 48
 
@@ -351,22 +355,7 @@ def test_cli_sweep(tmp_path, capsys):
         "bs",
         "--seed",
         "3",
-        "--theta-low",
-        "0",
-        "0",
-        "0",
-        "--theta-high",
-        "0.4",
-        "0.4",
-        "0.4",
-        "--x0-low",
-        "-1.2",
-        "-0.5",
-        "0",
-        "--x0-high",
-        "1.2",
-        "0.5",
-        "0",
+        *BOX_ARGS,
         "--t-final",
         "3",
         "--chunk-size",

@@ -12,6 +12,10 @@ from ii_manip.sweep import SweepResult, Uniform, sweep  # noqa: E402
 
 THETA = Uniform((0.0, 0.0, 0.0), (0.4, 0.4, 0.4))
 X0 = Uniform((-1.2, -0.5, 0.0), (1.2, 0.5, 0.0))
+# THETA and X0 as options of `ii-manip sweep`.
+BOX_ARGS = (
+    "--theta-low 0 0 0 --theta-high 0.4 0.4 0.4 --x0-low -1.2 -0.5 0 --x0-high 1.2 0.5 0"
+).split()
 BASE = dict(theta=THETA, x0=X0, seed=21, t_final=2.0, progress=False)
 N = 30
 
@@ -50,22 +54,7 @@ def test_cli_dask_address(cluster, tmp_path, capsys):
         "21",
         "--t-final",
         "2",
-        "--theta-low",
-        "0",
-        "0",
-        "0",
-        "--theta-high",
-        "0.4",
-        "0.4",
-        "0.4",
-        "--x0-low",
-        "-1.2",
-        "-0.5",
-        "0",
-        "--x0-high",
-        "1.2",
-        "0.5",
-        "0",
+        *BOX_ARGS,
         "--chunk-size",
         "5",
         "--num-threads",
@@ -100,22 +89,7 @@ def test_cli_dask_local(tmp_path, capsys):
         "21",
         "--t-final",
         "2",
-        "--theta-low",
-        "0",
-        "0",
-        "0",
-        "--theta-high",
-        "0.4",
-        "0.4",
-        "0.4",
-        "--x0-low",
-        "-1.2",
-        "-0.5",
-        "0",
-        "--x0-high",
-        "1.2",
-        "0.5",
-        "0",
+        *BOX_ARGS,
         "--chunk-size",
         "4",
         "--out",
