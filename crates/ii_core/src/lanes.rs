@@ -538,7 +538,7 @@ fn dopri5_round<'a>(
             }
         }
     };
-    let y = regs.y;
+    let y = &regs.y;
     let k = &mut regs.k;
     let g = &mut regs.g;
     let sys = &regs.sys;
@@ -790,8 +790,8 @@ fn rk4_round<'a>(
     let half = F4::splat(0.5) * full;
     let sixth = full / F4::splat(6.0);
     let sys = &regs.sys;
-    let (y, q) = (regs.y, regs.q);
-    let (f, g) = (regs.k[0], regs.g[0]);
+    let (y, q) = (&regs.y, &regs.q);
+    let (f, g) = (&regs.k[0], &regs.g[0]);
     let (k2, g2, s2) = sys.rhs(&step_by(&y, &f, half));
     let (k3, g3, s3) = sys.rhs(&step_by(&y, &k2, half));
     let (k4, g4, s4) = sys.rhs(&step_by(&y, &k3, full));
