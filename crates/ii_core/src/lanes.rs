@@ -542,25 +542,21 @@ fn dopri5_round<'a>(
     let k = &mut regs.k;
     let g = &mut regs.g;
     let sys = &regs.sys;
-    let (k1, g1, s) = sys.rhs(&step_by(&y, &lin(&[(&k[0], A[1][0])]), hv));
+    let (k1, g1, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[1][0])]), hv));
     (k[1], g[1]) = (k1, g1);
     note(1, s);
-    let (k2, g2, s) = sys.rhs(&step_by(
-        &y,
-        &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]),
-        hv,
-    ));
+    let (k2, g2, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]), hv));
     (k[2], g[2]) = (k2, g2);
     note(2, s);
     let (k3, g3, s) = sys.rhs(&step_by(
-        &y,
+        y,
         &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
         hv,
     ));
     (k[3], g[3]) = (k3, g3);
     note(3, s);
     let (k4, g4, s) = sys.rhs(&step_by(
-        &y,
+        y,
         &lin(&[
             (&k[0], A[4][0]),
             (&k[1], A[4][1]),
@@ -572,7 +568,7 @@ fn dopri5_round<'a>(
     (k[4], g[4]) = (k4, g4);
     note(4, s);
     let (k5, g5, s) = sys.rhs(&step_by(
-        &y,
+        y,
         &lin(&[
             (&k[0], A[5][0]),
             (&k[1], A[5][1]),
@@ -585,7 +581,7 @@ fn dopri5_round<'a>(
     (k[5], g[5]) = (k5, g5);
     note(5, s);
     let y1 = step_by(
-        &y,
+        y,
         &lin(&[
             (&k[0], A[6][0]),
             (&k[2], A[6][2]),
@@ -686,7 +682,7 @@ fn dopri5_round<'a>(
             Some(flow) => flow,
             None => {
                 let (yl, y1l, f0l, f1l) =
-                    (get6(&y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
+                    (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
                 // The stages are gathered only when the observer will sample inside this
                 // step; the interpolant is not evaluated otherwise.
                 let kl: [State; 7] = if sampling {
@@ -792,19 +788,19 @@ fn rk4_round<'a>(
     let sys = &regs.sys;
     let (y, q) = (&regs.y, &regs.q);
     let (f, g) = (&regs.k[0], &regs.g[0]);
-    let (k2, g2, s2) = sys.rhs(&step_by(&y, &f, half));
-    let (k3, g3, s3) = sys.rhs(&step_by(&y, &k2, half));
-    let (k4, g4, s4) = sys.rhs(&step_by(&y, &k3, full));
+    let (k2, g2, s2) = sys.rhs(&step_by(y, f, half));
+    let (k3, g3, s3) = sys.rhs(&step_by(y, &k2, half));
+    let (k4, g4, s4) = sys.rhs(&step_by(y, &k3, full));
     let mut dy = [F4::splat(0.0); 6];
     for i in 0..6 {
         dy[i] = f[i] + (k2[i] + k3[i]) * F4::splat(2.0) + k4[i];
     }
-    let y1 = step_by(&y, &dy, sixth);
+    let y1 = step_by(y, &dy, sixth);
     let mut dq = [F4::splat(0.0); 3];
     for i in 0..3 {
         dq[i] = g[i] + (g2[i] + g3[i]) * F4::splat(2.0) + g4[i];
     }
-    let mut q1 = step_by(&q, &dq, sixth);
+    let mut q1 = step_by(q, &dq, sixth);
     for v in q1.iter_mut() {
         for x in v.0.iter_mut() {
             *x = overflowed(*x);
@@ -823,12 +819,12 @@ fn rk4_round<'a>(
         let end = if has(s2 | s3 | s4, l) {
             Some(
                 lane.c
-                    .outcome(Status::SingularInput, lane.t, get6(&y, l), get3(&q, l)),
+                    .outcome(Status::SingularInput, lane.t, get6(y, l), get3(q, l)),
             )
         } else if !finite[l] {
             Some(
                 lane.c
-                    .outcome(Status::NonFinite, lane.t, get6(&y, l), get3(&q, l)),
+                    .outcome(Status::NonFinite, lane.t, get6(y, l), get3(q, l)),
             )
         } else if has(s1, l) {
             lane.c.n_steps += 1;
@@ -857,8 +853,8 @@ fn rk4_round<'a>(
         let flow = match quiet {
             Some(flow) => flow,
             None => {
-                let (yl, y1l, fl, f1l) = (get6(&y, l), get6(&y1, l), get6(&f, l), get6(&f1, l));
-                let (gl, g1l, q1l) = (get3(&g, l), get3(&g1, l), get3(&q1, l));
+                let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
+                let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
                 let view = StepView {
                     t0: lane.t,
                     t1: lane.t1,
