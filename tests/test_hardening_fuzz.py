@@ -614,16 +614,7 @@ def expect_from(call: Call, n: int) -> Expect:
     )
 
 
-FLOAT_FIELDS = (
-    "t_reached",
-    "settling_time",
-    "overshoot",
-    "iae",
-    "ise",
-    "u_energy",
-    "u_peak",
-    "est_error",
-)
+FLOAT_FIELDS = ("t_reached", *im.METRICS)
 INT_FIELDS = ("n_steps", "n_rejected", "n_rhs")
 ROW_FIELDS = ("status", "state_final", *FLOAT_FIELDS, *INT_FIELDS)
 

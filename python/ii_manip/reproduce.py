@@ -32,15 +32,7 @@ import ii_manip as im
 from ii_manip.scenarios import SCENARIOS, Scenario
 
 #: Metric fields of a result, in the order the tables show them (model specification, sec. 6).
-METRIC_FIELDS = (
-    "settling_time",
-    "overshoot",
-    "iae",
-    "ise",
-    "u_energy",
-    "u_peak",
-    "est_error",
-)
+METRIC_FIELDS = im.METRICS
 #: Integrator work counters of a result.
 COUNT_FIELDS = ("n_steps", "n_rejected", "n_rhs")
 #: Every field of one run record in ``metrics.json``.

@@ -87,6 +87,12 @@ impl BatchSpec {
         }
     }
 
+    /// The attempted-step budget per trajectory: `max_steps`, or the method's default.
+    pub fn step_budget(&self) -> u64 {
+        self.max_steps
+            .unwrap_or_else(|| self.method.default_max_steps())
+    }
+
     /// Checks every setting; returns the plant constants.
     pub fn validate(&self) -> Result<Constants, CoreError> {
         let k = self.plant.constants()?;
@@ -340,9 +346,7 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
     cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
     let n_t = spec.t_eval.len();
-    let max_steps = spec
-        .max_steps
-        .unwrap_or_else(|| spec.method.default_max_steps());
+    let max_steps = spec.step_budget();
     run_chunks(spec, n, chunk_len(n, spec.num_threads, 1), |c| {
         (0..c.len)
             .map(|r| {
@@ -380,9 +384,7 @@ fn run_lanes(
     n: usize,
     cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
-    let max_steps = spec
-        .max_steps
-        .unwrap_or_else(|| spec.method.default_max_steps());
+    let max_steps = spec.step_budget();
     // At least four rows a chunk, to keep the four lanes busy.
     run_chunks(spec, n, chunk_len(n, spec.num_threads, 4), |c| {
         lanes::run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel)
