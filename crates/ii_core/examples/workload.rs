@@ -1,5 +1,6 @@
 //! Runs the performance workload once (one thread unless told): `cargo run --release --example workload --
-//! [dopri5|rk4] [N] [threads]`. Meant for profilers (perf, callgrind), which need a plain binary.
+//! [dopri5|rk4] [N] [threads] [widest|avx2|portable]`. Meant for profilers (perf, callgrind),
+//! which need a plain binary; the last argument picks the SIMD lanes (default: the widest).
 
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::ControllerSpec;
@@ -25,6 +26,11 @@ fn main() {
         th0.extend([0.0, 0.0, 0.5 * c]);
     }
     let threads: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(1);
+    ii_core::set_lane_path(match args.get(4).map(String::as_str) {
+        Some("avx2") => ii_core::LanePath::Avx2,
+        Some("portable") => ii_core::LanePath::Portable,
+        _ => ii_core::LanePath::Widest,
+    });
     let spec = BatchSpec {
         num_threads: Some(threads),
         ..BatchSpec::new(ControllerSpec::by_name("ii").unwrap(), method)

@@ -375,7 +375,7 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
     })
 }
 
-/// The I&I controllers: rows in chunks, each chunk four rows at a time in SIMD lanes.
+/// The I&I controllers: rows in chunks, each chunk four or eight rows at a time in SIMD lanes.
 fn run_lanes(
     k: &Constants,
     ctrl: IiController,
@@ -385,8 +385,9 @@ fn run_lanes(
     cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
     let max_steps = spec.step_budget();
-    // At least four rows a chunk, to keep the four lanes busy.
-    run_chunks(spec, n, chunk_len(n, spec.num_threads, 4), |c| {
+    // At least a row per lane, to keep the lanes busy.
+    let width = lanes::width();
+    run_chunks(spec, n, chunk_len(n, spec.num_threads, width), |c| {
         lanes::run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel)
     })
 }

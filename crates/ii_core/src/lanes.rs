@@ -1,5 +1,6 @@
-//! The four-lane batch path for the I&I controllers: four trajectories advance together in
-//! SIMD registers, each with its own time, step size, counters and observer.
+//! The lane-parallel batch path for the I&I controllers: four or eight trajectories (the
+//! widest SIMD registers the CPU has, chosen at run time) advance together, each with its own
+//! time, step size, counters and observer.
 //!
 //! Each lane performs exactly the operations the scalar integrators perform for one
 //! trajectory, in the same order (the right-hand side is the same generic code, see
@@ -12,53 +13,67 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::batch::{BatchInputs, BatchSpec, MethodSpec, RowChunk};
+use std::sync::atomic::{AtomicU8, Ordering};
+
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::IiController;
 use crate::integrate::dopri5::tableau::{A, E};
-use crate::integrate::dopri5::{step_scale, FAC_MAX, FAC_MIN};
+use crate::integrate::dopri5::{scale_newton, scale_start, FAC_MAX, FAC_MIN};
 use crate::integrate::{
-    overflowed, Counters, Dense, Dopri5, Flow, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
+    Counters, Dense, Dopri5, Flow, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
-use crate::real::{Real, F4};
+#[cfg(target_arch = "x86_64")]
+use crate::vector::avx2::Avx4;
+#[cfg(target_arch = "x86_64")]
+use crate::vector::avx512::Avx8;
+use crate::vector::{has, Mask, Vector, F4, MAX_LANES};
 use crate::{State, Status, Vec3, SINGULAR_EPS};
 
-const W: usize = 4;
-type S4 = [F4; 6];
-type Q4 = [F4; 3];
-
-fn get6(v: &S4, l: usize) -> State {
-    State::from([
-        v[0].0[l], v[1].0[l], v[2].0[l], v[3].0[l], v[4].0[l], v[5].0[l],
-    ])
+// Single lanes are read through `to_array` in plain loops: `array::map` and `from_fn` are not
+// always inlined, and outside the AVX2 function the intrinsics become calls.
+#[inline(always)]
+fn get6<V: Vector>(v: &[V; 6], l: usize) -> State {
+    let mut s = [0.0; 6];
+    for i in 0..6 {
+        s[i] = v[i].to_array()[l];
+    }
+    State::from(s)
 }
 
-fn set6(v: &mut S4, l: usize, s: &State) {
+#[inline(always)]
+fn set6<V: Vector>(v: &mut [V; 6], l: usize, s: &State) {
     for i in 0..6 {
-        v[i].0[l] = s[i];
+        v[i] = v[i].with_lane(l, s[i]);
     }
 }
 
-fn get3(v: &Q4, l: usize) -> Quad {
-    Quad::new(v[0].0[l], v[1].0[l], v[2].0[l])
+#[inline(always)]
+fn get3<V: Vector>(v: &[V; 3], l: usize) -> Quad {
+    let mut q = [0.0; 3];
+    for i in 0..3 {
+        q[i] = v[i].to_array()[l];
+    }
+    Quad::from(q)
 }
 
-fn set3(v: &mut Q4, l: usize, q: &Quad) {
+#[inline(always)]
+fn set3<V: Vector>(v: &mut [V; 3], l: usize, q: &Quad) {
     for i in 0..3 {
-        v[i].0[l] = q[i];
+        v[i] = v[i].with_lane(l, q[i]);
     }
 }
 
 /// `Σ c_j·v_j`, accumulated left to right like the scalar code's vector expressions.
 #[inline(always)]
-fn lin<const N: usize>(terms: &[(&[F4; N], f64)]) -> [F4; N] {
-    let mut out = [F4::splat(0.0); N];
+fn lin<V: Vector, const N: usize>(terms: &[(&[V; N], f64)]) -> [V; N] {
+    let mut out = [V::splat(0.0); N];
     for i in 0..N {
-        let mut acc = terms[0].0[i] * F4::splat(terms[0].1);
+        let mut acc = terms[0].0[i] * V::splat(terms[0].1);
         for (v, c) in &terms[1..] {
-            acc = acc + v[i] * F4::splat(*c);
+            acc = acc + v[i] * V::splat(*c);
         }
         out[i] = acc;
     }
@@ -67,7 +82,7 @@ fn lin<const N: usize>(terms: &[(&[F4; N], f64)]) -> [F4; N] {
 
 /// `y + d·h` lane by lane.
 #[inline(always)]
-fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
+fn step_by<V: Vector, const N: usize>(y: &[V; N], d: &[V; N], h: V) -> [V; N] {
     let mut out = *y;
     for i in 0..N {
         out[i] = y[i] + d[i] * h;
@@ -75,71 +90,52 @@ fn step_by<const N: usize>(y: &[F4; N], d: &[F4; N], h: F4) -> [F4; N] {
     out
 }
 
-/// Whether lane `l` is in `mask`.
+/// The lanes where some of the six values is not within `limit` in magnitude (NaN never is).
 #[inline(always)]
-fn has(mask: u8, l: usize) -> bool {
-    mask >> l & 1 != 0
+fn beyond<V: Vector>(y: &[V; 6], limit: f64) -> Mask {
+    y.iter().fold(0, |m, v| m | v.abs().not_le(limit))
 }
 
-/// `|v|` as an integer: for doubles without their sign the integer order is the numeric order
-/// (NaN above infinity), so range checks become integer ops that stay in vector registers.
+/// Lanes where some of the six values is not finite.
 #[inline(always)]
-fn magnitude_bits(v: f64) -> i64 {
-    (v.to_bits() & !(1u64 << 63)) as i64
+fn nonfinite_lanes<V: Vector>(y: &[V; 6]) -> Mask {
+    beyond(y, f64::MAX)
 }
 
-/// Whether each lane's six values are finite.
+/// The lanes where some of the six values is not finite; and those where the state is not OK
+/// for the observer (`state_status(..) != Ok`: not finite, beyond `diverge_above`, or the input
+/// gain `1 + θ̂3·x3²` not above `SINGULAR_EPS`), computed from the registers without gathering
+/// the states.
 #[inline(always)]
-fn finite_lanes(y: &S4) -> [bool; W] {
-    checked_lanes(y, f64::INFINITY).0
-}
-
-/// Per lane: all six values finite; and the state OK for the observer (`state_status(..) ==
-/// Ok`: finite, none beyond `diverge_above`, input gain `1 + θ̂3·x3²` above `SINGULAR_EPS`),
-/// computed from the registers without gathering the states.
-#[inline(always)]
-fn checked_lanes(y: &S4, diverge_above: f64) -> ([bool; W], [bool; W]) {
-    // |v| <= f64::MAX, and |v| <= min(diverge_above, f64::MAX), lane by lane across the six
-    // components (the inner loop runs over the lanes, so it is one vector operation).
-    let finite_limit = magnitude_bits(f64::MAX);
-    let ok_limit = magnitude_bits(diverge_above.min(f64::MAX));
-    let (mut over_finite, mut over_ok) = ([0i64; W], [0i64; W]);
-    for v in y {
-        for l in 0..W {
-            let a = magnitude_bits(v.0[l]);
-            over_finite[l] |= finite_limit - a;
-            over_ok[l] |= ok_limit - a;
-        }
-    }
-    let gain = F4::splat(1.0) + y[5] * y[2] * y[2];
-    let finite = std::array::from_fn(|l| over_finite[l] >= 0);
-    let ok = std::array::from_fn(|l| over_ok[l] >= 0 && gain.0[l] > SINGULAR_EPS);
-    (finite, ok)
+fn checked_lanes<V: Vector>(y: &[V; 6], diverge_above: f64) -> (Mask, Mask) {
+    let gain = V::splat(1.0) + y[5] * y[2] * y[2];
+    // Not above: at most, or NaN.
+    let low_gain = (V::ALL & !gain.not_le(SINGULAR_EPS)) | gain.not_le(f64::INFINITY);
+    let not_ok = beyond(y, diverge_above.min(f64::MAX)) | low_gain;
+    (nonfinite_lanes(y), not_ok)
 }
 
 /// The closed loop of four rows at once.
-struct Loop4 {
+struct Loop4<V> {
     k: Constants,
     ctrl: IiController,
-    theta: [F4; 3],
+    theta: [V; 3],
 }
 
-impl Loop4 {
+impl<V: Vector> Loop4<V> {
     /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
     /// of the mask for lane `l`).
     #[inline(always)]
-    fn rhs(&self, s: &S4) -> (S4, Q4, u8) {
+    fn rhs(&self, s: &[V; 6]) -> ([V; 6], [V; 3], Mask) {
         let x1 = s[0];
-        let s01 = (F4::splat(0.1) * x1).sin();
+        let s01 = (V::splat(0.1) * x1).sin();
         let s1 = x1.sin();
         let (u, th1, th2, gain) = self.ctrl.law(&self.k, s, s01, s1);
         let dx = self.k.plant_of([s[0], s[1], s[2]], self.theta, u, s01, s1);
-        let mut singular = 0u8;
-        for l in 0..W {
-            singular |= ((gain.0[l] <= SINGULAR_EPS) as u8) << l;
-        }
+        // At most SINGULAR_EPS (a NaN gain is not singular, as in `IiController::act`).
+        let singular = V::ALL & !gain.not_le(SINGULAR_EPS);
         (
-            [dx[0], dx[1], dx[2], th1, th2, F4::splat(0.0)],
+            [dx[0], dx[1], dx[2], th1, th2, V::splat(0.0)],
             [x1, x1 * x1, u * u],
             singular,
         )
@@ -179,12 +175,12 @@ struct Chunk<'a, 'b> {
 }
 
 /// The lanes' vector state.
-struct Regs {
-    sys: Loop4,
-    y: S4,
-    q: Q4,
-    k: [S4; 7],
-    g: [Q4; 7],
+struct Regs<V> {
+    sys: Loop4<V>,
+    y: [V; 6],
+    q: [V; 3],
+    k: [[V; 6]; 7],
+    g: [[V; 3]; 7],
 }
 
 enum Started<'a> {
@@ -262,8 +258,66 @@ impl<'a> Chunk<'a, '_> {
     }
 }
 
-/// Runs a chunk of rows four at a time, writing their samples into the chunk's part of the
-/// outputs. `None` for a row means cancelled.
+/// Which lanes the batch path uses.
+#[doc(hidden)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum LanePath {
+    /// The widest this CPU has: AVX-512 (eight lanes), else AVX2 (four), else portable.
+    Widest,
+    /// AVX2 where the CPU has it, else portable.
+    Avx2,
+    /// The portable four lanes.
+    Portable,
+}
+
+/// Set by [`set_lane_path`]: 0 widest, 1 AVX2, 2 portable.
+static PATH: AtomicU8 = AtomicU8::new(0);
+
+/// Chooses the lanes of the batch path, so that tests can check every implementation this
+/// CPU runs against the scalar integrators. Results do not depend on it.
+#[doc(hidden)]
+pub fn set_lane_path(path: LanePath) {
+    PATH.store(path as u8, Ordering::Relaxed);
+}
+
+/// The lanes in use: the requested path narrowed to what the CPU has.
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Kind {
+    Portable,
+    #[cfg(target_arch = "x86_64")]
+    Avx2,
+    #[cfg(target_arch = "x86_64")]
+    Avx512,
+}
+
+fn kind() -> Kind {
+    let path = PATH.load(Ordering::Relaxed);
+    #[cfg(target_arch = "x86_64")]
+    {
+        if path == LanePath::Widest as u8 && std::arch::is_x86_feature_detected!("avx512f") {
+            return Kind::Avx512;
+        }
+        if path != LanePath::Portable as u8 && std::arch::is_x86_feature_detected!("avx2") {
+            return Kind::Avx2;
+        }
+    }
+    let _ = path;
+    Kind::Portable
+}
+
+/// How many rows run side by side in one chunk.
+pub(crate) fn width() -> usize {
+    match kind() {
+        Kind::Portable => F4::N,
+        #[cfg(target_arch = "x86_64")]
+        Kind::Avx2 => Avx4::N,
+        #[cfg(target_arch = "x86_64")]
+        Kind::Avx512 => Avx8::N,
+    }
+}
+
+/// Runs a chunk of rows [`width`] at a time, writing their samples into the chunk's part of
+/// the outputs. `None` for a row means cancelled.
 #[allow(clippy::too_many_arguments)]
 pub(crate) fn run_chunk(
     k: &Constants,
@@ -274,18 +328,19 @@ pub(crate) fn run_chunk(
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
-    #[cfg(target_arch = "x86_64")]
-    {
-        if std::arch::is_x86_feature_detected!("avx2") {
-            // SAFETY: the CPU has AVX2, checked just above.
-            return unsafe { run_chunk_avx2(k, ctrl, spec, max_steps, inputs, rows, cancel) };
-        }
+    match kind() {
+        Kind::Portable => run_chunk_body::<F4>(k, ctrl, spec, max_steps, inputs, rows, cancel),
+        // SAFETY: `kind` returns these only when the CPU has the features.
+        #[cfg(target_arch = "x86_64")]
+        Kind::Avx2 => unsafe { run_chunk_avx2(k, ctrl, spec, max_steps, inputs, rows, cancel) },
+        #[cfg(target_arch = "x86_64")]
+        Kind::Avx512 => unsafe { run_chunk_avx512(k, ctrl, spec, max_steps, inputs, rows, cancel) },
     }
-    run_chunk_body(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
-/// The same code compiled for AVX2's 256-bit registers. No fused multiply-add is enabled, so
-/// every operation rounds as in the baseline build and results do not depend on the CPU path.
+/// The chunk runner compiled for AVX2, on [`Avx4`] registers. No fused multiply-add is
+/// enabled, so every operation rounds as in the baseline build and results do not depend on
+/// the CPU path.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
@@ -298,12 +353,29 @@ unsafe fn run_chunk_avx2(
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
-    run_chunk_body(k, ctrl, spec, max_steps, inputs, rows, cancel)
+    run_chunk_body::<Avx4>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+}
+
+/// The chunk runner compiled for AVX-512F, on [`Avx8`] registers; no fused multiply-add, as
+/// for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[allow(clippy::too_many_arguments)]
+unsafe fn run_chunk_avx512(
+    k: &Constants,
+    ctrl: IiController,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    rows: RowChunk<'_>,
+    cancel: Option<&Cancel<'_>>,
+) -> Vec<Option<RowSummary>> {
+    run_chunk_body::<Avx8>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_chunk_body(
+fn run_chunk_body<V: Vector>(
     k: &Constants,
     ctrl: IiController,
     spec: &BatchSpec,
@@ -349,12 +421,12 @@ fn run_chunk_body(
         sys: Loop4 {
             k: *k,
             ctrl,
-            theta: [F4::splat(0.0); 3],
+            theta: [V::splat(0.0); 3],
         },
-        y: [F4::splat(0.0); 6],
-        q: [F4::splat(0.0); 3],
-        k: [[F4::splat(0.0); 6]; 7],
-        g: [[F4::splat(0.0); 3]; 7],
+        y: [V::splat(0.0); 6],
+        q: [V::splat(0.0); 3],
+        k: [[V::splat(0.0); 6]; 7],
+        g: [[V::splat(0.0); 3]; 7],
     };
     match spec.method {
         MethodSpec::Dopri5 {
@@ -392,8 +464,8 @@ fn run_chunk_body(
     results
 }
 
-type Lanes<'a> = [Option<Lane<'a>>; W];
-type Ended<'a> = [Option<(Lane<'a>, Outcome<6>)>; W];
+type Lanes<'a> = [Option<Lane<'a>>; MAX_LANES];
+type Ended<'a> = [Option<(Lane<'a>, Outcome<6>)>; MAX_LANES];
 
 /// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
 /// function of its own, outside the AVX2 build of the chunk runner.
@@ -406,9 +478,9 @@ enum Method<'m> {
 /// Keeps the lanes filled with rows and advances every busy lane by one attempted step until
 /// every row is done.
 #[inline(always)]
-fn drive<'a>(
+fn drive<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
-    mut regs: Regs,
+    mut regs: Regs<V>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
     results: &mut [Option<RowSummary>],
     done: &mut [bool],
@@ -420,12 +492,12 @@ fn drive<'a>(
     };
     let n = outs.len();
     let mut next = 0;
-    let mut lanes: Lanes<'a> = [None, None, None, None];
+    let mut lanes: Lanes<'a> = std::array::from_fn(|_| None);
     // Lanes that ended in a round, with their outcomes; kept across rounds so that a round
     // does not build and return this (large) array each time.
-    let mut ended: Ended<'a> = [None, None, None, None];
+    let mut ended: Ended<'a> = std::array::from_fn(|_| None);
     loop {
-        for (l, slot) in lanes.iter_mut().enumerate() {
+        for (l, slot) in lanes.iter_mut().enumerate().take(V::N) {
             while slot.is_none() && next < n {
                 let r = next;
                 next += 1;
@@ -442,7 +514,7 @@ fn drive<'a>(
                         set3(&mut regs.q, l, &Quad::zeros());
                         let th = chunk.systems[r].theta;
                         for j in 0..3 {
-                            regs.sys.theta[j].0[l] = th[j];
+                            regs.sys.theta[j] = regs.sys.theta[j].with_lane(l, th[j]);
                         }
                         *slot = Some(lane);
                     }
@@ -468,17 +540,17 @@ fn drive<'a>(
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step.
 #[inline(always)]
-fn dopri5_round<'a>(
+fn dopri5_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     d: &Dopri5,
-    regs: &mut Regs,
+    regs: &mut Regs<V>,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
 ) {
     let t_final = chunk.spec.t_final;
-    let mut hv = F4::splat(0.0);
-    let mut attempting = [false; W];
-    for l in 0..W {
+    let mut h = V::Array::default();
+    let mut attempting: Mask = 0;
+    for l in 0..V::N {
         let Some(lane) = lanes[l].as_mut() else {
             continue;
         };
@@ -516,23 +588,24 @@ fn dopri5_round<'a>(
                 ended[l] = Some((lane, out));
             }
             None => {
-                hv.0[l] = lane.h;
-                attempting[l] = true;
+                h[l] = lane.h;
+                attempting |= 1 << l;
             }
         }
     }
-    if !attempting.iter().any(|&a| a) {
+    if attempting == 0 {
         return;
     }
+    let hv = V::from_array(h);
 
     // The stages, for all lanes at once; `failed[l]` is the number of evaluations a lane made
     // up to its first singular one (as `Dopri5::attempt` counts them).
-    let mut failed = [0u64; W];
-    let mut note = |i: u64, sing: u8| {
+    let mut failed = [0u64; MAX_LANES];
+    let mut note = |i: u64, sing: Mask| {
         if sing == 0 {
             return;
         }
-        for l in 0..W {
+        for l in 0..V::N {
             if failed[l] == 0 && has(sing, l) {
                 failed[l] = i;
             }
@@ -614,26 +687,38 @@ fn dopri5_round<'a>(
         hv,
     );
     for v in q1.iter_mut() {
-        for x in v.0.iter_mut() {
-            *x = overflowed(*x);
-        }
+        *v = v.nan_to_inf();
     }
 
     // The error norm of every lane at once, in the order `Dopri5::attempt` uses.
-    let mut acc = F4::splat(0.0);
+    let mut acc = V::splat(0.0);
     for i in 0..6 {
-        let sc = F4::splat(d.atol) + F4::splat(d.rtol) * y[i].abs().max(y1[i].abs());
+        let sc = V::splat(d.atol) + V::splat(d.rtol) * y[i].abs().max(y1[i].abs());
         let r = (err_vec[i] * hv) / sc;
         acc = acc + r * r;
     }
-    let errs = (acc / F4::splat(6.0)).sqrt();
-    let (fin_y1, ok) = checked_lanes(&y1, chunk.spec.diverge_above);
-    let fin_k6 = finite_lanes(&k[6]);
-    let finite: [bool; W] = std::array::from_fn(|l| fin_y1[l] && fin_k6[l]);
-    let mut accepted = [false; W];
+    let errs = (acc / V::splat(6.0)).sqrt().to_array();
+    // The step factors of every lane at once (used only where the error is positive and
+    // finite, as in `Dopri5::attempt`).
+    let (mut xs, mut ys) = (V::Array::default(), V::Array::default());
+    for l in 0..V::N {
+        (xs[l], ys[l]) = scale_start(errs[l]);
+    }
+    let scales = scale_newton(V::from_array(xs), V::from_array(ys)).to_array();
+    let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let nonfinite = nonfinite_y1 | nonfinite_lanes(&k[6]);
+    let mut accepted: Mask = 0;
+    // What the observer's quiet test reads, one lane at a time.
+    let (y0s, y1s, f0s, f1s) = (
+        y[0].to_array(),
+        y1[0].to_array(),
+        k[0][0].to_array(),
+        k[6][0].to_array(),
+    );
+    let (q1s, g0s, g1s) = (q1[0].to_array(), g[0][2].to_array(), g[6][2].to_array());
 
-    for l in 0..W {
-        if !attempting[l] {
+    for l in 0..V::N {
+        if !has(attempting, l) {
             continue;
         }
         let lane = lanes[l].as_mut().unwrap();
@@ -646,8 +731,8 @@ fn dopri5_round<'a>(
             continue;
         }
         lane.c.n_rhs += 6;
-        let err = errs.0[l];
-        if !err.is_finite() || !finite[l] {
+        let err = errs[l];
+        if !err.is_finite() || has(nonfinite, l) {
             lane.c.n_rejected += 1;
             lane.fault = Fault::NonFinite;
             lane.last_rejected = true;
@@ -658,22 +743,14 @@ fn dopri5_round<'a>(
             lane.c.n_rejected += 1;
             lane.fault = Fault::Accuracy;
             lane.last_rejected = true;
-            lane.h *= step_scale(err).max(FAC_MIN);
+            lane.h *= scales[l].max(FAC_MIN);
             continue;
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let quiet = if ok[l] && !sampling {
+        let quiet = if !has(not_ok, l) && !sampling {
             lane.obs.try_quiet_step(
-                lane.t,
-                lane.t1,
-                y[0].0[l],
-                y1[0].0[l],
-                k[0][0].0[l],
-                k[6][0].0[l],
-                q1[0].0[l],
-                g[0][2].0[l],
-                g[6][2].0[l],
+                lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
             )
         } else {
             None
@@ -685,11 +762,12 @@ fn dopri5_round<'a>(
                     (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
                 // The stages are gathered only when the observer will sample inside this
                 // step; the interpolant is not evaluated otherwise.
-                let kl: [State; 7] = if sampling {
-                    std::array::from_fn(|j| get6(&k[j], l))
-                } else {
-                    [f0l; 7]
-                };
+                let mut kl = [f0l; 7];
+                if sampling {
+                    for j in 1..7 {
+                        kl[j] = get6(&k[j], l);
+                    }
+                }
                 let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
                 let view = StepView {
                     t0: lane.t,
@@ -711,7 +789,7 @@ fn dopri5_round<'a>(
             }
         };
         lane.t = lane.t1;
-        accepted[l] = true;
+        accepted |= 1 << l;
         if !matches!(flow, Flow::Continue) {
             let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();
@@ -722,7 +800,7 @@ fn dopri5_round<'a>(
         let fac = if err == 0.0 {
             fac_max
         } else {
-            step_scale(err).clamp(FAC_MIN, fac_max)
+            scales[l].clamp(FAC_MIN, fac_max)
         };
         lane.h *= fac;
         lane.last_rejected = false;
@@ -741,18 +819,18 @@ fn dopri5_round<'a>(
 
 /// One RK4 step in every busy lane, mirroring `Rk4::integrate`.
 #[inline(always)]
-fn rk4_round<'a>(
+fn rk4_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     rk: &Rk4,
-    regs: &mut Regs,
+    regs: &mut Regs<V>,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
 ) {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
-    let mut full = F4::splat(0.0);
-    let mut stepping = [false; W];
-    for l in 0..W {
+    let mut h = V::Array::default();
+    let mut stepping: Mask = 0;
+    for l in 0..V::N {
         let Some(lane) = lanes[l].as_mut() else {
             continue;
         };
@@ -776,42 +854,49 @@ fn rk4_round<'a>(
         } else {
             lane.i as f64 * rk.dt
         };
-        full.0[l] = lane.t1 - lane.t;
-        stepping[l] = true;
+        h[l] = lane.t1 - lane.t;
+        stepping |= 1 << l;
     }
-    if !stepping.iter().any(|&s| s) {
+    if stepping == 0 {
         return;
     }
+    let full = V::from_array(h);
     // The scalar integrator's 0.5·h and h/6, for all lanes at once.
-    let half = F4::splat(0.5) * full;
-    let sixth = full / F4::splat(6.0);
+    let half = V::splat(0.5) * full;
+    let sixth = full / V::splat(6.0);
     let sys = &regs.sys;
     let (y, q) = (&regs.y, &regs.q);
     let (f, g) = (&regs.k[0], &regs.g[0]);
     let (k2, g2, s2) = sys.rhs(&step_by(y, f, half));
     let (k3, g3, s3) = sys.rhs(&step_by(y, &k2, half));
     let (k4, g4, s4) = sys.rhs(&step_by(y, &k3, full));
-    let mut dy = [F4::splat(0.0); 6];
+    let mut dy = [V::splat(0.0); 6];
     for i in 0..6 {
-        dy[i] = f[i] + (k2[i] + k3[i]) * F4::splat(2.0) + k4[i];
+        dy[i] = f[i] + (k2[i] + k3[i]) * V::splat(2.0) + k4[i];
     }
     let y1 = step_by(y, &dy, sixth);
-    let mut dq = [F4::splat(0.0); 3];
+    let mut dq = [V::splat(0.0); 3];
     for i in 0..3 {
-        dq[i] = g[i] + (g2[i] + g3[i]) * F4::splat(2.0) + g4[i];
+        dq[i] = g[i] + (g2[i] + g3[i]) * V::splat(2.0) + g4[i];
     }
     let mut q1 = step_by(q, &dq, sixth);
     for v in q1.iter_mut() {
-        for x in v.0.iter_mut() {
-            *x = overflowed(*x);
-        }
+        *v = v.nan_to_inf();
     }
     let (f1, g1, s1) = sys.rhs(&y1);
-    let (finite, ok) = checked_lanes(&y1, chunk.spec.diverge_above);
-    let mut advanced = [false; W];
+    let (nonfinite, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let mut advanced: Mask = 0;
+    // What the observer's quiet test reads, one lane at a time.
+    let (y0s, y1s, f0s, f1s) = (
+        y[0].to_array(),
+        y1[0].to_array(),
+        f[0].to_array(),
+        f1[0].to_array(),
+    );
+    let (q1s, g0s, g1s) = (q1[0].to_array(), g[2].to_array(), g1[2].to_array());
 
-    for l in 0..W {
-        if !stepping[l] {
+    for l in 0..V::N {
+        if !has(stepping, l) {
             continue;
         }
         let lane = lanes[l].as_mut().unwrap();
@@ -821,7 +906,7 @@ fn rk4_round<'a>(
                 lane.c
                     .outcome(Status::SingularInput, lane.t, get6(y, l), get3(q, l)),
             )
-        } else if !finite[l] {
+        } else if has(nonfinite, l) {
             Some(
                 lane.c
                     .outcome(Status::NonFinite, lane.t, get6(y, l), get3(q, l)),
@@ -842,10 +927,9 @@ fn rk4_round<'a>(
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let quiet = if ok[l] && !sampling {
+        let quiet = if !has(not_ok, l) && !sampling {
             lane.obs.try_quiet_step(
-                lane.t, lane.t1, y[0].0[l], y1[0].0[l], f[0].0[l], f1[0].0[l], q1[0].0[l],
-                g[2].0[l], g1[2].0[l],
+                lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
             )
         } else {
             None
@@ -872,7 +956,7 @@ fn rk4_round<'a>(
         };
         lane.t = lane.t1;
         lane.i += 1;
-        advanced[l] = true;
+        advanced |= 1 << l;
         if !matches!(flow, Flow::Continue) {
             let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();

@@ -17,11 +17,14 @@ pub mod dual;
 pub mod error;
 pub mod integrate;
 mod lanes;
+#[doc(hidden)]
+pub use lanes::{set_lane_path, LanePath};
 pub mod observe;
 pub mod plant;
 pub mod pointwise;
 pub mod real;
 pub mod status;
+mod vector;
 mod workers;
 
 pub use batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};

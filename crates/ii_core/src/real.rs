@@ -1,86 +1,14 @@
 //! Arithmetic shared by the scalar and the lane-parallel paths.
 //!
 //! The I&I right-hand side is written once, generic over [`Real`], and instantiated for `f64`
-//! (pointwise functions, tests) and for [`F4`] (four trajectories at once). Every operation is
-//! an IEEE operation applied lane by lane, in the same order, so a trajectory's result does not
-//! depend on which lane, or which path, computed it.
+//! (pointwise functions, tests) and for the four-lane vectors of the batch path. Every
+//! operation is an IEEE operation applied lane by lane, in the same order, so a trajectory's
+//! result does not depend on which lane, or which path, computed it.
 
-// Lane loops index several arrays at once, and `!(a <= b)` is meant: it is true for NaN.
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+// `!(a <= b)` is meant: it is true for NaN.
+#![allow(clippy::neg_cmp_op_on_partial_ord)]
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
-
-/// Four `f64` lanes. The operations are plain per-lane loops, which the compiler turns into
-/// SIMD instructions of whatever width the build or the dispatched function targets.
-#[derive(Clone, Copy, Debug, PartialEq)]
-#[repr(C, align(32))]
-pub struct F4(pub [f64; 4]);
-
-macro_rules! lanewise {
-    ($tr:ident, $f:ident, $op:tt) => {
-        impl $tr for F4 {
-            type Output = F4;
-            #[inline(always)]
-            fn $f(self, o: F4) -> F4 {
-                let mut r = [0.0; 4];
-                for i in 0..4 {
-                    r[i] = self.0[i] $op o.0[i];
-                }
-                F4(r)
-            }
-        }
-    };
-}
-lanewise!(Add, add, +);
-lanewise!(Sub, sub, -);
-lanewise!(Mul, mul, *);
-lanewise!(Div, div, /);
-
-impl F4 {
-    /// `f64::max` lane by lane.
-    #[inline(always)]
-    pub fn max(self, o: F4) -> F4 {
-        let mut r = self.0;
-        for i in 0..4 {
-            r[i] = r[i].max(o.0[i]);
-        }
-        F4(r)
-    }
-
-    /// Lane `i` of `a` where `take[i]`, else of `self`.
-    #[inline(always)]
-    pub fn blend(self, take: [bool; 4], a: F4) -> F4 {
-        // On the bits with an all-ones or all-zeros mask per lane: a select without branches.
-        let mut r = [0.0; 4];
-        for i in 0..4 {
-            let m = (take[i] as u64).wrapping_neg();
-            r[i] = f64::from_bits((a.0[i].to_bits() & m) | (self.0[i].to_bits() & !m));
-        }
-        F4(r)
-    }
-
-    /// `f64::sqrt` lane by lane.
-    #[inline(always)]
-    pub fn sqrt(self) -> F4 {
-        let mut r = self.0;
-        for v in r.iter_mut() {
-            *v = v.sqrt();
-        }
-        F4(r)
-    }
-}
-
-impl Neg for F4 {
-    type Output = F4;
-    #[inline(always)]
-    fn neg(self) -> F4 {
-        let mut r = self.0;
-        for v in r.iter_mut() {
-            *v = -*v;
-        }
-        F4(r)
-    }
-}
 
 /// The operations the right-hand sides need.
 pub trait Real:
@@ -112,81 +40,41 @@ impl Real for f64 {
     }
 }
 
-impl Real for F4 {
-    #[inline(always)]
-    fn splat(v: f64) -> F4 {
-        F4([v; 4])
-    }
-    #[inline(always)]
-    fn abs(self) -> F4 {
-        let mut r = self.0;
-        for v in r.iter_mut() {
-            *v = v.abs();
-        }
-        F4(r)
-    }
-    #[inline(always)]
-    fn sin(self) -> F4 {
-        // Every |x| in [TINY, NO_REDUCTION], decided on the bit patterns (for doubles without
-        // their sign the integer order is the numeric order, NaN above all): integer ops
-        // that stay in vector registers.
-        let (lo, hi) = (TINY.to_bits() as i64, NO_REDUCTION.to_bits() as i64);
-        let mut outside = 0i64;
-        for i in 0..4 {
-            let a = (self.0[i].to_bits() & !(1u64 << 63)) as i64;
-            outside |= (a - lo) | (hi - a);
-        }
-        if outside >= 0 {
-            return sin_kernel(self);
-        }
-        // Everything in vector registers, the quadrant select included (a branch-free select
-        // per lane); only arguments outside the reduced range leave them.
-        let (s, c, shifted) = reduce(self);
-        let mut r = [0.0; 4];
-        let mut outside = [false; 4];
-        for i in 0..4 {
-            r[i] = quadrant(s.0[i], c.0[i], shifted.0[i]);
-            let a = self.0[i].abs();
-            outside[i] = !(a <= REDUCE_MAX) | (a < TINY);
-        }
-        if outside != [false; 4] {
-            for i in 0..4 {
-                r[i] = sin_outside(self.0[i], r[i]);
-            }
-        }
-        F4(r)
-    }
-}
-
 /// π/2 = P1 + P2 + P3; P1 and P2 have 33 significant bits, so k·P1 and k·P2 are exact.
 const P1: f64 = 1.570_796_326_734_125_6;
 const P2: f64 = 6.077_100_506_303_966e-11;
 const P3: f64 = 2.022_266_248_795_950_6e-21;
 /// Largest |x| reduced by the three-part π/2; beyond it, and for NaN and ±inf, the C library.
-const REDUCE_MAX: f64 = 1e5;
+pub(crate) const REDUCE_MAX: f64 = 1e5;
 /// Below this, x³/6 is under half an ulp of x and sin(x) rounds to x (keeping the sign of zero).
-const TINY: f64 = 1e-8;
+pub(crate) const TINY: f64 = 1e-8;
 /// Up to here the reduction is the identity (k = 0, so r = x exactly, quadrant 0): the
 /// kernel alone gives the same bits and skips the reduction and the cosine kernel.
 /// 0.785 · 2/π < 0.4998 rounds to k = 0 with room to spare; π/4 ≈ 0.7854.
-const NO_REDUCTION: f64 = 0.785;
+pub(crate) const NO_REDUCTION: f64 = 0.785;
 /// 1.5·2^52: adding it rounds to an integer held in the low mantissa bits.
 const SHIFT: f64 = 6_755_399_441_055_744.0;
 
 /// sin(r) for |r| ≤ π/4: Taylor terms through r^17 (the next is below 2^-60 relative).
+///
+/// The polynomial in `z = r²` is evaluated by Estrin's scheme: in the RK4 and Dormand–Prince
+/// stages each evaluation waits for the previous one, so the sine's latency is on the critical
+/// path, and Estrin's pairs shorten its chain of dependent operations from eight
+/// multiply-adds (Horner) to three levels.
 #[inline(always)]
-fn sin_kernel<T: Real>(r: T) -> T {
+pub(crate) fn sin_kernel<T: Real>(r: T) -> T {
     let c = T::splat;
     let z = r * r;
-    let p = c(-1.0 / 355_687_428_096_000.0);
-    let p = p * z + c(1.0 / 1_307_674_368_000.0);
-    let p = p * z - c(1.0 / 6_227_020_800.0);
-    let p = p * z + c(1.0 / 39_916_800.0);
-    let p = p * z - c(1.0 / 362_880.0);
-    let p = p * z + c(1.0 / 5_040.0);
-    let p = p * z - c(1.0 / 120.0);
-    let p = p * z + c(1.0 / 6.0);
-    r - r * z * p
+    let z2 = z * z;
+    let z4 = z2 * z2;
+    let p01 = c(1.0 / 6.0) - c(1.0 / 120.0) * z;
+    let p23 = c(1.0 / 5_040.0) - c(1.0 / 362_880.0) * z;
+    let p45 = c(1.0 / 39_916_800.0) - c(1.0 / 6_227_020_800.0) * z;
+    let p67 = c(1.0 / 1_307_674_368_000.0) - c(1.0 / 355_687_428_096_000.0) * z;
+    let p03 = p01 + z2 * p23;
+    let p47 = p45 + z2 * p67;
+    let p = p03 + z4 * p47;
+    r - (r * z) * p
 }
 
 /// cos(r) for |r| ≤ π/4: Taylor terms through r^18, with 1 − z/2 formed last.
@@ -210,7 +98,7 @@ fn cos_kernel<T: Real>(r: T) -> T {
 /// The reduced argument `r`, both kernels at it, and the shifted value whose low mantissa bits
 /// hold the quadrant.
 #[inline(always)]
-fn reduce<T: Real>(x: T) -> (T, T, T) {
+pub(crate) fn reduce<T: Real>(x: T) -> (T, T, T) {
     let c = T::splat;
     let shifted = x * c(std::f64::consts::FRAC_2_PI) + c(SHIFT);
     let k = shifted - c(SHIFT);
@@ -220,7 +108,7 @@ fn reduce<T: Real>(x: T) -> (T, T, T) {
 
 /// Picks the kernel and sign for the quadrant `q` (the low bits of the shifted value).
 #[inline(always)]
-fn quadrant(s: f64, c: f64, shifted: f64) -> f64 {
+pub(crate) fn quadrant(s: f64, c: f64, shifted: f64) -> f64 {
     let q = shifted.to_bits();
     let v = if q & 1 == 0 { s } else { c };
     // Quadrants 2 and 3 negate: the sign bit flipped, as `-v` does.
@@ -236,7 +124,7 @@ fn sin_reduced(x: f64) -> f64 {
 
 /// The value outside the reduced range, `reduced` inside it.
 #[inline(always)]
-fn sin_outside(x: f64, reduced: f64) -> f64 {
+pub(crate) fn sin_outside(x: f64, reduced: f64) -> f64 {
     let a = x.abs();
     if !(a <= REDUCE_MAX) {
         x.sin()
@@ -334,42 +222,6 @@ mod tests {
         assert_eq!(sin(1e-300), 1e-300);
         for x in [0.1, 0.5, 1.0, 2.0, 3.0] {
             assert_eq!(sin(-x), -sin(x));
-        }
-    }
-
-    #[test]
-    fn lanes_equal_the_scalar_path_bit_for_bit() {
-        // Mixed groups (general path) and groups all near zero (the shortcut).
-        let xs = [
-            0.3,
-            -1e-9,
-            2e5,
-            f64::NAN,
-            -7.25,
-            1e-300,
-            3.0,
-            -0.0,
-            0.1,
-            -0.5,
-            0.785,
-            1e-8,
-        ];
-        for chunk in xs.chunks(4) {
-            let v = F4([chunk[0], chunk[1], chunk[2], chunk[3]]);
-            let s = Real::sin(v);
-            for i in 0..4 {
-                assert_eq!(
-                    s.0[i].to_bits(),
-                    sin(chunk[i]).to_bits(),
-                    "lane {i}: {}",
-                    chunk[i]
-                );
-            }
-            let a = v * v + v / F4::splat(3.0) - (-v);
-            for i in 0..4 {
-                let x = chunk[i];
-                assert_eq!(a.0[i].to_bits(), (x * x + x / 3.0 - (-x)).to_bits());
-            }
         }
     }
 }

@@ -8,7 +8,7 @@ use ii_core::closed_loop::ClosedLoop;
 use ii_core::controller::{IiController, IiLaw};
 use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
-use ii_core::{ControllerSpec, State, Vec3};
+use ii_core::{set_lane_path, ControllerSpec, LanePath, State, Vec3};
 
 /// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
 /// (θ̂3 < 0), a tiny step budget is set per spec, plus odd starts.
@@ -64,6 +64,17 @@ fn same(a: f64, b: f64) -> bool {
 
 #[test]
 fn lanes_match_the_scalar_integrators_bit_for_bit() {
+    // The widest lanes this CPU has (chosen at run time), then AVX2, then the portable ones;
+    // the switch is process-wide but harmless to other tests, whose results do not depend on
+    // it.
+    for path in [LanePath::Widest, LanePath::Avx2, LanePath::Portable] {
+        set_lane_path(path);
+        check_lanes();
+    }
+    set_lane_path(LanePath::Widest);
+}
+
+fn check_lanes() {
     let rows = rows();
     let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
     let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();

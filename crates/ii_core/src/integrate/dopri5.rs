@@ -5,6 +5,7 @@ use super::{
     all_finite, overflowed, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad,
     StepView,
 };
+use crate::real::Real;
 use crate::Status;
 use nalgebra::SVector;
 
@@ -102,15 +103,29 @@ const ERR_HI: f64 = 1e4;
 /// identical across them.
 #[inline(always)]
 pub(crate) fn step_scale(err: f64) -> f64 {
+    let (x, y) = scale_start(err);
+    scale_newton(x, y)
+}
+
+/// The clamped error and the starting estimate of its `-1/5` power.
+#[inline(always)]
+pub(crate) fn scale_start(err: f64) -> (f64, f64) {
     // bits(y) ≈ 1.2·bits(1.0) − bits(x)/5, from log2 y = −(log2 x)/5 on the biased exponents.
     const MAGIC: u64 = (1023u64 << 52) / 5 * 6;
     let x = err.clamp(ERR_LO, ERR_HI);
-    let mut y = f64::from_bits(MAGIC - x.to_bits() / 5);
+    (x, f64::from_bits(MAGIC - x.to_bits() / 5))
+}
+
+/// Newton's steps from [`scale_start`], then the safety factor; over any [`Real`] so that the
+/// four-lane path runs them for all lanes at once with the same arithmetic.
+#[inline(always)]
+pub(crate) fn scale_newton<T: Real>(x: T, mut y: T) -> T {
+    let c = T::splat;
     for _ in 0..5 {
         let y2 = y * y;
-        y = y * (6.0 - x * (y2 * y2 * y)) * 0.2;
+        y = y * (c(6.0) - x * (y2 * y2 * y)) * c(0.2);
     }
-    SAFETY * y
+    c(SAFETY) * y
 }
 
 /// Dormand–Prince 5(4) with error tolerance `rtol`, `atol` and a floor on the step.
