@@ -329,11 +329,11 @@ where
     Ok(out)
 }
 
-/// Rows per chunk: small enough to balance the threads, at most 64 so that a cancel or a
-/// slow row holds up little; the results do not depend on this choice.
-fn chunk_len(n: usize, threads: Option<usize>, at_least: usize) -> usize {
+/// Rows per chunk: small enough to balance the threads, at most `at_most` so that a slow row
+/// holds up little; the results do not depend on this choice.
+fn chunk_len(n: usize, threads: Option<usize>, at_least: usize, at_most: usize) -> usize {
     let threads = threads.unwrap_or_else(default_threads);
-    n.div_ceil(4 * threads).clamp(at_least, 64)
+    n.div_ceil(4 * threads).clamp(at_least, at_most)
 }
 
 fn run_generic<C: Controller + Copy, I: Integrator>(
@@ -347,7 +347,7 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
 ) -> Result<BatchOutput, CoreError> {
     let n_t = spec.t_eval.len();
     let max_steps = spec.step_budget();
-    run_chunks(spec, n, chunk_len(n, spec.num_threads, 1), |c| {
+    run_chunks(spec, n, chunk_len(n, spec.num_threads, 1, 64), |c| {
         (0..c.len)
             .map(|r| {
                 let (s, uu) = if n_t == 0 {
@@ -385,11 +385,17 @@ fn run_lanes(
     cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
     let max_steps = spec.step_budget();
-    // At least a row per lane, to keep the lanes busy.
+    // At least a row per lane, to keep the lanes busy, and 16 per lane at most: a lane that
+    // finishes its last row idles until the chunk's other lanes finish theirs, so longer
+    // chunks waste less (with 8 lanes, 95 % of the lanes' rounds do work at 64 rows a chunk,
+    // 97 % at 128, on the benchmark workload).
     let width = lanes::width();
-    run_chunks(spec, n, chunk_len(n, spec.num_threads, width), |c| {
-        lanes::run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel)
-    })
+    run_chunks(
+        spec,
+        n,
+        chunk_len(n, spec.num_threads, width, 16 * width),
+        |c| lanes::run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel),
+    )
 }
 
 /// The largest output buffer the machine can give, in bytes (`None` when unknown).

@@ -524,12 +524,14 @@ fn drive<'a, V: Vector>(
         if lanes.iter().all(Option::is_none) {
             break;
         }
-        match method {
+        let ending = match method {
             Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes, &mut ended),
             Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes, &mut ended),
-        }
-        for slot in ended.iter_mut() {
-            if let Some((lane, out)) = slot.take() {
+        };
+        // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
+        for l in 0..V::N {
+            if has(ending, l) {
+                let (lane, out) = ended[l].take().expect("an ended lane has its outcome");
                 let r = lane.row;
                 results[r] = Chunk::finish(lane, out);
                 done[r] = true;
@@ -538,7 +540,8 @@ fn drive<'a, V: Vector>(
     }
 }
 
-/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step.
+/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step;
+/// the lanes whose rows ended, with their outcomes in `ended`.
 #[inline(always)]
 fn dopri5_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
@@ -546,10 +549,11 @@ fn dopri5_round<'a, V: Vector>(
     regs: &mut Regs<V>,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
-) {
+) -> Mask {
     let t_final = chunk.spec.t_final;
     let mut h = V::Array::default();
     let mut attempting: Mask = 0;
+    let mut ending: Mask = 0;
     for l in 0..V::N {
         let Some(lane) = lanes[l].as_mut() else {
             continue;
@@ -586,6 +590,7 @@ fn dopri5_round<'a, V: Vector>(
                     .c
                     .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
                 ended[l] = Some((lane, out));
+                ending |= 1 << l;
             }
             None => {
                 h[l] = lane.h;
@@ -594,7 +599,7 @@ fn dopri5_round<'a, V: Vector>(
         }
     }
     if attempting == 0 {
-        return;
+        return ending;
     }
     let hv = V::from_array(h);
 
@@ -748,45 +753,40 @@ fn dopri5_round<'a, V: Vector>(
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let quiet = if !has(not_ok, l) && !sampling {
-            lane.obs.try_quiet_step(
+        // Most steps end in an OK state with no output time inside: the observer then needs
+        // only x1's numbers, and the lane's whole state is not gathered.
+        let flow = if !has(not_ok, l) && !sampling {
+            lane.obs.step_from_x1(
                 lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
             )
         } else {
-            None
-        };
-        let flow = match quiet {
-            Some(flow) => flow,
-            None => {
-                let (yl, y1l, f0l, f1l) =
-                    (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
-                // The stages are gathered only when the observer will sample inside this
-                // step; the interpolant is not evaluated otherwise.
-                let mut kl = [f0l; 7];
-                if sampling {
-                    for j in 1..7 {
-                        kl[j] = get6(&k[j], l);
-                    }
+            let (yl, y1l, f0l, f1l) = (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
+            // The stages are gathered only when the observer will sample inside this
+            // step; the interpolant is not evaluated otherwise.
+            let mut kl = [f0l; 7];
+            if sampling {
+                for j in 1..7 {
+                    kl[j] = get6(&k[j], l);
                 }
-                let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
-                let view = StepView {
-                    t0: lane.t,
-                    t1: lane.t1,
-                    y0: &yl,
-                    y1: &y1l,
-                    f0: &f0l,
-                    f1: &f1l,
-                    g0: &g0l,
-                    g1: &g1l,
-                    q1: &q1l,
-                    dense: if sampling {
-                        Dense::Dopri5(&kl)
-                    } else {
-                        Dense::Hermite
-                    },
-                };
-                lane.obs.step(&view)
             }
+            let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
+            let view = StepView {
+                t0: lane.t,
+                t1: lane.t1,
+                y0: &yl,
+                y1: &y1l,
+                f0: &f0l,
+                f1: &f1l,
+                g0: &g0l,
+                g1: &g1l,
+                q1: &q1l,
+                dense: if sampling {
+                    Dense::Dopri5(&kl)
+                } else {
+                    Dense::Hermite
+                },
+            };
+            lane.obs.step(&view)
         };
         lane.t = lane.t1;
         accepted |= 1 << l;
@@ -794,6 +794,7 @@ fn dopri5_round<'a, V: Vector>(
             let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();
             ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
+            ending |= 1 << l;
             continue;
         }
         let fac_max = if lane.last_rejected { 1.0 } else { FAC_MAX };
@@ -815,9 +816,11 @@ fn dopri5_round<'a, V: Vector>(
         regs.q[i] = regs.q[i].blend(accepted, q1[i]);
         g[0][i] = g[0][i].blend(accepted, g[6][i]);
     }
+    ending
 }
 
-/// One RK4 step in every busy lane, mirroring `Rk4::integrate`.
+/// One RK4 step in every busy lane, mirroring `Rk4::integrate`; the lanes whose rows ended,
+/// with their outcomes in `ended`.
 #[inline(always)]
 fn rk4_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
@@ -825,11 +828,12 @@ fn rk4_round<'a, V: Vector>(
     regs: &mut Regs<V>,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
-) {
+) -> Mask {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
     let mut h = V::Array::default();
     let mut stepping: Mask = 0;
+    let mut ending: Mask = 0;
     for l in 0..V::N {
         let Some(lane) = lanes[l].as_mut() else {
             continue;
@@ -847,6 +851,7 @@ fn rk4_round<'a, V: Vector>(
                 .c
                 .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
             ended[l] = Some((lane, out));
+            ending |= 1 << l;
             continue;
         }
         lane.t1 = if lane.i == n {
@@ -858,7 +863,7 @@ fn rk4_round<'a, V: Vector>(
         stepping |= 1 << l;
     }
     if stepping == 0 {
-        return;
+        return ending;
     }
     let full = V::from_array(h);
     // The scalar integrator's 0.5·h and h/6, for all lanes at once.
@@ -923,36 +928,33 @@ fn rk4_round<'a, V: Vector>(
         if let Some(out) = end {
             let lane = lanes[l].take().unwrap();
             ended[l] = Some((lane, out));
+            ending |= 1 << l;
             continue;
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let quiet = if !has(not_ok, l) && !sampling {
-            lane.obs.try_quiet_step(
+        // Most steps end in an OK state with no output time inside: the observer then needs
+        // only x1's numbers, and the lane's whole state is not gathered.
+        let flow = if !has(not_ok, l) && !sampling {
+            lane.obs.step_from_x1(
                 lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
             )
         } else {
-            None
-        };
-        let flow = match quiet {
-            Some(flow) => flow,
-            None => {
-                let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
-                let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
-                let view = StepView {
-                    t0: lane.t,
-                    t1: lane.t1,
-                    y0: &yl,
-                    y1: &y1l,
-                    f0: &fl,
-                    f1: &f1l,
-                    g0: &gl,
-                    g1: &g1l,
-                    q1: &q1l,
-                    dense: Dense::Hermite,
-                };
-                lane.obs.step(&view)
-            }
+            let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
+            let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
+            let view = StepView {
+                t0: lane.t,
+                t1: lane.t1,
+                y0: &yl,
+                y1: &y1l,
+                f0: &fl,
+                f1: &f1l,
+                g0: &gl,
+                g1: &g1l,
+                q1: &q1l,
+                dense: Dense::Hermite,
+            };
+            lane.obs.step(&view)
         };
         lane.t = lane.t1;
         lane.i += 1;
@@ -961,6 +963,7 @@ fn rk4_round<'a, V: Vector>(
             let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
             let lane = lanes[l].take().unwrap();
             ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
+            ending |= 1 << l;
         }
     }
     // Lanes that took the step move to its end (the first stage of their next step).
@@ -972,4 +975,5 @@ fn rk4_round<'a, V: Vector>(
         regs.q[i] = regs.q[i].blend(advanced, q1[i]);
         regs.g[0][i] = regs.g[0][i].blend(advanced, g1[i]);
     }
+    ending
 }

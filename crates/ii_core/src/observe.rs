@@ -170,12 +170,11 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     }
 
     /// [`Observer::step`] for a step whose end state is known to be OK and inside which no
-    /// output time falls, from the few numbers the metrics need: x1 and its slope at both
-    /// ends, ∫x1 at the end and u² at both ends. `None`, changing nothing, when the step needs
-    /// the full treatment. Lets the lane path skip gathering whole states for most steps.
+    /// output time falls, from the few numbers it then needs: x1 and its slope at both ends,
+    /// ∫x1 at the end and u² at both ends. Lets the lane path skip gathering whole states.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
-    pub fn try_quiet_step(
+    pub fn step_from_x1(
         &mut self,
         t0: f64,
         t1: f64,
@@ -186,30 +185,35 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         q1_0: f64,
         u2_0: f64,
         u2_1: f64,
-    ) -> Option<Flow> {
-        let h = t1 - t0;
-        if !self.quiet_metrics(t1, p0, p1, h * f0, h * f1, q1_0) {
-            return None;
-        }
+    ) -> Flow {
+        self.metrics(t0, t1, p0, p1, f0, f1, q1_0);
         self.u2_peak = self.u2_peak.max(u2_0.max(u2_1));
         if let Some(c) = self.cancel {
             if c.should_stop(&mut self.countdown) {
-                return Some(Flow::Cancel);
+                return Flow::Cancel;
             }
         }
-        Some(Flow::Continue)
+        Flow::Continue
     }
 
-    /// Updates overshoot and settling time from the x1-component of a step, using its cubic
+    /// Updates overshoot, IAE and settling time from the x1-component of a step (x1 `p0`,
+    /// `p1` and slope `f0`, `f1` at its ends, ∫x1 `q1_0` at its end), using its cubic
     /// Hermite interpolant so that extrema and band crossings inside a step are not missed.
-    fn metrics(&mut self, step: &StepView<'_, 6>) {
-        let h = step.t1 - step.t0;
-        let (p0, p1) = (step.y0[0], step.y1[0]);
-        let (m0, m1) = (h * step.f0[0], h * step.f1[0]);
-
-        if self.quiet_metrics(step.t1, p0, p1, m0, m1, step.q1[0]) {
-            return;
+    #[allow(clippy::too_many_arguments)]
+    #[inline(always)]
+    fn metrics(&mut self, t0: f64, t1: f64, p0: f64, p1: f64, f0: f64, f1: f64, q1_0: f64) {
+        let h = t1 - t0;
+        let (m0, m1) = (h * f0, h * f1);
+        if !self.quiet_metrics(t1, p0, p1, m0, m1, q1_0) {
+            self.full_metrics(t0, t1, p0, p1, m0, m1, q1_0);
         }
+    }
+
+    /// [`Self::metrics`] for a step in which something might happen.
+    #[allow(clippy::too_many_arguments)]
+    #[inline(never)]
+    fn full_metrics(&mut self, t0: f64, t1: f64, p0: f64, p1: f64, m0: f64, m1: f64, q1_0: f64) {
+        let h = t1 - t0;
 
         let cubic = Cubic {
             a: 2.0 * p0 + m0 - 2.0 * p1 + m1,
@@ -244,8 +248,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         // IAE: the signed quadrature of x1 is 5th-order accurate, and its magnitude is the
         // step's ∫|x1| unless x1 changes sign inside the step. There |x1| has a kink that no
         // quadrature rule resolves, so integrate |cubic| piecewise between its roots instead.
-        let signed = step.q1[0] - self.q0_prev;
-        self.q0_prev = step.q1[0];
+        let signed = q1_0 - self.q0_prev;
+        self.q0_prev = q1_0;
         let mut roots = [0.0f64; 3];
         let mut n_roots = 0;
         for j in 1..n {
@@ -267,7 +271,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 
         let band = self.band;
         if p1.abs() > band {
-            self.last_outside = Some(step.t1);
+            self.last_outside = Some(t1);
             return;
         }
         // Ends inside: find the last candidate outside; the crossing lies before the next one,
@@ -275,7 +279,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         if let Some(i) = at.iter().rposition(|v| v.abs() > band) {
             let edge = if at[i] > 0.0 { band } else { -band };
             let s = cubic.solve(pts[i], pts[i + 1], edge);
-            self.last_outside = Some(step.t0 + s * h);
+            self.last_outside = Some(t0 + s * h);
         }
     }
 
@@ -341,7 +345,9 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         let status = state_status(step.y1, self.diverge_above);
         self.sample(step, status == Status::Ok);
         // Metrics cover [0, t_reached], the failing step included, like the quadratures.
-        self.metrics(step);
+        self.metrics(
+            step.t0, step.t1, step.y0[0], step.y1[0], step.f0[0], step.f1[0], step.q1[0],
+        );
         // f0 of the first step is the initial point's; later f0s repeat the previous f1.
         self.u2_peak = self.u2_peak.max(step.g0[2].max(step.g1[2]));
         if status != Status::Ok {
