@@ -13,7 +13,11 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::batch::{BatchInputs, BatchSpec, MethodSpec, RowChunk};
+mod watch;
+
 use std::sync::atomic::{AtomicU8, Ordering};
+
+use watch::Watches;
 
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
@@ -177,6 +181,8 @@ struct Chunk<'a, 'b> {
 /// The lanes' vector state.
 struct Regs<V> {
     sys: Loop4<V>,
+    /// The observers' metrics state.
+    w: Watches<V>,
     y: [V; 6],
     q: [V; 3],
     k: [[V; 6]; 7],
@@ -423,6 +429,7 @@ fn run_chunk_body<V: Vector>(
             ctrl,
             theta: [V::splat(0.0); 3],
         },
+        w: Watches::new(),
         y: [V::splat(0.0); 6],
         q: [V::splat(0.0); 3],
         k: [[V::splat(0.0); 6]; 7],
@@ -516,6 +523,7 @@ fn drive<'a, V: Vector>(
                         for j in 0..3 {
                             regs.sys.theta[j] = regs.sys.theta[j].with_lane(l, th[j]);
                         }
+                        regs.w.load(l, &lane.obs.watch());
                         *slot = Some(lane);
                     }
                 }
@@ -531,13 +539,79 @@ fn drive<'a, V: Vector>(
         // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
         for l in 0..V::N {
             if has(ending, l) {
-                let (lane, out) = ended[l].take().expect("an ended lane has its outcome");
+                let (mut lane, out) = ended[l].take().expect("an ended lane has its outcome");
+                lane.obs.set_watch(&regs.w.lane(l));
                 let r = lane.row;
                 results[r] = Chunk::finish(lane, out);
                 done[r] = true;
             }
         }
     }
+}
+
+/// The observer's part of a step for the lanes in `lanes_mask`, whose steps were taken, end
+/// in an OK state and have no output time inside: what `Observer::step` of
+/// `TrajectoryObserver` does for such steps, for all of them at once. The metrics' quiet test
+/// and update run in vector registers ([`Watches`]); lanes where something might happen
+/// inside the step get the observer's full treatment. `t` holds the steps' start and end
+/// times, `x` x1 at both ends, its slope at both ends, ∫x1 at the end and u² at both ends,
+/// `end` the state and quadratures at the end. The lanes whose rows ended (cancelled), with
+/// their outcomes in `ended`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn watch_steps<'a, V: Vector>(
+    chunk: &Chunk<'a, '_>,
+    w: &mut Watches<V>,
+    lanes_mask: Mask,
+    lanes: &mut Lanes<'a>,
+    ended: &mut Ended<'a>,
+    t: (&V::Array, &V::Array),
+    x: [&V; 7],
+    end: (&[V; 6], &[V; 3]),
+) -> Mask {
+    if lanes_mask == 0 {
+        return 0;
+    }
+    let [p0, p1, f0, f1, q1, u2_0, u2_1] = x;
+    let (t0, t1) = t;
+    let t1v = V::from_array(*t1);
+    let h = t1v - V::from_array(*t0);
+    let quiet = w.quiet(lanes_mask, t1v, h, *p0, *p1, *f0, *f1, *q1);
+    let loud = lanes_mask & !quiet;
+    if loud != 0 {
+        let (p0, p1, f0, f1, q1) = (
+            p0.to_array(),
+            p1.to_array(),
+            f0.to_array(),
+            f1.to_array(),
+            q1.to_array(),
+        );
+        for l in 0..V::N {
+            if has(loud, l) {
+                let obs = &mut lanes[l].as_mut().expect("a watched lane is busy").obs;
+                obs.set_watch(&w.lane(l));
+                let h = t1[l] - t0[l];
+                obs.full_metrics(t0[l], t1[l], p0[l], p1[l], h * f0[l], h * f1[l], q1[l]);
+                w.load(l, &obs.watch());
+            }
+        }
+    }
+    w.peak_u2(lanes_mask, *u2_0, *u2_1);
+    let mut ending = 0;
+    if chunk.cancel.is_some() {
+        for l in 0..V::N {
+            if has(lanes_mask, l) && lanes[l].as_mut().is_some_and(|s| s.obs.cancelled()) {
+                let lane = lanes[l].take().unwrap();
+                let out = lane
+                    .c
+                    .flow(Flow::Cancel, lane.t, get6(end.0, l), get3(end.1, l))
+                    .expect("a cancel ends the row");
+                ended[l] = Some((lane, out));
+                ending |= 1 << l;
+            }
+        }
+    }
+    ending
 }
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step;
@@ -552,6 +626,7 @@ fn dopri5_round<'a, V: Vector>(
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let mut h = V::Array::default();
+    let (mut t0s, mut t1s) = (V::Array::default(), V::Array::default());
     let mut attempting: Mask = 0;
     let mut ending: Mask = 0;
     for l in 0..V::N {
@@ -594,6 +669,7 @@ fn dopri5_round<'a, V: Vector>(
             }
             None => {
                 h[l] = lane.h;
+                (t0s[l], t1s[l]) = (lane.t, lane.t1);
                 attempting |= 1 << l;
             }
         }
@@ -620,6 +696,7 @@ fn dopri5_round<'a, V: Vector>(
     let k = &mut regs.k;
     let g = &mut regs.g;
     let sys = &regs.sys;
+    let w = &mut regs.w;
     let (k1, g1, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[1][0])]), hv));
     (k[1], g[1]) = (k1, g1);
     note(1, s);
@@ -713,14 +790,8 @@ fn dopri5_round<'a, V: Vector>(
     let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
     let nonfinite = nonfinite_y1 | nonfinite_lanes(&k[6]);
     let mut accepted: Mask = 0;
-    // What the observer's quiet test reads, one lane at a time.
-    let (y0s, y1s, f0s, f1s) = (
-        y[0].to_array(),
-        y1[0].to_array(),
-        k[0][0].to_array(),
-        k[6][0].to_array(),
-    );
-    let (q1s, g0s, g1s) = (q1[0].to_array(), g[0][2].to_array(), g[6][2].to_array());
+    // Accepted steps for the vector observer (see `watch_steps`).
+    let mut watched: Mask = 0;
 
     for l in 0..V::N {
         if !has(attempting, l) {
@@ -753,13 +824,11 @@ fn dopri5_round<'a, V: Vector>(
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        // Most steps end in an OK state with no output time inside: the observer then needs
-        // only x1's numbers, and the lane's whole state is not gathered.
         let flow = if !has(not_ok, l) && !sampling {
-            lane.obs.step_from_x1(
-                lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
-            )
+            watched |= 1 << l;
+            Flow::Continue
         } else {
+            lane.obs.set_watch(&w.lane(l));
             let (yl, y1l, f0l, f1l) = (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
             // The stages are gathered only when the observer will sample inside this
             // step; the interpolant is not evaluated otherwise.
@@ -786,7 +855,9 @@ fn dopri5_round<'a, V: Vector>(
                     Dense::Hermite
                 },
             };
-            lane.obs.step(&view)
+            let flow = lane.obs.step(&view);
+            w.load(l, &lane.obs.watch());
+            flow
         };
         lane.t = lane.t1;
         accepted |= 1 << l;
@@ -807,6 +878,18 @@ fn dopri5_round<'a, V: Vector>(
         lane.last_rejected = false;
         lane.fault = Fault::Accuracy;
     }
+    ending |= watch_steps(
+        chunk,
+        w,
+        watched,
+        lanes,
+        ended,
+        (&t0s, &t1s),
+        [
+            &y[0], &y1[0], &k[0][0], &k[6][0], &q1[0], &g[0][2], &g[6][2],
+        ],
+        (&y1, &q1),
+    );
     // Accepted lanes move to the new point (first stage of their next step).
     for i in 0..6 {
         regs.y[i] = regs.y[i].blend(accepted, y1[i]);
@@ -832,6 +915,7 @@ fn rk4_round<'a, V: Vector>(
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
     let mut h = V::Array::default();
+    let (mut t0s, mut t1s) = (V::Array::default(), V::Array::default());
     let mut stepping: Mask = 0;
     let mut ending: Mask = 0;
     for l in 0..V::N {
@@ -860,6 +944,7 @@ fn rk4_round<'a, V: Vector>(
             lane.i as f64 * rk.dt
         };
         h[l] = lane.t1 - lane.t;
+        (t0s[l], t1s[l]) = (lane.t, lane.t1);
         stepping |= 1 << l;
     }
     if stepping == 0 {
@@ -891,14 +976,8 @@ fn rk4_round<'a, V: Vector>(
     let (f1, g1, s1) = sys.rhs(&y1);
     let (nonfinite, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
     let mut advanced: Mask = 0;
-    // What the observer's quiet test reads, one lane at a time.
-    let (y0s, y1s, f0s, f1s) = (
-        y[0].to_array(),
-        y1[0].to_array(),
-        f[0].to_array(),
-        f1[0].to_array(),
-    );
-    let (q1s, g0s, g1s) = (q1[0].to_array(), g[2].to_array(), g1[2].to_array());
+    // Steps for the vector observer (see `watch_steps`).
+    let mut watched: Mask = 0;
 
     for l in 0..V::N {
         if !has(stepping, l) {
@@ -933,13 +1012,11 @@ fn rk4_round<'a, V: Vector>(
         }
         lane.c.n_steps += 1;
         let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        // Most steps end in an OK state with no output time inside: the observer then needs
-        // only x1's numbers, and the lane's whole state is not gathered.
         let flow = if !has(not_ok, l) && !sampling {
-            lane.obs.step_from_x1(
-                lane.t, lane.t1, y0s[l], y1s[l], f0s[l], f1s[l], q1s[l], g0s[l], g1s[l],
-            )
+            watched |= 1 << l;
+            Flow::Continue
         } else {
+            lane.obs.set_watch(&regs.w.lane(l));
             let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
             let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
             let view = StepView {
@@ -954,7 +1031,9 @@ fn rk4_round<'a, V: Vector>(
                 q1: &q1l,
                 dense: Dense::Hermite,
             };
-            lane.obs.step(&view)
+            let flow = lane.obs.step(&view);
+            regs.w.load(l, &lane.obs.watch());
+            flow
         };
         lane.t = lane.t1;
         lane.i += 1;
@@ -966,6 +1045,16 @@ fn rk4_round<'a, V: Vector>(
             ending |= 1 << l;
         }
     }
+    ending |= watch_steps(
+        chunk,
+        &mut regs.w,
+        watched,
+        lanes,
+        ended,
+        (&t0s, &t1s),
+        [&y[0], &y1[0], &f[0], &f1[0], &q1[0], &g[2], &g1[2]],
+        (&y1, &q1),
+    );
     // Lanes that took the step move to its end (the first stage of their next step).
     for i in 0..6 {
         regs.y[i] = regs.y[i].blend(advanced, y1[i]);

@@ -73,7 +73,54 @@ pub struct TrajectoryObserver<'a, C> {
     q0_prev: f64,
 }
 
+/// The metrics' state, which the lane path keeps in vector registers between the steps that
+/// need the observer itself (see [`TrajectoryObserver::watch`]).
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct Watch {
+    pub x1_0: f64,
+    pub band: f64,
+    pub last_outside: Option<f64>,
+    pub overshoot: f64,
+    pub u2_peak: f64,
+    pub iae: f64,
+    pub q0_prev: f64,
+}
+
 impl<'a, C: Controller> TrajectoryObserver<'a, C> {
+    /// The metrics' state, for a caller that updates it itself on steps in which
+    /// `quiet_metrics` would succeed (the lane path, for steps ending in an OK state with no
+    /// output time inside) and hands it back with [`Self::set_watch`] before any other call.
+    pub(crate) fn watch(&self) -> Watch {
+        Watch {
+            x1_0: self.x1_0,
+            band: self.band,
+            last_outside: self.last_outside,
+            overshoot: self.overshoot,
+            u2_peak: self.u2_peak,
+            iae: self.iae,
+            q0_prev: self.q0_prev,
+        }
+    }
+
+    pub(crate) fn set_watch(&mut self, w: &Watch) {
+        self.x1_0 = w.x1_0;
+        self.band = w.band;
+        self.last_outside = w.last_outside;
+        self.overshoot = w.overshoot;
+        self.u2_peak = w.u2_peak;
+        self.iae = w.iae;
+        self.q0_prev = w.q0_prev;
+    }
+
+    /// The cancel check that ends [`Observer::step`]: whether the row should stop here.
+    #[inline(always)]
+    pub(crate) fn cancelled(&mut self) -> bool {
+        match self.cancel {
+            Some(c) => c.should_stop(&mut self.countdown),
+            None => false,
+        }
+    }
+
     pub fn new(
         sys: &'a ClosedLoop<C>,
         diverge_above: f64,
@@ -169,33 +216,6 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         true
     }
 
-    /// [`Observer::step`] for a step whose end state is known to be OK and inside which no
-    /// output time falls, from the few numbers it then needs: x1 and its slope at both ends,
-    /// ∫x1 at the end and u² at both ends. Lets the lane path skip gathering whole states.
-    #[allow(clippy::too_many_arguments)]
-    #[inline(always)]
-    pub fn step_from_x1(
-        &mut self,
-        t0: f64,
-        t1: f64,
-        p0: f64,
-        p1: f64,
-        f0: f64,
-        f1: f64,
-        q1_0: f64,
-        u2_0: f64,
-        u2_1: f64,
-    ) -> Flow {
-        self.metrics(t0, t1, p0, p1, f0, f1, q1_0);
-        self.u2_peak = self.u2_peak.max(u2_0.max(u2_1));
-        if let Some(c) = self.cancel {
-            if c.should_stop(&mut self.countdown) {
-                return Flow::Cancel;
-            }
-        }
-        Flow::Continue
-    }
-
     /// Updates overshoot, IAE and settling time from the x1-component of a step (x1 `p0`,
     /// `p1` and slope `f0`, `f1` at its ends, ∫x1 `q1_0` at its end), using its cubic
     /// Hermite interpolant so that extrema and band crossings inside a step are not missed.
@@ -212,7 +232,16 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     /// [`Self::metrics`] for a step in which something might happen.
     #[allow(clippy::too_many_arguments)]
     #[inline(never)]
-    fn full_metrics(&mut self, t0: f64, t1: f64, p0: f64, p1: f64, m0: f64, m1: f64, q1_0: f64) {
+    pub(crate) fn full_metrics(
+        &mut self,
+        t0: f64,
+        t1: f64,
+        p0: f64,
+        p1: f64,
+        m0: f64,
+        m1: f64,
+        q1_0: f64,
+    ) {
         let h = t1 - t0;
 
         let cubic = Cubic {
@@ -353,10 +382,8 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         if status != Status::Ok {
             return Flow::Stop(status);
         }
-        if let Some(c) = self.cancel {
-            if c.should_stop(&mut self.countdown) {
-                return Flow::Cancel;
-            }
+        if self.cancelled() {
+            return Flow::Cancel;
         }
         Flow::Continue
     }

@@ -54,8 +54,17 @@ pub(crate) trait Vector: Real {
     /// `f64::max` lane by lane (NaN in one operand gives the other).
     fn max(self, o: Self) -> Self;
 
+    /// `f64::min` lane by lane (NaN in one operand gives the other).
+    fn min(self, o: Self) -> Self;
+
     /// `f64::sqrt` lane by lane.
     fn sqrt(self) -> Self;
+
+    /// The lanes where `self < o` (false for NaN).
+    fn lt(self, o: Self) -> Mask;
+
+    /// The lanes where `self <= o` (false for NaN).
+    fn le(self, o: Self) -> Mask;
 
     /// Lane `l` of `a` where `take` has bit `l`, else of `self`.
     fn blend(self, take: Mask, a: Self) -> Self;
@@ -145,12 +154,17 @@ mod tests {
             let w = (v * v + v / V::splat(3.0) - (-v)).to_array();
             let m = v.abs().max(V::splat(0.2)).to_array();
             let q = v.sqrt().to_array();
+            let lo = v.min(V::splat(0.2)).to_array();
+            let (lt, le) = (v.lt(V::splat(0.3)), v.le(V::splat(0.3)));
             for i in 0..V::N {
                 let x = a[i];
                 assert_eq!(s[i].to_bits(), real::sin(x).to_bits(), "lane {i}: {x}");
                 assert_eq!(w[i].to_bits(), (x * x + x / 3.0 - (-x)).to_bits());
                 assert_eq!(m[i].to_bits(), x.abs().max(0.2).to_bits());
                 assert_eq!(q[i].to_bits(), x.sqrt().to_bits());
+                assert_eq!(lo[i].to_bits(), x.min(0.2).to_bits());
+                assert_eq!(has(lt, i), x < 0.3, "lane {i}: {x}");
+                assert_eq!(has(le, i), x <= 0.3, "lane {i}: {x}");
             }
             for take in 0..=V::ALL {
                 let b = v.blend(take, V::splat(9.0)).to_array();
@@ -172,15 +186,20 @@ mod tests {
             );
             assert_eq!(v.with_lane(2, 7.0).to_array()[2], 7.0);
         }
-        // NaN in either operand of max gives the other, as f64::max does.
+        // NaN in either operand of max or min gives the other, as f64::max and min do.
         let pattern = [f64::NAN, 1.0, f64::NAN, -2.0];
         let other = [3.0, f64::NAN, f64::NAN, -1.0];
         let n: V = vector(&[pattern, pattern].concat());
         let o: V = vector(&[other, other].concat());
-        let m = n.max(o).to_array();
+        let (m, lo) = (n.max(o).to_array(), n.min(o).to_array());
         for i in 0..V::N {
             let want = pattern[i % 4].max(other[i % 4]);
             assert!(m[i] == want || (m[i].is_nan() && want.is_nan()), "lane {i}");
+            let want = pattern[i % 4].min(other[i % 4]);
+            assert!(
+                lo[i] == want || (lo[i].is_nan() && want.is_nan()),
+                "lane {i}"
+            );
         }
     }
 

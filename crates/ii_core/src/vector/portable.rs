@@ -85,6 +85,30 @@ impl Vector for F4 {
         F4(r)
     }
     #[inline(always)]
+    fn min(self, o: F4) -> F4 {
+        let mut r = self.0;
+        for i in 0..4 {
+            r[i] = r[i].min(o.0[i]);
+        }
+        F4(r)
+    }
+    #[inline(always)]
+    fn lt(self, o: F4) -> Mask {
+        let mut m = 0;
+        for i in 0..4 {
+            m |= ((self.0[i] < o.0[i]) as Mask) << i;
+        }
+        m
+    }
+    #[inline(always)]
+    fn le(self, o: F4) -> Mask {
+        let mut m = 0;
+        for i in 0..4 {
+            m |= ((self.0[i] <= o.0[i]) as Mask) << i;
+        }
+        m
+    }
+    #[inline(always)]
     fn sqrt(self) -> F4 {
         let mut r = self.0;
         for v in r.iter_mut() {
