@@ -1,7 +1,7 @@
 //! Arithmetic shared by the scalar and the lane-parallel paths.
 //!
 //! The I&I right-hand side is written once, generic over [`Real`], and instantiated for `f64`
-//! (pointwise functions, tests) and for the four-lane vectors of the batch path. Every
+//! (pointwise functions, tests) and for the lane vectors of the batch path. Every
 //! operation is an IEEE operation applied lane by lane, in the same order, so a trajectory's
 //! result does not depend on which lane, or which path, computed it.
 
@@ -138,7 +138,7 @@ pub(crate) fn sin_outside(x: f64, reduced: f64) -> f64 {
 /// sin(x) within one ulp of the C library for |x| ≤ 20 and two up to 1e5 (see the tests).
 ///
 /// The plant needs two sines per evaluation; the C library's is an out-of-line call, so in the
-/// four-lane path it could not run in SIMD registers. This one runs the same arithmetic in both
+/// lane path it could not run in SIMD registers. This one runs the same arithmetic in both
 /// paths: Cody–Waite reduction by π/2, Taylor kernels on [−π/4, π/4].
 #[inline(always)]
 pub fn sin(x: f64) -> f64 {

@@ -1,4 +1,4 @@
-//! The four-lane path gives every row exactly (bit for bit) what the scalar integrators give it
+//! The lane paths give every row exactly (bit for bit) what the scalar integrators give it
 //! alone, for both I&I laws, both methods, ordinary and failing rows, with and without outputs.
 
 #![allow(clippy::needless_range_loop)]

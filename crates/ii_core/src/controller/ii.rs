@@ -70,7 +70,7 @@ impl IiController {
 }
 
 impl IiController {
-    /// The law over any [`Real`] (one state, or four in lanes): `(u, θ̂1', θ̂2', gain)` where
+    /// The law over any [`Real`] (one state, or several in lanes): `(u, θ̂1', θ̂2', gain)` where
     /// `gain = 1 + θ̂3·x3²`; θ̂3' = 0. The caller decides what a singular gain means.
     #[inline(always)]
     pub fn law<T: Real>(&self, k: &Constants, s: &[T; 6], s01: T, s1: T) -> (T, T, T, T) {

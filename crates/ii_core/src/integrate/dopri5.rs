@@ -117,7 +117,7 @@ pub(crate) fn scale_start(err: f64) -> (f64, f64) {
 }
 
 /// Newton's steps from [`scale_start`], then the safety factor; over any [`Real`] so that the
-/// four-lane path runs them for all lanes at once with the same arithmetic.
+/// lane path runs them for all lanes at once with the same arithmetic.
 #[inline(always)]
 pub(crate) fn scale_newton<T: Real>(x: T, mut y: T) -> T {
     let c = T::splat;
