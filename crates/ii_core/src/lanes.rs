@@ -36,38 +36,33 @@ use crate::vector::avx512::Avx8;
 use crate::vector::{has, Mask, Vector, F4, MAX_LANES};
 use crate::{State, Status, Vec3, SINGULAR_EPS};
 
-// Single lanes are read through `to_array` in plain loops: `array::map` and `from_fn` are not
-// always inlined, and outside the AVX2 function the intrinsics become calls.
+/// Lane `l` of each of `N` vectors. Plain loops: `array::map` and `from_fn` are not always
+/// inlined, and outside the SIMD-built functions the intrinsics become calls.
 #[inline(always)]
-fn get6<V: Vector>(v: &[V; 6], l: usize) -> State {
-    let mut s = [0.0; 6];
-    for i in 0..6 {
+fn lane_of<V: Vector, const N: usize>(v: &[V; N], l: usize) -> [f64; N] {
+    let mut s = [0.0; N];
+    for i in 0..N {
         s[i] = v[i].to_array()[l];
     }
-    State::from(s)
+    s
 }
 
+/// Sets lane `l` of each of `N` vectors to `s`.
 #[inline(always)]
-fn set6<V: Vector>(v: &mut [V; 6], l: usize, s: &State) {
-    for i in 0..6 {
+fn set_lane_of<V: Vector, const N: usize>(v: &mut [V; N], l: usize, s: &[f64]) {
+    for i in 0..N {
         v[i] = v[i].with_lane(l, s[i]);
     }
 }
 
 #[inline(always)]
-fn get3<V: Vector>(v: &[V; 3], l: usize) -> Quad {
-    let mut q = [0.0; 3];
-    for i in 0..3 {
-        q[i] = v[i].to_array()[l];
-    }
-    Quad::from(q)
+fn get6<V: Vector>(v: &[V; 6], l: usize) -> State {
+    State::from(lane_of(v, l))
 }
 
 #[inline(always)]
-fn set3<V: Vector>(v: &mut [V; 3], l: usize, q: &Quad) {
-    for i in 0..3 {
-        v[i] = v[i].with_lane(l, q[i]);
-    }
+fn get3<V: Vector>(v: &[V; 3], l: usize) -> Quad {
+    Quad::from(lane_of(v, l))
 }
 
 /// `Σ c_j·v_j`, accumulated left to right like the scalar code's vector expressions.
@@ -515,14 +510,11 @@ fn drive<'a, V: Vector>(
                         done[r] = true;
                     }
                     Started::Running(lane, y0, f0, g0) => {
-                        set6(&mut regs.y, l, &y0);
-                        set6(&mut regs.k[0], l, &f0);
-                        set3(&mut regs.g[0], l, &g0);
-                        set3(&mut regs.q, l, &Quad::zeros());
-                        let th = chunk.systems[r].theta;
-                        for j in 0..3 {
-                            regs.sys.theta[j] = regs.sys.theta[j].with_lane(l, th[j]);
-                        }
+                        set_lane_of(&mut regs.y, l, y0.as_slice());
+                        set_lane_of(&mut regs.k[0], l, f0.as_slice());
+                        set_lane_of(&mut regs.g[0], l, g0.as_slice());
+                        set_lane_of(&mut regs.q, l, &[0.0; 3]);
+                        set_lane_of(&mut regs.sys.theta, l, chunk.systems[r].theta.as_slice());
                         regs.w.load(l, &lane.obs.watch());
                         *slot = Some(lane);
                     }
