@@ -124,7 +124,8 @@ struct Loop4<V> {
 impl<V: Vector> Loop4<V> {
     /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
     /// of the mask for lane `l`).
-    #[inline(always)]
+    #[cfg_attr(not(debug_assertions), inline(always))]
+    #[cfg_attr(debug_assertions, inline(never))]
     fn rhs(&self, s: &[V; 6]) -> ([V; 6], [V; 3], Mask) {
         let x1 = s[0];
         let s01 = (V::splat(0.1) * x1).sin();
@@ -258,6 +259,11 @@ impl<'a> Chunk<'a, '_> {
         Started::Running(l, y0, f0, g0)
     }
 }
+
+// The lane code is written as small functions inlined into the SIMD-built chunk runners. In
+// debug builds the rounds, the driver and the right-hand side keep frames of their own
+// (`cfg_attr(debug_assertions, inline(never))`): unoptimised, one function inlining them all
+// gives every temporary vector its own stack slot and overflows a thread's stack.
 
 /// Which lanes the batch path uses.
 #[doc(hidden)]
@@ -479,7 +485,8 @@ enum Method<'m> {
 
 /// Keeps the lanes filled with rows and advances every busy lane by one attempted step until
 /// every row is done.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
 fn drive<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     mut regs: Regs<V>,
@@ -550,7 +557,8 @@ fn drive<'a, V: Vector>(
 /// `end` the state and quadratures at the end. The lanes whose rows ended (cancelled), with
 /// their outcomes in `ended`.
 #[allow(clippy::too_many_arguments)]
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
 fn watch_steps<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     w: &mut Watches<V>,
@@ -608,7 +616,8 @@ fn watch_steps<'a, V: Vector>(
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step;
 /// the lanes whose rows ended, with their outcomes in `ended`.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
 fn dopri5_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     d: &Dopri5,
@@ -896,7 +905,8 @@ fn dopri5_round<'a, V: Vector>(
 
 /// One RK4 step in every busy lane, mirroring `Rk4::integrate`; the lanes whose rows ended,
 /// with their outcomes in `ended`.
-#[inline(always)]
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
 fn rk4_round<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     rk: &Rk4,

@@ -6,7 +6,7 @@ use ii_core::{BsGains, ControllerSpec, CoreError, IiGains, PlantParams, Status};
 use proptest::prelude::*;
 
 /// Mostly ordinary magnitudes, sometimes hostile values (NaN, ±inf, subnormal, huge, zero).
-fn num() -> impl Strategy<Value = f64> {
+fn num() -> BoxedStrategy<f64> {
     prop_oneof![
         6 => -2.0f64..2.0,
         2 => -1e6f64..1e6,
@@ -19,21 +19,25 @@ fn num() -> impl Strategy<Value = f64> {
         1 => Just(f64::MIN_POSITIVE / 8.0),
         1 => any::<f64>(),
     ]
+    .boxed()
 }
 
-fn positive() -> impl Strategy<Value = f64> {
+fn positive() -> BoxedStrategy<f64> {
     prop_oneof![
         6 => 1e-3f64..5.0,
         1 => 1e-12f64..1e-3,
         1 => num(),
     ]
+    .boxed()
 }
 
-fn ii() -> impl Strategy<Value = IiGains> {
-    (positive(), positive(), positive()).prop_map(|(delta, k1, k2)| IiGains { delta, k1, k2 })
+fn ii() -> BoxedStrategy<IiGains> {
+    (positive(), positive(), positive())
+        .prop_map(|(delta, k1, k2)| IiGains { delta, k1, k2 })
+        .boxed()
 }
 
-fn controller() -> impl Strategy<Value = ControllerSpec> {
+fn controller() -> BoxedStrategy<ControllerSpec> {
     let bs = (
         prop::array::uniform3(positive()),
         prop::array::uniform3(positive()),
@@ -49,9 +53,10 @@ fn controller() -> impl Strategy<Value = ControllerSpec> {
         ii().prop_map(ControllerSpec::IiPaper),
         bs.prop_map(ControllerSpec::Bs),
     ]
+    .boxed()
 }
 
-fn method() -> impl Strategy<Value = MethodSpec> {
+fn method() -> BoxedStrategy<MethodSpec> {
     prop_oneof![
         positive().prop_map(|dt| MethodSpec::Rk4 { dt }),
         (positive(), positive(), prop_oneof![Just(0.0), positive()]).prop_map(
@@ -62,24 +67,26 @@ fn method() -> impl Strategy<Value = MethodSpec> {
             }
         ),
     ]
+    .boxed()
 }
 
-fn plant() -> impl Strategy<Value = PlantParams> {
+fn plant() -> BoxedStrategy<PlantParams> {
     prop_oneof![
         3 => Just(PlantParams::default()),
         1 => (positive(), positive(), num(), num(), num(), num())
             .prop_map(|(d, m, b, km, h, n)| PlantParams { d, m, b, km, h, n }),
     ]
+    .boxed()
 }
 
 /// Plausible values only, so that the integrators really run (most hostile cases stop at
 /// validation).
-fn plausible() -> impl Strategy<Value = f64> {
-    prop_oneof![8 => -1.0f64..1.0, 1 => -20.0f64..20.0, 1 => Just(0.0)]
+fn plausible() -> BoxedStrategy<f64> {
+    prop_oneof![8 => -1.0f64..1.0, 1 => -20.0f64..20.0, 1 => Just(0.0)].boxed()
 }
 
-fn plausible_positive() -> impl Strategy<Value = f64> {
-    prop_oneof![8 => 1e-2f64..3.0, 1 => 1e-9f64..1e-2, 1 => 3.0f64..1e3]
+fn plausible_positive() -> BoxedStrategy<f64> {
+    prop_oneof![8 => 1e-2f64..3.0, 1 => 1e-9f64..1e-2, 1 => 3.0f64..1e3].boxed()
 }
 
 fn check(
