@@ -42,29 +42,31 @@ def test_dask_executor_gives_the_local_result(cluster):
     assert remote.equals(local)
 
 
-def test_cli_dask_address(cluster, tmp_path, capsys):
-    from ii_manip.cli import main
-
-    out = tmp_path / "dask"
-    argv = [
+def sweep_argv(n, chunk_size, out, *extra):
+    """The command line of a small sweep into `out`, with the module's box."""
+    return [
         "sweep",
         "--n",
-        str(N),
+        str(n),
         "--seed",
         "21",
         "--t-final",
         "2",
         *BOX_ARGS,
         "--chunk-size",
-        "5",
-        "--num-threads",
-        "1",
+        str(chunk_size),
         "--out",
         str(out),
         "--no-progress",
-        "--dask",
-        cluster.scheduler_address,
+        *extra,
     ]
+
+
+def test_cli_dask_address(cluster, tmp_path, capsys):
+    from ii_manip.cli import main
+
+    out = tmp_path / "dask"
+    argv = sweep_argv(N, 5, out, "--num-threads", "1", "--dask", cluster.scheduler_address)
     assert main(argv) == 0
     assert "95% CI" in capsys.readouterr().out
     assert SweepResult.load(out).equals(sweep(N, chunk_size=N, **BASE))
@@ -81,23 +83,6 @@ def test_cli_dask_local(tmp_path, capsys):
     from ii_manip.cli import main
 
     out = tmp_path / "local"
-    argv = [
-        "sweep",
-        "--n",
-        "8",
-        "--seed",
-        "21",
-        "--t-final",
-        "2",
-        *BOX_ARGS,
-        "--chunk-size",
-        "4",
-        "--out",
-        str(out),
-        "--no-progress",
-        "--dask-local",
-        "2",
-    ]
-    assert main(argv) == 0
+    assert main(sweep_argv(8, 4, out, "--dask-local", "2")) == 0
     capsys.readouterr()
     assert SweepResult.load(out).equals(sweep(8, chunk_size=8, **BASE))

@@ -141,35 +141,21 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         help="controllers to run every sample under (default: ii bs)",
     )
     parser.add_argument("--seed", type=int, default=0, help="random seed (default: 0)")
-    vec = {"nargs": 3, "type": finite_float}
-    parser.add_argument(
-        "--theta-low",
-        default=list(DEFAULT_THETA.low),
-        metavar=("T1", "T2", "T3"),
-        help="lower corner of the theta box (default: %(default)s)",
-        **vec,
+    box = (
+        ("--theta-low", DEFAULT_THETA.low, ("T1", "T2", "T3"), "lower corner of the theta box"),
+        ("--theta-high", DEFAULT_THETA.high, ("T1", "T2", "T3"), "upper corner of the theta box"),
+        ("--x0-low", DEFAULT_X0.low, ("X1", "X2", "X3"), "lower corner of the x0 box"),
+        ("--x0-high", DEFAULT_X0.high, ("X1", "X2", "X3"), "upper corner of the x0 box"),
     )
-    parser.add_argument(
-        "--theta-high",
-        default=list(DEFAULT_THETA.high),
-        metavar=("T1", "T2", "T3"),
-        help="upper corner of the theta box (default: %(default)s)",
-        **vec,
-    )
-    parser.add_argument(
-        "--x0-low",
-        default=list(DEFAULT_X0.low),
-        metavar=("X1", "X2", "X3"),
-        help="lower corner of the x0 box (default: %(default)s)",
-        **vec,
-    )
-    parser.add_argument(
-        "--x0-high",
-        default=list(DEFAULT_X0.high),
-        metavar=("X1", "X2", "X3"),
-        help="upper corner of the x0 box (default: %(default)s)",
-        **vec,
-    )
+    for flag, default, names, what in box:
+        parser.add_argument(
+            flag,
+            nargs=3,
+            type=finite_float,
+            default=list(default),
+            metavar=names,
+            help=f"{what} (default: %(default)s)",
+        )
     parser.add_argument(
         "--theta-hat0",
         nargs="+",
