@@ -92,7 +92,8 @@ fn step_by<V: Vector, const N: usize>(y: &[V; N], d: &[V; N], h: V) -> [V; N] {
 /// The lanes where some of the six values is not within `limit` in magnitude (NaN never is).
 #[inline(always)]
 fn beyond<V: Vector>(y: &[V; 6], limit: f64) -> Mask {
-    y.iter().fold(0, |m, v| m | v.abs().not_le(limit))
+    let limit = V::splat(limit);
+    V::ALL & !y.iter().fold(V::ALL, |m, v| m & v.abs().le(limit))
 }
 
 /// Lanes where some of the six values is not finite.
@@ -109,19 +110,19 @@ fn nonfinite_lanes<V: Vector>(y: &[V; 6]) -> Mask {
 fn checked_lanes<V: Vector>(y: &[V; 6], diverge_above: f64) -> (Mask, Mask) {
     let gain = V::splat(1.0) + y[5] * y[2] * y[2];
     // Not above: at most, or NaN.
-    let low_gain = (V::ALL & !gain.not_le(SINGULAR_EPS)) | gain.not_le(f64::INFINITY);
+    let low_gain = V::ALL & !V::splat(SINGULAR_EPS).lt(gain);
     let not_ok = beyond(y, diverge_above.min(f64::MAX)) | low_gain;
     (nonfinite_lanes(y), not_ok)
 }
 
-/// The closed loop of four rows at once.
-struct Loop4<V> {
+/// The closed loop of a vector's rows at once.
+struct LoopLanes<V> {
     k: Constants,
     ctrl: IiController,
     theta: [V; 3],
 }
 
-impl<V: Vector> Loop4<V> {
+impl<V: Vector> LoopLanes<V> {
     /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
     /// of the mask for lane `l`).
     #[cfg_attr(not(debug_assertions), inline(always))]
@@ -133,7 +134,7 @@ impl<V: Vector> Loop4<V> {
         let (u, th1, th2, gain) = self.ctrl.law(&self.k, s, s01, s1);
         let dx = self.k.plant_of([s[0], s[1], s[2]], self.theta, u, s01, s1);
         // At most SINGULAR_EPS (a NaN gain is not singular, as in `IiController::act`).
-        let singular = V::ALL & !gain.not_le(SINGULAR_EPS);
+        let singular = gain.le(V::splat(SINGULAR_EPS));
         (
             [dx[0], dx[1], dx[2], th1, th2, V::splat(0.0)],
             [x1, x1 * x1, u * u],
@@ -176,7 +177,7 @@ struct Chunk<'a, 'b> {
 
 /// The lanes' vector state.
 struct Regs<V> {
-    sys: Loop4<V>,
+    sys: LoopLanes<V>,
     /// The observers' metrics state.
     w: Watches<V>,
     y: [V; 6],
@@ -425,7 +426,7 @@ fn run_chunk_body<V: Vector>(
     let mut results: Vec<Option<RowSummary>> = vec![None; n];
     let mut done = vec![false; n];
     let regs = Regs {
-        sys: Loop4 {
+        sys: LoopLanes {
             k: *k,
             ctrl,
             theta: [V::splat(0.0); 3],
@@ -589,10 +590,10 @@ fn watch_steps<'a, V: Vector>(
         for l in 0..V::N {
             if has(loud, l) {
                 let obs = &mut lanes[l].as_mut().expect("a watched lane is busy").obs;
-                obs.set_watch(&w.lane(l));
                 let h = t1[l] - t0[l];
-                obs.full_metrics(t0[l], t1[l], p0[l], p1[l], h * f0[l], h * f1[l], q1[l]);
-                w.load(l, &obs.watch());
+                w.with_observer(l, obs, |obs| {
+                    obs.full_metrics(t0[l], t1[l], p0[l], p1[l], h * f0[l], h * f1[l], q1[l])
+                });
             }
         }
     }
@@ -829,7 +830,6 @@ fn dopri5_round<'a, V: Vector>(
             watched |= 1 << l;
             Flow::Continue
         } else {
-            lane.obs.set_watch(&w.lane(l));
             let (yl, y1l, f0l, f1l) = (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
             // The stages are gathered only when the observer will sample inside this
             // step; the interpolant is not evaluated otherwise.
@@ -856,9 +856,7 @@ fn dopri5_round<'a, V: Vector>(
                     Dense::Hermite
                 },
             };
-            let flow = lane.obs.step(&view);
-            w.load(l, &lane.obs.watch());
-            flow
+            w.with_observer(l, &mut lane.obs, |obs| obs.step(&view))
         };
         lane.t = lane.t1;
         accepted |= 1 << l;
@@ -1018,7 +1016,6 @@ fn rk4_round<'a, V: Vector>(
             watched |= 1 << l;
             Flow::Continue
         } else {
-            lane.obs.set_watch(&regs.w.lane(l));
             let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
             let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
             let view = StepView {
@@ -1033,9 +1030,8 @@ fn rk4_round<'a, V: Vector>(
                 q1: &q1l,
                 dense: Dense::Hermite,
             };
-            let flow = lane.obs.step(&view);
-            regs.w.load(l, &lane.obs.watch());
-            flow
+            regs.w
+                .with_observer(l, &mut lane.obs, |obs| obs.step(&view))
         };
         lane.t = lane.t1;
         lane.i += 1;

@@ -4,11 +4,13 @@
 //! their ends (no sign change of x1, no new overshoot, no crossing of the settling band):
 //! `TrajectoryObserver::quiet_metrics` then decides the metrics from the ends alone. Here that
 //! test and its update run for all lanes at once, with the same operations in the same order,
-//! so each lane's metrics stay bit for bit the scalar observer's. A lane's state goes back to
-//! its observer ([`Watches::lane`] and `TrajectoryObserver::set_watch`) before any other call
-//! of the observer, and comes back from it ([`Watches::load`]) after.
+//! so each lane's metrics stay bit for bit the scalar observer's. Any other call of a lane's
+//! observer goes through [`Watches::with_observer`], which hands the lane's state to the
+//! observer for the call and takes it back after; a row's summary gets it through
+//! [`Watches::lane`].
 
-use crate::observe::Watch;
+use crate::controller::IiController;
+use crate::observe::{TrajectoryObserver, Watch};
 use crate::vector::{has, Mask, Vector};
 
 pub(super) struct Watches<V> {
@@ -69,6 +71,20 @@ impl<V: Vector> Watches<V> {
             iae: self.iae.to_array()[l],
             q0_prev: self.q0_prev.to_array()[l],
         }
+    }
+
+    /// `f` on the observer of lane `l`, which holds the lane's state meanwhile.
+    #[inline(always)]
+    pub(super) fn with_observer<R>(
+        &mut self,
+        l: usize,
+        obs: &mut TrajectoryObserver<'_, IiController>,
+        f: impl FnOnce(&mut TrajectoryObserver<'_, IiController>) -> R,
+    ) -> R {
+        obs.set_watch(&self.lane(l));
+        let r = f(obs);
+        self.load(l, &obs.watch());
+        r
     }
 
     /// `TrajectoryObserver::quiet_metrics` in the lanes of `lanes`, for steps of length `h`

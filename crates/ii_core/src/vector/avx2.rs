@@ -136,13 +136,6 @@ impl Vector for Avx4 {
         }
     }
     #[inline(always)]
-    fn not_le(self, limit: f64) -> Mask {
-        unsafe {
-            let c = _mm256_cmp_pd::<_CMP_NLE_UQ>(self.0, _mm256_set1_pd(limit));
-            _mm256_movemask_pd(c) as Mask
-        }
-    }
-    #[inline(always)]
     fn all_within(self, lo: f64, hi: f64) -> bool {
         unsafe {
             let above = _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, _mm256_set1_pd(lo));

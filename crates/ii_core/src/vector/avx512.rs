@@ -128,10 +128,6 @@ impl Vector for Avx8 {
         Avx8(unsafe { _mm512_mask_blend_pd(take, self.0, a.0) })
     }
     #[inline(always)]
-    fn not_le(self, limit: f64) -> Mask {
-        unsafe { _mm512_cmp_pd_mask::<_CMP_NLE_UQ>(self.0, _mm512_set1_pd(limit)) }
-    }
-    #[inline(always)]
     fn all_within(self, lo: f64, hi: f64) -> bool {
         unsafe {
             let above = _mm512_cmp_pd_mask::<_CMP_GE_OQ>(self.0, _mm512_set1_pd(lo));

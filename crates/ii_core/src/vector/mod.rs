@@ -69,9 +69,6 @@ pub(crate) trait Vector: Real {
     /// Lane `l` of `a` where `take` has bit `l`, else of `self`.
     fn blend(self, take: Mask, a: Self) -> Self;
 
-    /// The lanes where `!(self <= limit)`: above it, or NaN.
-    fn not_le(self, limit: f64) -> Mask;
-
     /// Whether `lo <= self <= hi` in every lane (false for NaN).
     fn all_within(self, lo: f64, hi: f64) -> bool;
 
@@ -107,9 +104,6 @@ pub(crate) fn sin<V: Vector>(x: V) -> V {
 
 #[cfg(test)]
 mod tests {
-    // `!(a <= b)` is meant: it is true for NaN.
-    #![allow(clippy::neg_cmp_op_on_partial_ord)]
-
     use super::*;
 
     fn vector<V: Vector>(xs: &[f64]) -> V {
@@ -173,10 +167,8 @@ mod tests {
                     assert_eq!(b[i].to_bits(), want.to_bits());
                 }
             }
-            let over = v.not_le(1.0);
             let inf = v.nan_to_inf().to_array();
             for i in 0..V::N {
-                assert_eq!(has(over, i), !(a[i] <= 1.0), "lane {i}: {}", a[i]);
                 let want = if a[i].is_nan() { f64::INFINITY } else { a[i] };
                 assert_eq!(inf[i].to_bits(), want.to_bits());
             }

@@ -1,7 +1,7 @@
 //! The portable lanes: plain per-lane loops, for CPUs without AVX2 and other architectures.
 
-// Lane loops index several arrays at once, and `!(a <= b)` is meant: it is true for NaN.
-#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
+// Lane loops index several arrays at once.
+#![allow(clippy::needless_range_loop)]
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -125,14 +125,6 @@ impl Vector for F4 {
             r[i] = f64::from_bits((a.0[i].to_bits() & m) | (self.0[i].to_bits() & !m));
         }
         F4(r)
-    }
-    #[inline(always)]
-    fn not_le(self, limit: f64) -> Mask {
-        let mut m = 0;
-        for i in 0..4 {
-            m |= (!(self.0[i] <= limit) as Mask) << i;
-        }
-        m
     }
     #[inline(always)]
     fn all_within(self, lo: f64, hi: f64) -> bool {
