@@ -50,6 +50,12 @@ impl<'a> Cancel<'a> {
         self.flag.load(Ordering::Relaxed)
     }
 
+    /// Whether this request has a poll; without one, [`Self::is_cancelled`] alone decides
+    /// every check.
+    pub(crate) fn polls(&self) -> bool {
+        self.poll.is_some()
+    }
+
     /// Whether the trajectory should stop after this step; `countdown` is the trajectory's
     /// own count of steps to its next poll.
     #[inline(always)]

@@ -13,10 +13,12 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::batch::{BatchInputs, BatchSpec, MethodSpec, RowChunk};
+mod control;
 mod watch;
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
+use control::{add_where, Control};
 use watch::Watches;
 
 use crate::cancel::Cancel;
@@ -143,26 +145,10 @@ impl<V: Vector> LoopLanes<V> {
     }
 }
 
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Fault {
-    Accuracy,
-    Singular,
-    NonFinite,
-}
-
-/// The scalar bookkeeping of one busy lane.
+/// What a busy lane keeps outside the registers: its row and the row's observer.
 struct Lane<'a> {
     row: usize,
     obs: TrajectoryObserver<'a, IiController>,
-    c: Counters,
-    t: f64,
-    h: f64,
-    /// The end of the step being attempted.
-    t1: f64,
-    /// RK4: index of the next step.
-    i: u64,
-    last_rejected: bool,
-    fault: Fault,
 }
 
 /// Everything a chunk of rows shares.
@@ -180,6 +166,8 @@ struct Regs<V> {
     sys: LoopLanes<V>,
     /// The observers' metrics state.
     w: Watches<V>,
+    /// Time, steps and counts.
+    ctl: Control<V>,
     y: [V; 6],
     q: [V; 3],
     k: [[V; 6]; 7],
@@ -187,7 +175,15 @@ struct Regs<V> {
 }
 
 enum Started<'a> {
-    Running(Lane<'a>, State, State, Quad),
+    Running {
+        lane: Lane<'a>,
+        c: Counters,
+        /// Dormand–Prince: the initial step.
+        h: f64,
+        y0: State,
+        f0: State,
+        g0: Quad,
+    },
     Done(Option<RowSummary>),
 }
 
@@ -228,36 +224,31 @@ impl<'a> Chunk<'a, '_> {
         let y0 = self.row_start(r);
         let mut c = Counters::default();
         let q0 = Quad::zeros();
-        let lane = |obs, c| Lane {
-            row: r,
-            obs,
-            c,
-            t: 0.0,
-            h: 0.0,
-            t1: 0.0,
-            i: 1,
-            last_rejected: false,
-            fault: Fault::Accuracy,
-        };
+        let lane = |obs| Lane { row: r, obs };
         if let Some(out) = c.flow(obs.start(0.0, &y0), 0.0, y0, q0) {
-            return Started::Done(Self::finish(lane(obs, c), out));
+            return Started::Done(Self::finish(lane(obs), out));
         }
         c.n_rhs += 1;
         let Ok((f0, g0)) = sys.rhs_quad(0.0, &y0) else {
             let out = c.outcome(Status::SingularInput, 0.0, y0, q0);
-            return Started::Done(Self::finish(lane(obs, c), out));
+            return Started::Done(Self::finish(lane(obs), out));
         };
         if dopri.is_some() && !f0.iter().all(|v| v.is_finite()) {
             let out = c.outcome(Status::NonFinite, 0.0, y0, q0);
-            return Started::Done(Self::finish(lane(obs, c), out));
+            return Started::Done(Self::finish(lane(obs), out));
         }
         let h = match dopri {
             Some(d) => d.initial_step(sys, 0.0, &y0, &f0, self.spec.t_final, &mut c),
             None => 0.0,
         };
-        let mut l = lane(obs, c);
-        l.h = h;
-        Started::Running(l, y0, f0, g0)
+        Started::Running {
+            lane: lane(obs),
+            c,
+            h,
+            y0,
+            f0,
+            g0,
+        }
     }
 }
 
@@ -432,6 +423,7 @@ fn run_chunk_body<V: Vector>(
             theta: [V::splat(0.0); 3],
         },
         w: Watches::new(),
+        ctl: Control::new(),
         y: [V::splat(0.0); 6],
         q: [V::splat(0.0); 3],
         k: [[V::splat(0.0); 6]; 7],
@@ -517,7 +509,15 @@ fn drive<'a, V: Vector>(
                         results[r] = res;
                         done[r] = true;
                     }
-                    Started::Running(lane, y0, f0, g0) => {
+                    Started::Running {
+                        lane,
+                        c,
+                        h,
+                        y0,
+                        f0,
+                        g0,
+                    } => {
+                        regs.ctl.load(l, &c, h, lane.obs.next_sample_time());
                         set_lane_of(&mut regs.y, l, y0.as_slice());
                         set_lane_of(&mut regs.k[0], l, f0.as_slice());
                         set_lane_of(&mut regs.g[0], l, g0.as_slice());
@@ -529,13 +529,14 @@ fn drive<'a, V: Vector>(
                 }
             }
         }
-        if lanes.iter().all(Option::is_none) {
+        if regs.ctl.busy == 0 {
             break;
         }
         let ending = match method {
             Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes, &mut ended),
             Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes, &mut ended),
         };
+        regs.ctl.busy &= !ending;
         // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
         for l in 0..V::N {
             if has(ending, l) {
@@ -546,6 +547,35 @@ fn drive<'a, V: Vector>(
                 done[r] = true;
             }
         }
+    }
+}
+
+/// Ends the row of lane `l` with `out`: the lane's bit.
+#[inline(always)]
+fn end_lane<'a>(lanes: &mut Lanes<'a>, ended: &mut Ended<'a>, l: usize, out: Outcome<6>) -> Mask {
+    let lane = lanes[l].take().expect("an ending lane is busy");
+    ended[l] = Some((lane, out));
+    1 << l
+}
+
+/// Lane `l`'s step through its observer's own `Observer::step`, for a step that ends outside
+/// the OK states or has output times inside; the lane's bit if its row ended there.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn observe_lane<'a, V: Vector>(
+    ctl: &mut Control<V>,
+    w: &mut Watches<V>,
+    lanes: &mut Lanes<'a>,
+    ended: &mut Ended<'a>,
+    l: usize,
+    view: &StepView<'_, 6>,
+) -> Mask {
+    let obs = &mut lanes[l].as_mut().expect("an observed lane is busy").obs;
+    let flow = w.with_observer(l, obs, |obs| obs.step(view));
+    ctl.set_next_sample(l, obs.next_sample_time());
+    match ctl.counters(l).flow(flow, view.t1, *view.y1, *view.q1) {
+        None => 0,
+        Some(out) => end_lane(lanes, ended, l, out),
     }
 }
 
@@ -563,10 +593,11 @@ fn drive<'a, V: Vector>(
 fn watch_steps<'a, V: Vector>(
     chunk: &Chunk<'a, '_>,
     w: &mut Watches<V>,
+    ctl: &Control<V>,
     lanes_mask: Mask,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
-    t: (&V::Array, &V::Array),
+    t: (V, V),
     x: [&V; 7],
     end: (&[V; 6], &[V; 3]),
 ) -> Mask {
@@ -575,11 +606,10 @@ fn watch_steps<'a, V: Vector>(
     }
     let [p0, p1, f0, f1, q1, u2_0, u2_1] = x;
     let (t0, t1) = t;
-    let t1v = V::from_array(*t1);
-    let h = t1v - V::from_array(*t0);
-    let quiet = w.quiet(lanes_mask, t1v, h, *p0, *p1, *f0, *f1, *q1);
+    let quiet = w.quiet(lanes_mask, t1, t1 - t0, *p0, *p1, *f0, *f1, *q1);
     let loud = lanes_mask & !quiet;
     if loud != 0 {
+        let (t0, t1) = (t0.to_array(), t1.to_array());
         let (p0, p1, f0, f1, q1) = (
             p0.to_array(),
             p1.to_array(),
@@ -599,24 +629,24 @@ fn watch_steps<'a, V: Vector>(
     }
     w.peak_u2(lanes_mask, *u2_0, *u2_1);
     let mut ending = 0;
-    if chunk.cancel.is_some() {
+    // Without a poll a row's cancel check is the shared flag alone: one look serves all lanes.
+    if chunk.cancel.is_some_and(|c| c.polls() || c.is_cancelled()) {
         for l in 0..V::N {
             if has(lanes_mask, l) && lanes[l].as_mut().is_some_and(|s| s.obs.cancelled()) {
-                let lane = lanes[l].take().unwrap();
-                let out = lane
-                    .c
-                    .flow(Flow::Cancel, lane.t, get6(end.0, l), get3(end.1, l))
+                let out = ctl
+                    .counters(l)
+                    .flow(Flow::Cancel, ctl.time(l), get6(end.0, l), get3(end.1, l))
                     .expect("a cancel ends the row");
-                ended[l] = Some((lane, out));
-                ending |= 1 << l;
+                ending |= end_lane(lanes, ended, l, out);
             }
         }
     }
     ending
 }
 
-/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step;
-/// the lanes whose rows ended, with their outcomes in `ended`.
+/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step
+/// (its branches as masks, see [`Control`]); the lanes whose rows ended, with their outcomes
+/// in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
 fn dopri5_round<'a, V: Vector>(
@@ -627,91 +657,74 @@ fn dopri5_round<'a, V: Vector>(
     ended: &mut Ended<'a>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
-    let mut h = V::Array::default();
-    let (mut t0s, mut t1s) = (V::Array::default(), V::Array::default());
-    let mut attempting: Mask = 0;
+    let tf = V::splat(t_final);
+    let ctl = &mut regs.ctl;
+    let busy = ctl.busy;
+    let (t, h) = (ctl.t, ctl.h);
+
+    // The checks at the top of the scalar loop, in its order: the span is covered, the
+    // attempts are used up, the step is below its floor (or not finite).
+    let done = busy & !t.lt(tf);
+    let out_of_attempts = busy & !done & ctl.out_of_attempts(chunk.max_steps);
+    let h_min = V::splat(d.min_step)
+        .max(V::splat(16.0 * f64::EPSILON) * t.abs())
+        .max(V::splat(f64::MIN_POSITIVE))
+        .min(tf - t);
+    let too_small =
+        busy & !done & !out_of_attempts & (h.lt(h_min) | !h.abs().le(V::splat(f64::MAX)));
+    let stop = done | out_of_attempts | too_small;
     let mut ending: Mask = 0;
-    for l in 0..V::N {
-        let Some(lane) = lanes[l].as_mut() else {
-            continue;
-        };
-        let stop = if lane.t >= t_final {
-            Some(Status::Ok)
-        } else if lane.c.n_steps + lane.c.n_rejected >= chunk.max_steps {
-            Some(Status::MaxSteps)
-        } else {
-            let h_min = d
-                .min_step
-                .max(16.0 * f64::EPSILON * lane.t.abs())
-                .max(f64::MIN_POSITIVE)
-                .min(t_final - lane.t);
-            if lane.h < h_min || !lane.h.is_finite() {
-                Some(match lane.fault {
-                    Fault::Singular => Status::SingularInput,
-                    Fault::NonFinite => Status::NonFinite,
-                    Fault::Accuracy => Status::StepTooSmall,
-                })
+    if stop != 0 {
+        for l in 0..V::N {
+            if !has(stop, l) {
+                continue;
+            }
+            let status = if has(done, l) {
+                Status::Ok
+            } else if has(out_of_attempts, l) {
+                Status::MaxSteps
+            } else if has(ctl.singular, l) {
+                Status::SingularInput
+            } else if has(ctl.nonfinite, l) {
+                Status::NonFinite
             } else {
-                let last = lane.t + 1.01 * lane.h >= t_final;
-                if last {
-                    lane.h = t_final - lane.t;
-                }
-                lane.t1 = if last { t_final } else { lane.t + lane.h };
-                None
-            }
-        };
-        match stop {
-            Some(status) => {
-                let lane = lanes[l].take().unwrap();
-                let out = lane
-                    .c
-                    .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
-                ended[l] = Some((lane, out));
-                ending |= 1 << l;
-            }
-            None => {
-                h[l] = lane.h;
-                (t0s[l], t1s[l]) = (lane.t, lane.t1);
-                attempting |= 1 << l;
-            }
+                Status::StepTooSmall
+            };
+            let out =
+                ctl.counters(l)
+                    .outcome(status, ctl.time(l), get6(&regs.y, l), get3(&regs.q, l));
+            ending |= end_lane(lanes, ended, l, out);
         }
     }
+    let attempting = busy & !stop;
     if attempting == 0 {
         return ending;
     }
-    let hv = V::from_array(h);
+    // A step that would end within 1 % of t_final is stretched to end on it.
+    let last = attempting & tf.le(t + V::splat(1.01) * h);
+    let h = h.blend(last, tf - t);
+    let t1 = (t + h).blend(last, tf);
+    // Idle lanes step by 0 from where they are: harmless values, ignored.
+    let hv = V::splat(0.0).blend(attempting, h);
 
-    // The stages, for all lanes at once; `failed[l]` is the number of evaluations a lane made
-    // up to its first singular one (as `Dopri5::attempt` counts them).
-    let mut failed = [0u64; MAX_LANES];
-    let mut note = |i: u64, sing: Mask| {
-        if sing == 0 {
-            return;
-        }
-        for l in 0..V::N {
-            if failed[l] == 0 && has(sing, l) {
-                failed[l] = i;
-            }
-        }
-    };
+    // The stages, for all lanes at once; `sing[i]` has the lanes whose evaluation `i` met a
+    // singular input gain.
+    let mut sing: [Mask; 7] = [0; 7];
     let y = &regs.y;
     let k = &mut regs.k;
     let g = &mut regs.g;
     let sys = &regs.sys;
     let w = &mut regs.w;
     let (k1, g1, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[1][0])]), hv));
-    (k[1], g[1]) = (k1, g1);
-    note(1, s);
+    (k[1], g[1], sing[1]) = (k1, g1, s);
     let (k2, g2, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]), hv));
-    (k[2], g[2]) = (k2, g2);
-    note(2, s);
+    (k[2], g[2], sing[2]) = (k2, g2, s);
     let (k3, g3, s) = sys.rhs(&step_by(
         y,
         &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
         hv,
     ));
-    (k[3], g[3]) = (k3, g3);
-    note(3, s);
+    (k[3], g[3], sing[3]) = (k3, g3, s);
     let (k4, g4, s) = sys.rhs(&step_by(
         y,
         &lin(&[
@@ -722,8 +735,7 @@ fn dopri5_round<'a, V: Vector>(
         ]),
         hv,
     ));
-    (k[4], g[4]) = (k4, g4);
-    note(4, s);
+    (k[4], g[4], sing[4]) = (k4, g4, s);
     let (k5, g5, s) = sys.rhs(&step_by(
         y,
         &lin(&[
@@ -735,8 +747,7 @@ fn dopri5_round<'a, V: Vector>(
         ]),
         hv,
     ));
-    (k[5], g[5]) = (k5, g5);
-    note(5, s);
+    (k[5], g[5], sing[5]) = (k5, g5, s);
     let y1 = step_by(
         y,
         &lin(&[
@@ -749,8 +760,7 @@ fn dopri5_round<'a, V: Vector>(
         hv,
     );
     let (k6, g6, s) = sys.rhs(&y1);
-    (k[6], g[6]) = (k6, g6);
-    note(6, s);
+    (k[6], g[6], sing[6]) = (k6, g6, s);
     let err_vec = lin(&[
         (&k[0], E[0]),
         (&k[2], E[2]),
@@ -781,68 +791,74 @@ fn dopri5_round<'a, V: Vector>(
         let r = (err_vec[i] * hv) / sc;
         acc = acc + r * r;
     }
-    let errs = (acc / V::splat(6.0)).sqrt().to_array();
+    let err = (acc / V::splat(6.0)).sqrt();
     // The step factors of every lane at once (used only where the error is positive and
     // finite, as in `Dopri5::attempt`).
+    let errs = err.to_array();
     let (mut xs, mut ys) = (V::Array::default(), V::Array::default());
     for l in 0..V::N {
         (xs[l], ys[l]) = scale_start(errs[l]);
     }
-    let scales = scale_newton(V::from_array(xs), V::from_array(ys)).to_array();
-    let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
-    let nonfinite = nonfinite_y1 | nonfinite_lanes(&k[6]);
-    let mut accepted: Mask = 0;
-    // Accepted steps for the vector observer (see `watch_steps`).
-    let mut watched: Mask = 0;
+    let scale = scale_newton(V::from_array(xs), V::from_array(ys));
 
-    for l in 0..V::N {
-        if !has(attempting, l) {
-            continue;
+    // The verdicts of `Dopri5::integrate`, in its order.
+    let singular = attempting & (sing[1] | sing[2] | sing[3] | sing[4] | sing[5] | sing[6]);
+    let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let nonfinite = attempting
+        & !singular
+        & (!err.abs().le(V::splat(f64::MAX)) | nonfinite_y1 | nonfinite_lanes(&k[6]));
+    let inaccurate = attempting & !singular & !nonfinite & V::splat(1.0).lt(err);
+    let accepted = attempting & !singular & !nonfinite & !inaccurate;
+    let rejected = attempting & !accepted;
+    // A singular attempt counts the evaluations up to its first singular one.
+    add_where(&mut ctl.n_rhs, attempting & !singular, 6);
+    if singular != 0 {
+        for l in 0..V::N {
+            if has(singular, l) {
+                let first = (1..7).find(|&i| has(sing[i], l)).expect("a singular stage");
+                ctl.n_rhs[l] += first as u64;
+            }
         }
-        let lane = lanes[l].as_mut().unwrap();
-        if failed[l] > 0 {
-            lane.c.n_rhs += failed[l];
-            lane.c.n_rejected += 1;
-            lane.fault = Fault::Singular;
-            lane.last_rejected = true;
-            lane.h *= FAC_MIN;
-            continue;
-        }
-        lane.c.n_rhs += 6;
-        let err = errs[l];
-        if !err.is_finite() || has(nonfinite, l) {
-            lane.c.n_rejected += 1;
-            lane.fault = Fault::NonFinite;
-            lane.last_rejected = true;
-            lane.h *= FAC_MIN;
-            continue;
-        }
-        if err > 1.0 {
-            lane.c.n_rejected += 1;
-            lane.fault = Fault::Accuracy;
-            lane.last_rejected = true;
-            lane.h *= scales[l].max(FAC_MIN);
-            continue;
-        }
-        lane.c.n_steps += 1;
-        let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let flow = if !has(not_ok, l) && !sampling {
-            watched |= 1 << l;
-            Flow::Continue
-        } else {
+    }
+    add_where(&mut ctl.n_rejected, rejected, 1);
+    add_where(&mut ctl.n_steps, accepted, 1);
+    ctl.singular = (ctl.singular & !attempting) | singular;
+    ctl.nonfinite = (ctl.nonfinite & !attempting) | nonfinite;
+    let fac_max = V::splat(FAC_MAX).blend(ctl.last_rejected, V::splat(1.0));
+    let fac_min = V::splat(FAC_MIN);
+    // `clamp(FAC_MIN, fac_max)` of a finite factor, and `fac_max` for a zero error.
+    let grow = scale
+        .max(fac_min)
+        .min(fac_max)
+        .blend(err.le(V::splat(0.0)), fac_max);
+    let fac = fac_min
+        .blend(inaccurate, scale.max(fac_min))
+        .blend(accepted, grow);
+    ctl.h = ctl.h.blend(attempting, h * fac);
+    ctl.last_rejected = (ctl.last_rejected & !attempting) | rejected;
+    ctl.t = ctl.t.blend(accepted, t1);
+
+    // The observer: its own `step` where the step ends outside the OK states or has output
+    // times inside (the stages are gathered only then), the vector observer elsewhere.
+    let sampling = accepted & ctl.next_sample.le(t1);
+    let observed = accepted & (not_ok | sampling);
+    if observed != 0 {
+        let (t0s, t1s) = (t.to_array(), t1.to_array());
+        for l in 0..V::N {
+            if !has(observed, l) {
+                continue;
+            }
             let (yl, y1l, f0l, f1l) = (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
-            // The stages are gathered only when the observer will sample inside this
-            // step; the interpolant is not evaluated otherwise.
             let mut kl = [f0l; 7];
-            if sampling {
+            if has(sampling, l) {
                 for j in 1..7 {
                     kl[j] = get6(&k[j], l);
                 }
             }
             let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
             let view = StepView {
-                t0: lane.t,
-                t1: lane.t1,
+                t0: t0s[l],
+                t1: t1s[l],
                 y0: &yl,
                 y1: &y1l,
                 f0: &f0l,
@@ -850,40 +866,23 @@ fn dopri5_round<'a, V: Vector>(
                 g0: &g0l,
                 g1: &g1l,
                 q1: &q1l,
-                dense: if sampling {
+                dense: if has(sampling, l) {
                     Dense::Dopri5(&kl)
                 } else {
                     Dense::Hermite
                 },
             };
-            w.with_observer(l, &mut lane.obs, |obs| obs.step(&view))
-        };
-        lane.t = lane.t1;
-        accepted |= 1 << l;
-        if !matches!(flow, Flow::Continue) {
-            let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
-            let lane = lanes[l].take().unwrap();
-            ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
-            ending |= 1 << l;
-            continue;
+            ending |= observe_lane(ctl, w, lanes, ended, l, &view);
         }
-        let fac_max = if lane.last_rejected { 1.0 } else { FAC_MAX };
-        let fac = if err == 0.0 {
-            fac_max
-        } else {
-            scales[l].clamp(FAC_MIN, fac_max)
-        };
-        lane.h *= fac;
-        lane.last_rejected = false;
-        lane.fault = Fault::Accuracy;
     }
     ending |= watch_steps(
         chunk,
         w,
-        watched,
+        ctl,
+        accepted & !observed,
         lanes,
         ended,
-        (&t0s, &t1s),
+        (t, t1),
         [
             &y[0], &y1[0], &k[0][0], &k[6][0], &q1[0], &g[0][2], &g[6][2],
         ],
@@ -914,43 +913,45 @@ fn rk4_round<'a, V: Vector>(
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
-    let mut h = V::Array::default();
-    let (mut t0s, mut t1s) = (V::Array::default(), V::Array::default());
-    let mut stepping: Mask = 0;
-    let mut ending: Mask = 0;
+    let ctl = &mut regs.ctl;
+    let busy = ctl.busy;
+    let mut done: Mask = 0;
+    // Times from the step index, as the scalar integrator computes them.
+    let mut t1 = V::Array::default();
     for l in 0..V::N {
-        let Some(lane) = lanes[l].as_mut() else {
-            continue;
-        };
-        let stop = if lane.i > n {
-            Some(Status::Ok)
-        } else if lane.c.n_steps >= chunk.max_steps {
-            Some(Status::MaxSteps)
-        } else {
-            None
-        };
-        if let Some(status) = stop {
-            let lane = lanes[l].take().unwrap();
-            let out = lane
-                .c
-                .outcome(status, lane.t, get6(&regs.y, l), get3(&regs.q, l));
-            ended[l] = Some((lane, out));
-            ending |= 1 << l;
-            continue;
-        }
-        lane.t1 = if lane.i == n {
-            t_final
-        } else {
-            lane.i as f64 * rk.dt
-        };
-        h[l] = lane.t1 - lane.t;
-        (t0s[l], t1s[l]) = (lane.t, lane.t1);
-        stepping |= 1 << l;
+        let i = ctl.i[l];
+        done |= Mask::from(i > n) << l;
+        t1[l] = if i == n { t_final } else { i as f64 * rk.dt };
     }
+    let done = busy & done;
+    let out_of_steps = busy & !done & ctl.out_of_steps(chunk.max_steps);
+    let stop = done | out_of_steps;
+    let mut ending: Mask = 0;
+    if stop != 0 {
+        for l in 0..V::N {
+            if has(stop, l) {
+                let status = if has(done, l) {
+                    Status::Ok
+                } else {
+                    Status::MaxSteps
+                };
+                let out = ctl.counters(l).outcome(
+                    status,
+                    ctl.time(l),
+                    get6(&regs.y, l),
+                    get3(&regs.q, l),
+                );
+                ending |= end_lane(lanes, ended, l, out);
+            }
+        }
+    }
+    let stepping = busy & !stop;
     if stepping == 0 {
         return ending;
     }
-    let full = V::from_array(h);
+    let t = ctl.t;
+    let t1 = V::from_array(t1);
+    let full = V::splat(0.0).blend(stepping, t1 - t);
     // The scalar integrator's 0.5·h and h/6, for all lanes at once.
     let half = V::splat(0.5) * full;
     let sixth = full / V::splat(6.0);
@@ -975,52 +976,57 @@ fn rk4_round<'a, V: Vector>(
     }
     let (f1, g1, s1) = sys.rhs(&y1);
     let (nonfinite, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
-    let mut advanced: Mask = 0;
-    // Steps for the vector observer (see `watch_steps`).
-    let mut watched: Mask = 0;
 
-    for l in 0..V::N {
-        if !has(stepping, l) {
-            continue;
+    // The verdicts of `Rk4::integrate`, in its order: a singular stage or a non-finite end
+    // ends the row at the step's start, a singular gain at its end ends it there.
+    add_where(&mut ctl.n_rhs, stepping, 4);
+    let singular_inside = stepping & (s2 | s3 | s4);
+    let nonfinite = stepping & !singular_inside & nonfinite;
+    let singular_end = stepping & !singular_inside & !nonfinite & s1;
+    let advanced = stepping & !singular_inside & !nonfinite;
+    add_where(&mut ctl.n_steps, advanced, 1);
+    let failed = singular_inside | nonfinite | singular_end;
+    if failed != 0 {
+        for l in 0..V::N {
+            if !has(failed, l) {
+                continue;
+            }
+            let c = ctl.counters(l);
+            let out = if has(singular_end, l) {
+                c.outcome(
+                    Status::SingularInput,
+                    t1.to_array()[l],
+                    get6(&y1, l),
+                    get3(&q1, l),
+                )
+            } else {
+                let status = if has(nonfinite, l) {
+                    Status::NonFinite
+                } else {
+                    Status::SingularInput
+                };
+                c.outcome(status, ctl.time(l), get6(y, l), get3(q, l))
+            };
+            ending |= end_lane(lanes, ended, l, out);
         }
-        let lane = lanes[l].as_mut().unwrap();
-        lane.c.n_rhs += 4;
-        let end = if has(s2 | s3 | s4, l) {
-            Some(
-                lane.c
-                    .outcome(Status::SingularInput, lane.t, get6(y, l), get3(q, l)),
-            )
-        } else if has(nonfinite, l) {
-            Some(
-                lane.c
-                    .outcome(Status::NonFinite, lane.t, get6(y, l), get3(q, l)),
-            )
-        } else if has(s1, l) {
-            lane.c.n_steps += 1;
-            Some(
-                lane.c
-                    .outcome(Status::SingularInput, lane.t1, get6(&y1, l), get3(&q1, l)),
-            )
-        } else {
-            None
-        };
-        if let Some(out) = end {
-            let lane = lanes[l].take().unwrap();
-            ended[l] = Some((lane, out));
-            ending |= 1 << l;
-            continue;
-        }
-        lane.c.n_steps += 1;
-        let sampling = lane.obs.next_sample_time().is_some_and(|t| t <= lane.t1);
-        let flow = if !has(not_ok, l) && !sampling {
-            watched |= 1 << l;
-            Flow::Continue
-        } else {
+    }
+    let advanced = advanced & !singular_end;
+    add_where(&mut ctl.i, advanced, 1);
+    ctl.t = ctl.t.blend(advanced, t1);
+
+    let sampling = advanced & ctl.next_sample.le(t1);
+    let observed = advanced & (not_ok | sampling);
+    if observed != 0 {
+        let (t0s, t1s) = (t.to_array(), t1.to_array());
+        for l in 0..V::N {
+            if !has(observed, l) {
+                continue;
+            }
             let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
             let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
             let view = StepView {
-                t0: lane.t,
-                t1: lane.t1,
+                t0: t0s[l],
+                t1: t1s[l],
                 y0: &yl,
                 y1: &y1l,
                 f0: &fl,
@@ -1030,26 +1036,17 @@ fn rk4_round<'a, V: Vector>(
                 q1: &q1l,
                 dense: Dense::Hermite,
             };
-            regs.w
-                .with_observer(l, &mut lane.obs, |obs| obs.step(&view))
-        };
-        lane.t = lane.t1;
-        lane.i += 1;
-        advanced |= 1 << l;
-        if !matches!(flow, Flow::Continue) {
-            let out = lane.c.flow(flow, lane.t, get6(&y1, l), get3(&q1, l));
-            let lane = lanes[l].take().unwrap();
-            ended[l] = Some((lane, out.expect("a flow other than Continue ends the row")));
-            ending |= 1 << l;
+            ending |= observe_lane(ctl, &mut regs.w, lanes, ended, l, &view);
         }
     }
     ending |= watch_steps(
         chunk,
         &mut regs.w,
-        watched,
+        ctl,
+        advanced & !observed,
         lanes,
         ended,
-        (&t0s, &t1s),
+        (t, t1),
         [&y[0], &y1[0], &f[0], &f1[0], &q1[0], &g[2], &g1[2]],
         (&y1, &q1),
     );
