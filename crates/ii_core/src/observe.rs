@@ -73,6 +73,21 @@ pub struct TrajectoryObserver<'a, C> {
     q0_prev: f64,
 }
 
+/// `1/3`, for the Bernstein control points of [`TrajectoryObserver::quiet_metrics`].
+pub(crate) const THIRD: f64 = 1.0 / 3.0;
+
+/// The range of the Bernstein control points of the cubic Hermite interpolant on [0, 1] with
+/// end values `p0`, `p1` and scaled slopes `m0`, `m1`, which contains the cubic; `None` when a
+/// control point is not finite. `Watches::quiet` computes the same, in the same order.
+#[inline(always)]
+fn hull(p0: f64, p1: f64, m0: f64, m1: f64) -> Option<(f64, f64)> {
+    let (b1, b2) = (p0 + m0 * THIRD, p1 - m1 * THIRD);
+    if !(b1 - b2).is_finite() {
+        return None;
+    }
+    Some((p0.min(p1).min(b1.min(b2)), p0.max(p1).max(b1.max(b2))))
+}
+
 /// The metrics' state, which the lane path keeps in vector registers between the steps that
 /// need the observer itself (see [`TrajectoryObserver::watch`]).
 #[derive(Clone, Copy, Debug)]
@@ -191,14 +206,16 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     /// The metrics' update for a step in which nothing can happen between its ends; `false`,
     /// changing nothing, when something might.
     ///
-    /// The cubic stays within its end values widened by (4/27)(|m0| + |m1|) (the largest
-    /// magnitude of the Hermite slope weights on [0, 1]). When that interval rules out a sign
-    /// change, an excursion to the side opposite x1(0) beyond the largest so far and a crossing
-    /// of the settling band inside the step, the end values decide every metric.
+    /// On [0, 1] the cubic Hermite interpolant is the Bernstein polynomial with control points
+    /// `p0`, `p0 + m0/3`, `p1 − m1/3`, `p1`, and stays within their range (the convex hull
+    /// property). When that range rules out a sign change, an excursion to the side opposite
+    /// x1(0) beyond the largest so far and a crossing of the settling band inside the step,
+    /// the end values decide every metric. A non-finite control point decides nothing.
     #[inline(always)]
     fn quiet_metrics(&mut self, t1: f64, p0: f64, p1: f64, m0: f64, m1: f64, q1_0: f64) -> bool {
-        let widen = 4.0 / 27.0 * (m0.abs() + m1.abs());
-        let (lo, hi) = (p0.min(p1) - widen, p0.max(p1) + widen);
+        let Some((lo, hi)) = hull(p0, p1, m0, m1) else {
+            return false;
+        };
         let one_sign = lo > 0.0 || hi < 0.0;
         // No excursion past the largest one so far (which is >= 0): overshoot cannot change.
         let no_new_peak =
@@ -284,7 +301,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         for j in 1..n {
             let (va, vb) = (at[j - 1], at[j]);
             if (va < 0.0 && vb > 0.0) || (va > 0.0 && vb < 0.0) {
-                roots[n_roots] = cubic.solve(pts[j - 1], pts[j], 0.0);
+                // ∫p is stationary at a root: a root within δ moves the integral by O(δ²).
+                roots[n_roots] = cubic.solve((pts[j - 1], va), (pts[j], vb), 0.0, ROOT_TOL);
                 n_roots += 1;
             }
         }
@@ -307,7 +325,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         // where p (monotone in between) meets the band edge on the side it was outside.
         if let Some(i) = at.iter().rposition(|v| v.abs() > band) {
             let edge = if at[i] > 0.0 { band } else { -band };
-            let s = cubic.solve(pts[i], pts[i + 1], edge);
+            let s = cubic.solve((pts[i], at[i]), (pts[i + 1], at[i + 1]), edge, CROSSING_TOL);
             self.last_outside = Some(t0 + s * h);
         }
     }
@@ -402,6 +420,12 @@ fn nonnegative(q: f64) -> f64 {
     }
 }
 
+/// The step of [`Cubic::solve`] that ends its search for a root of x1, whose position the
+/// IAE needs only to about its square root, and for a crossing of the settling band, whose
+/// position is the settling time.
+const ROOT_TOL: f64 = 1e-8;
+const CROSSING_TOL: f64 = 1e-15;
+
 /// `a·s³ + b·s² + c·s + d` on `[0, 1]`.
 struct Cubic {
     a: f64,
@@ -428,12 +452,21 @@ impl Cubic {
     }
 
     /// The `s` in `[lo, hi]` where `p(s) = target`, for an interval on which `p − target`
-    /// changes sign once (no extremum inside): Newton steps kept inside the shrinking bracket,
-    /// a bisection whenever a step would leave it. A few steps instead of the ~50 bisections
-    /// that reach the same precision.
-    fn solve(&self, mut lo: f64, mut hi: f64, target: f64) -> f64 {
-        let rising = self.at(lo) - target < 0.0;
-        let mut s = 0.5 * (lo + hi);
+    /// changes sign once (no extremum inside), given with `p` at both ends: Newton steps from
+    /// the chord's crossing (exact for a straight line), kept inside the shrinking bracket, a
+    /// bisection whenever a step would leave it; done when a step or the bracket is at most
+    /// `tol`. At a simple root Newton converges quadratically, so a last step of `tol` leaves
+    /// an error of about `tol²`.
+    fn solve(&self, lo: (f64, f64), hi: (f64, f64), target: f64, tol: f64) -> f64 {
+        let ((mut lo, f_lo), (mut hi, f_hi)) = ((lo.0, lo.1 - target), (hi.0, hi.1 - target));
+        let rising = f_lo < 0.0;
+        let chord = lo + (hi - lo) * (f_lo / (f_lo - f_hi));
+        // NaN (equal ends) fails both tests and bisects.
+        let mut s = if chord > lo && chord < hi {
+            chord
+        } else {
+            0.5 * (lo + hi)
+        };
         for _ in 0..100 {
             let f = self.at(s) - target;
             if f == 0.0 {
@@ -445,13 +478,12 @@ impl Cubic {
                 hi = s;
             }
             let newton = s - f / self.slope(s);
-            // NaN (a zero slope) fails both tests and bisects.
             let next = if newton > lo && newton < hi {
                 newton
             } else {
                 0.5 * (lo + hi)
             };
-            if (next - s).abs() <= 1e-15 || hi - lo <= 1e-15 {
+            if (next - s).abs() <= tol || hi - lo <= tol {
                 return next;
             }
             s = next;
@@ -490,7 +522,48 @@ impl Cubic {
 
 #[cfg(test)]
 mod tests {
-    use super::Cubic;
+    use super::{hull, Cubic, CROSSING_TOL, ROOT_TOL};
+    use proptest::prelude::*;
+
+    proptest! {
+        /// The quiet test's range holds the cubic, as the convex hull property promises (up
+        /// to rounding in the evaluation).
+        #[test]
+        fn the_hull_contains_the_cubic(
+            p0 in -1.0f64..1.0,
+            p1 in -1.0f64..1.0,
+            m0 in -3.0f64..3.0,
+            m1 in -3.0f64..3.0,
+        ) {
+            let (lo, hi) = hull(p0, p1, m0, m1).unwrap();
+            let c = Cubic {
+                a: 2.0 * p0 + m0 - 2.0 * p1 + m1,
+                b: -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+                c: m0,
+                d: p0,
+            };
+            let mut seen = (f64::INFINITY, f64::NEG_INFINITY);
+            for i in 0..=1000 {
+                let v = c.at(i as f64 / 1000.0);
+                prop_assert!(v >= lo - 1e-14 && v <= hi + 1e-14, "{v} outside [{lo}, {hi}]");
+                seen = (seen.0.min(v), seen.1.max(v));
+            }
+            // And it is not loose where the cubic is monotone: the hull is then its ends.
+            let monotone = |a: f64, b: f64, c: f64| (a <= b && b <= c) || (a >= b && b >= c);
+            let (b1, b2) = (p0 + m0 / 3.0, p1 - m1 / 3.0);
+            if monotone(p0, b1, b2) && monotone(b1, b2, p1) {
+                prop_assert!((lo - seen.0).abs() < 1e-12 && (hi - seen.1).abs() < 1e-12);
+            }
+        }
+    }
+
+    #[test]
+    fn the_hull_of_non_finite_data_decides_nothing() {
+        assert!(hull(0.5, f64::NAN, 0.1, 0.1).is_none());
+        assert!(hull(0.5, 0.4, f64::INFINITY, 0.1).is_none());
+        assert!(hull(0.5, 0.4, 0.1, f64::NAN).is_none());
+        assert_eq!(hull(1.0, 0.0, -1.0, -1.0), Some((0.0, 1.0)));
+    }
 
     #[test]
     fn cubic_extrema() {
@@ -526,13 +599,27 @@ mod tests {
             d: 0.0,
         };
         let e: Vec<f64> = p.extrema().collect();
-        assert!((p.solve(e[0], e[1], 0.0) - 0.25).abs() < 1e-15);
-        assert!((p.solve(e[1], 1.0, 0.0) - 0.75).abs() < 1e-15);
+        let at = |s: f64| (s, p.at(s));
+        // Both tolerances land on a simple root to rounding: the last Newton step squares
+        // the error.
+        for tol in [ROOT_TOL, CROSSING_TOL] {
+            assert!((p.solve(at(e[0]), at(e[1]), 0.0, tol) - 0.25).abs() < 1e-15);
+            assert!((p.solve(at(e[1]), at(1.0), 0.0, tol) - 0.75).abs() < 1e-15);
+        }
         // A level other than 0, on a falling stretch and on a rising one.
         for (lo, hi, level) in [(e[0], e[1], 0.004), (e[1], 1.0, 0.05)] {
-            let s = p.solve(lo, hi, level);
+            let s = p.solve(at(lo), at(hi), level, CROSSING_TOL);
             assert!(s > lo && s < hi && (p.at(s) - level).abs() < 1e-15, "{s}");
         }
+        // A straight line: the chord's crossing is the root.
+        let line = Cubic {
+            a: 0.0,
+            b: 0.0,
+            c: -2.0,
+            d: 0.75,
+        };
+        let s = line.solve((0.0, 0.75), (1.0, -1.25), 0.0, CROSSING_TOL);
+        assert_eq!(s, 0.375);
         // A triple root (zero slope there): Newton slows, the bracket keeps it converging.
         let q = Cubic {
             a: 1.0,
@@ -540,6 +627,9 @@ mod tests {
             c: 0.75,
             d: -0.125,
         };
-        assert!((q.solve(0.0, 1.0, 0.0) - 0.5).abs() < 1e-13);
+        assert!(
+            (q.solve((0.0, q.at(0.0)), (1.0, q.at(1.0)), 0.0, CROSSING_TOL) - 0.5).abs() < 1e-13
+        );
+        assert!((q.solve((0.0, q.at(0.0)), (1.0, q.at(1.0)), 0.0, ROOT_TOL) - 0.5).abs() < 1e-7);
     }
 }

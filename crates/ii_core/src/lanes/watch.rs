@@ -10,7 +10,7 @@
 //! [`Watches::lane`].
 
 use crate::controller::IiController;
-use crate::observe::{TrajectoryObserver, Watch};
+use crate::observe::{TrajectoryObserver, Watch, THIRD};
 use crate::vector::{has, Mask, Vector};
 
 pub(super) struct Watches<V> {
@@ -106,15 +106,18 @@ impl<V: Vector> Watches<V> {
     ) -> Mask {
         let zero = V::splat(0.0);
         let (m0, m1) = (h * f0, h * f1);
-        let widen = V::splat(4.0 / 27.0) * (m0.abs() + m1.abs());
-        let (lo, hi) = (p0.min(p1) - widen, p0.max(p1) + widen);
+        let third = V::splat(THIRD);
+        let (b1, b2) = (p0 + m0 * third, p1 - m1 * third);
+        let finite = (b1 - b2).abs().le(V::splat(f64::MAX));
+        let lo = p0.min(p1).min(b1.min(b2));
+        let hi = p0.max(p1).max(b1.max(b2));
         let one_sign = zero.lt(lo) | hi.lt(zero);
         let no_new_peak = (zero.lt(self.x1_0) & (-lo).le(self.overshoot))
             | (self.x1_0.lt(zero) & hi.le(self.overshoot));
         let at_zero = self.x1_0.le(zero) & zero.le(self.x1_0);
         let outside = self.band.lt(p1.abs());
         let band_decided = outside | (lo.abs().le(self.band) & hi.abs().le(self.band));
-        let quiet = lanes & one_sign & (no_new_peak | at_zero) & band_decided;
+        let quiet = lanes & finite & one_sign & (no_new_peak | at_zero) & band_decided;
         self.iae = self.iae.blend(quiet, self.iae + (q1 - self.q0_prev).abs());
         self.q0_prev = self.q0_prev.blend(quiet, q1);
         let out = quiet & outside;
