@@ -6,7 +6,7 @@ Run from the repository root::
 
 Steps: build the workload (see ``workload.py``); integrate a random subset of it with scipy's
 DOP853 at rtol 1e-10 as the accuracy reference; warm every method up (numba and JAX compile
-here, untimed); time every method ``--repeats`` times, round-robin so that drifts in machine
+here, untimed); time every method in ``--repeats`` rounds, round-robin so that drifts in machine
 load hit all methods alike; check each method's final states and statuses against the
 reference before its speed is reported; then measure ii_manip's thread scaling, the fixed
 cost of one call and the output memory per trajectory, print the tables and write
@@ -161,7 +161,14 @@ def _median_call_us(fn: Callable[[], object], calls: int) -> float:
 def main(argv: list | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     parser.add_argument("--n", type=int, default=10_000, help="trajectories (default 10000)")
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs per method")
+    parser.add_argument("--repeats", type=int, default=3, help="timed rounds per method")
+    parser.add_argument(
+        "--min-time",
+        type=float,
+        default=1.0,
+        help="seconds of back-to-back calls per method in each round, every call a sample "
+        "(default 1.0; a call longer than this is one sample)",
+    )
     parser.add_argument(
         "--ref-n", type=int, default=200, help="size of the DOP853 reference subset (default 200)"
     )
@@ -301,22 +308,29 @@ def main(argv: list | None = None) -> int:
     for rep in range(args.repeats):
         order = timed[rep % len(timed) :] + timed[: rep % len(timed)]
         for m in order:
-            c0 = _cpu_seconds()
-            t0 = time.perf_counter()
-            res = m.run()
-            elapsed = time.perf_counter() - t0
-            m.times.append(elapsed)
-            m.cpu_times.append(_cpu_seconds() - c0)
-            if m.result is None:
-                m.result = res
-            elif not (
-                np.array_equal(res.status, m.result.status)
-                and np.array_equal(res.state_final, m.result.state_final, equal_nan=True)
-            ):
-                m.note += "; repeats differ"
+            # Calls back to back for --min-time seconds: a call of 0.1 s is one sample of
+            # many, so that a burst of other work on the machine moves the median less.
+            slot = []
+            while not slot or sum(slot) < args.min_time:
+                c0 = _cpu_seconds()
+                t0 = time.perf_counter()
+                res = m.run()
+                elapsed = time.perf_counter() - t0
+                slot.append(elapsed)
+                m.cpu_times.append(_cpu_seconds() - c0)
+                if m.result is None:
+                    m.result = res
+                elif not (
+                    np.array_equal(res.status, m.result.status)
+                    and np.array_equal(res.state_final, m.result.state_final, equal_nan=True)
+                ):
+                    if "repeats differ" not in m.note:
+                        m.note += "; repeats differ"
+            m.times.extend(slot)
             log(
-                f"  repeat {rep + 1}/{args.repeats}  {m.name:28s} threads={m.threads:>3s} "
-                f"{elapsed:8.3f} s  {m.n_timed / elapsed:12,.1f} traj/s"
+                f"  round {rep + 1}/{args.repeats}  {m.name:28s} threads={m.threads:>3s} "
+                f"{len(slot):3d} calls, median {statistics.median(slot):8.3f} s  "
+                f"{m.n_timed / statistics.median(slot):12,.1f} traj/s"
             )
 
     for m in timed:
@@ -547,11 +561,13 @@ def _report(
         "Every method is checked on the same rows: all statuses must agree and the largest "
         f"absolute final-state error must stay below {ACCURACY_GATE['rk4']:g} (RK4) or "
         f"{ACCURACY_GATE['dopri5']:g} (Dormand-Prince); otherwise its speed is not reported.",
-        "- Speed: wall time of one call for the whole batch (inputs already in memory), "
-        f"{args.repeats} repeats run round-robin over the methods; median and min-max of "
-        'trajectories per second. "ii_manip speed-up" = ii_manip\'s median rate with the same '
+        "- Speed: wall time of one call for the whole batch (inputs already in memory). "
+        f"{args.repeats} rounds run round-robin over the methods; in each round a method is "
+        f"called back to back until {args.min_time:g} s have passed (at least once), and every "
+        "call is a sample. Median and min-max over all samples of trajectories per second. "
+        '"ii_manip speed-up" = ii_manip\'s median rate with the same '
         'integrator divided by the row\'s. "CPU us/traj" is the process CPU time (user + '
-        "system, all threads) of a timed call divided by its trajectories, median over repeats: "
+        "system, all threads) of a timed call divided by its trajectories, median over calls: "
         "less sensitive than wall time to other work on a shared machine; above the wall time "
         "per trajectory times the threads when threads spin while waiting.",
         "- The scipy loop is timed on the reference subset only and its rate scaled "
