@@ -88,6 +88,15 @@ fn hull(p0: f64, p1: f64, m0: f64, m1: f64) -> Option<(f64, f64)> {
     Some((p0.min(p1).min(b1.min(b2)), p0.max(p1).max(b1.max(b2))))
 }
 
+/// Whether the cubic Hermite interpolant of [`hull`] is monotone on [0, 1]: so it is where the
+/// differences of its Bernstein control points (m0/3, p1 − p0 − (m0 + m1)/3, m1/3) share a
+/// sign, for they are the Bernstein coefficients of its derivative (over 3). False for NaN.
+#[inline(always)]
+fn monotone(p0: f64, p1: f64, m0: f64, m1: f64) -> bool {
+    let d1 = 3.0 * (p1 - p0) - m0 - m1;
+    (m0 >= 0.0 && d1 >= 0.0 && m1 >= 0.0) || (m0 <= 0.0 && d1 <= 0.0 && m1 <= 0.0)
+}
+
 /// The metrics' state, which the lane path keeps in vector registers between the steps that
 /// need the observer itself (see [`TrajectoryObserver::watch`]).
 #[derive(Clone, Copy, Debug)]
@@ -267,14 +276,17 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             c: m0,
             d: p0,
         };
-        // Candidate points in increasing order: start, interior extrema, end.
+        // Candidate points in increasing order: start, interior extrema (none to look for
+        // where the cubic is monotone), end.
         let mut pts = [0.0f64; 4];
         let mut n = 0;
         pts[n] = 0.0;
         n += 1;
-        for e in cubic.extrema() {
-            pts[n] = e;
-            n += 1;
+        if !monotone(p0, p1, m0, m1) {
+            for e in cubic.extrema() {
+                pts[n] = e;
+                n += 1;
+            }
         }
         pts[n] = 1.0;
         n += 1;
@@ -522,7 +534,7 @@ impl Cubic {
 
 #[cfg(test)]
 mod tests {
-    use super::{hull, Cubic, CROSSING_TOL, ROOT_TOL};
+    use super::{hull, monotone, Cubic, CROSSING_TOL, ROOT_TOL};
     use proptest::prelude::*;
 
     proptest! {
@@ -555,6 +567,48 @@ mod tests {
                 prop_assert!((lo - seen.0).abs() < 1e-12 && (hi - seen.1).abs() < 1e-12);
             }
         }
+    }
+
+    proptest! {
+        /// Where `monotone` says so, the cubic has no interior extremum: sampled densely it
+        /// never turns (up to rounding), and `Cubic::extrema` finds nothing that matters.
+        #[test]
+        fn monotone_cubics_do_not_turn(
+            p0 in -1.0f64..1.0,
+            m0 in 0.0f64..3.0,
+            m1 in 0.0f64..3.0,
+            d in 0.0f64..3.0,
+            falling: bool,
+        ) {
+            // Rising with Bernstein differences m0/3, d/3, m1/3; or its mirror image.
+            let p1 = p0 + (m0 + m1 + d) / 3.0;
+            let sign = if falling { -1.0 } else { 1.0 };
+            let (p0, p1, m0, m1) = (sign * p0, sign * p1, sign * m0, sign * m1);
+            prop_assume!(monotone(p0, p1, m0, m1));
+            let c = Cubic {
+                a: 2.0 * p0 + m0 - 2.0 * p1 + m1,
+                b: -3.0 * p0 - 2.0 * m0 + 3.0 * p1 - m1,
+                c: m0,
+                d: p0,
+            };
+            let rising = p1 >= p0;
+            let mut prev = c.at(0.0);
+            for i in 1..=1000 {
+                let v = c.at(i as f64 / 1000.0);
+                let turned = if rising { v < prev - 1e-14 } else { v > prev + 1e-14 };
+                prop_assert!(!turned, "turns at {}", i);
+                prev = v;
+            }
+        }
+    }
+
+    #[test]
+    fn monotone_needs_one_sign_of_the_slope_everywhere() {
+        // A straight line, a cubic whose end slopes are of one sign but which turns twice
+        // in between, and NaN.
+        assert!(monotone(0.0, 1.0, 1.0, 1.0));
+        assert!(!monotone(0.0, 0.1, 1.0, 1.0));
+        assert!(!monotone(0.0, f64::NAN, 1.0, 1.0));
     }
 
     #[test]
