@@ -840,8 +840,7 @@ fn dopri5_round<'a, V: Vector>(
 
     // The observer: its own `step` where the step ends outside the OK states or has output
     // times inside (the stages are gathered only then), the vector observer elsewhere.
-    let sampling = accepted & ctl.next_sample.le(t1);
-    let observed = accepted & (not_ok | sampling);
+    let (sampling, observed) = ctl.observed(accepted, not_ok, t1);
     if observed != 0 {
         let (t0s, t1s) = (t.to_array(), t1.to_array());
         for l in 0..V::N {
@@ -1014,8 +1013,7 @@ fn rk4_round<'a, V: Vector>(
     add_where(&mut ctl.i, advanced, 1);
     ctl.t = ctl.t.blend(advanced, t1);
 
-    let sampling = advanced & ctl.next_sample.le(t1);
-    let observed = advanced & (not_ok | sampling);
+    let (_, observed) = ctl.observed(advanced, not_ok, t1);
     if observed != 0 {
         let (t0s, t1s) = (t.to_array(), t1.to_array());
         for l in 0..V::N {
