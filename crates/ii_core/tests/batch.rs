@@ -205,6 +205,30 @@ fn a_raised_cancel_flag_stops_the_batch() {
     }
 }
 
+#[test]
+fn a_cancel_raised_while_lanes_run_stops_every_row() {
+    // 16 rows of "ii" go through the lane path; each would take 10^6 RK4 steps.
+    let (theta, x0, th0) = inputs(16);
+    let rows = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+    };
+    let spec = BatchSpec {
+        num_threads: Some(2),
+        ..long_row_spec("ii")
+    };
+    let cancel = Cancel::new();
+    let r = std::thread::scope(|s| {
+        s.spawn(|| {
+            std::thread::sleep(std::time::Duration::from_millis(50));
+            cancel.cancel();
+        });
+        run_batch(&spec, &rows, Some(&cancel))
+    });
+    assert_eq!(r, Err(CoreError::Cancelled));
+}
+
 /// A long one-row RK4 run: 10^6 steps.
 fn long_row_spec(ctrl: &str) -> BatchSpec {
     BatchSpec {

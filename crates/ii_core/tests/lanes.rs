@@ -3,12 +3,14 @@
 
 #![allow(clippy::needless_range_loop)]
 
-use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
+use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
 use ii_core::controller::{IiController, IiLaw};
 use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
-use ii_core::{set_lane_path, ControllerSpec, LanePath, State, Vec3};
+use std::sync::Mutex;
+
+use ii_core::{set_lane_path, ControllerSpec, LanePath, State, Status, Vec3};
 
 /// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
 /// (θ̂3 < 0), a tiny step budget is set per spec, plus odd starts.
@@ -62,11 +64,14 @@ fn same(a: f64, b: f64) -> bool {
     a.to_bits() == b.to_bits()
 }
 
+/// The tests that switch lane paths take turns: the switch is process-wide (harmless to other
+/// tests, whose results do not depend on it, but each of these means to check every path).
+static PATHS: Mutex<()> = Mutex::new(());
+
 #[test]
 fn lanes_match_the_scalar_integrators_bit_for_bit() {
-    // The widest lanes this CPU has (chosen at run time), then AVX2, then the portable ones;
-    // the switch is process-wide but harmless to other tests, whose results do not depend on
-    // it.
+    // The widest lanes this CPU has (chosen at run time), then AVX2, then the portable ones.
+    let _turn = PATHS.lock().unwrap_or_else(|e| e.into_inner());
     for path in [LanePath::Widest, LanePath::Avx2, LanePath::Portable] {
         set_lane_path(path);
         check_lanes();
@@ -76,14 +81,6 @@ fn lanes_match_the_scalar_integrators_bit_for_bit() {
 
 fn check_lanes() {
     let rows = rows();
-    let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
-    let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
-    let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
-    let inputs = BatchInputs {
-        theta: &theta,
-        x0: &x0,
-        theta_hat0: &th0,
-    };
     let methods = [
         MethodSpec::Dopri5 {
             rtol: 1e-7,
@@ -102,62 +99,7 @@ fn check_lanes() {
                     num_threads: Some(2),
                     ..BatchSpec::new(ControllerSpec::by_name(name).unwrap(), method)
                 };
-                let batch = run_batch(&spec, &inputs, None).unwrap();
-                let budget = max_steps.unwrap_or(method.default_max_steps());
-                let n_t = t_eval.len();
-                for (i, row) in rows.iter().enumerate() {
-                    let (r, s, u) = match method {
-                        MethodSpec::Dopri5 {
-                            rtol,
-                            atol,
-                            min_step,
-                        } => scalar_row(
-                            &Dopri5 {
-                                rtol,
-                                atol,
-                                min_step,
-                                h0: None,
-                            },
-                            law,
-                            &spec,
-                            budget,
-                            row,
-                        ),
-                        MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, law, &spec, budget, row),
-                    };
-                    let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
-                    assert_eq!(batch.status[i], r.status.code(), "{ctx}");
-                    assert_eq!(batch.n_steps[i] as u64, r.n_steps, "{ctx}");
-                    assert_eq!(batch.n_rejected[i] as u64, r.n_rejected, "{ctx}");
-                    assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
-                    assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
-                    for j in 0..6 {
-                        assert!(
-                            same(batch.state_final[6 * i + j], r.state_final[j]),
-                            "{ctx} state {j}"
-                        );
-                    }
-                    for (got, want) in [
-                        (batch.settling_time[i], r.settling_time),
-                        (batch.overshoot[i], r.overshoot),
-                        (batch.iae[i], r.iae),
-                        (batch.ise[i], r.ise),
-                        (batch.u_energy[i], r.u_energy),
-                        (batch.u_peak[i], r.u_peak),
-                        (batch.est_error[i], r.est_error),
-                    ] {
-                        assert!(same(got, want), "{ctx}: {got} vs {want}");
-                    }
-                    for j in 0..6 * n_t {
-                        assert!(
-                            same(batch.states[6 * n_t * i + j], s[j]),
-                            "{ctx} sample {j}"
-                        );
-                    }
-                    for j in 0..n_t {
-                        assert!(same(batch.u[n_t * i + j], u[j]), "{ctx} u sample {j}");
-                    }
-                }
+                let batch = assert_rows_match(&spec, law, &rows);
                 // The endings this set of rows is meant to exercise.
                 if max_steps.is_none() {
                     assert!(batch.status.contains(&0));
@@ -169,4 +111,120 @@ fn check_lanes() {
             }
         }
     }
+}
+
+/// The lanes' step control where the scalar one fails a row: a floor on the step that the
+/// controller runs into (STEP_TOO_SMALL) and values that overflow when nothing counts as
+/// divergence (NONFINITE).
+#[test]
+fn lanes_match_the_scalar_integrators_where_steps_fail() {
+    let mut rows = rows();
+    rows.push(([0.1, 0.2, 0.3], [1e120, 0.0, 0.0], [0.0, 0.0, 0.3]));
+    rows.push(([0.1, 0.2, 0.3], [0.3, 1e110, 0.0], [0.0, 0.0, 0.3]));
+    let _turn = PATHS.lock().unwrap_or_else(|e| e.into_inner());
+    for path in [LanePath::Widest, LanePath::Avx2, LanePath::Portable] {
+        set_lane_path(path);
+        let floor = BatchSpec {
+            t_final: 3.0,
+            num_threads: Some(2),
+            ..BatchSpec::new(
+                ControllerSpec::by_name("ii").unwrap(),
+                MethodSpec::Dopri5 {
+                    rtol: 1e-7,
+                    atol: 1e-10,
+                    min_step: 0.02,
+                },
+            )
+        };
+        let batch = assert_rows_match(&floor, IiLaw::Corrected, &rows);
+        assert!(batch.status.contains(&Status::StepTooSmall.code()));
+        for method in [floor.method, MethodSpec::Rk4 { dt: 2e-3 }] {
+            let unbounded = BatchSpec {
+                diverge_above: f64::INFINITY,
+                method,
+                ..floor.clone()
+            };
+            let batch = assert_rows_match(&unbounded, IiLaw::Corrected, &rows);
+            assert!(
+                batch.status.contains(&Status::NonFinite.code()),
+                "{method:?}"
+            );
+        }
+    }
+    set_lane_path(LanePath::Widest);
+}
+
+/// Runs `rows` as one batch and checks every row against the scalar integrator run alone.
+fn assert_rows_match(
+    spec: &BatchSpec,
+    law: IiLaw,
+    rows: &[([f64; 3], [f64; 3], [f64; 3])],
+) -> BatchOutput {
+    let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
+    let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
+    let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
+    let inputs = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+    };
+    let method = spec.method;
+    let name = format!("{:?}", spec.controller);
+    let batch = run_batch(spec, &inputs, None).unwrap();
+    let budget = spec.max_steps.unwrap_or(method.default_max_steps());
+    let n_t = spec.t_eval.len();
+    for (i, row) in rows.iter().enumerate() {
+        let (r, s, u) = match method {
+            MethodSpec::Dopri5 {
+                rtol,
+                atol,
+                min_step,
+            } => scalar_row(
+                &Dopri5 {
+                    rtol,
+                    atol,
+                    min_step,
+                    h0: None,
+                },
+                law,
+                spec,
+                budget,
+                row,
+            ),
+            MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, law, spec, budget, row),
+        };
+        let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
+        assert_eq!(batch.status[i], r.status.code(), "{ctx}");
+        assert_eq!(batch.n_steps[i] as u64, r.n_steps, "{ctx}");
+        assert_eq!(batch.n_rejected[i] as u64, r.n_rejected, "{ctx}");
+        assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
+        assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
+        for j in 0..6 {
+            assert!(
+                same(batch.state_final[6 * i + j], r.state_final[j]),
+                "{ctx} state {j}"
+            );
+        }
+        for (got, want) in [
+            (batch.settling_time[i], r.settling_time),
+            (batch.overshoot[i], r.overshoot),
+            (batch.iae[i], r.iae),
+            (batch.ise[i], r.ise),
+            (batch.u_energy[i], r.u_energy),
+            (batch.u_peak[i], r.u_peak),
+            (batch.est_error[i], r.est_error),
+        ] {
+            assert!(same(got, want), "{ctx}: {got} vs {want}");
+        }
+        for j in 0..6 * n_t {
+            assert!(
+                same(batch.states[6 * n_t * i + j], s[j]),
+                "{ctx} sample {j}"
+            );
+        }
+        for j in 0..n_t {
+            assert!(same(batch.u[n_t * i + j], u[j]), "{ctx} u sample {j}");
+        }
+    }
+    batch
 }
