@@ -165,9 +165,9 @@ def main(argv: list | None = None) -> int:
     parser.add_argument(
         "--min-time",
         type=float,
-        default=1.0,
+        default=5.0,
         help="seconds of back-to-back calls per method in each round, every call a sample "
-        "(default 1.0; a call longer than this is one sample)",
+        "(default 5; a call longer than this is one sample)",
     )
     parser.add_argument(
         "--ref-n", type=int, default=200, help="size of the DOP853 reference subset (default 200)"
