@@ -8,6 +8,12 @@
 //! whatever lane, chunk or thread computed it; `tests/lanes.rs` checks this. A lane whose
 //! trajectory ends takes the next row of its chunk at once, so lanes stay busy although
 //! adaptive trajectories take different numbers of steps.
+//!
+//! The lanes' states, stages and quadratures live in vector registers, and so do their step
+//! control ([`control`]: times, step sizes, the integrators' flags as masks, counters in lane
+//! arrays) and the observers' metrics state ([`watch`]). A round decides every lane's step
+//! with vector operations; only lanes whose rows end, fail, sample outputs or may see
+//! something happen inside the step run per-lane code.
 
 // Lane loops index several arrays at once.
 #![allow(clippy::needless_range_loop)]
