@@ -354,14 +354,23 @@ def test_summary_only_batch_of_a_million_trajectories():
     assert elapsed < 60.0
 
 
-THREADS_CHILD = """
+# The main thread, a few others, and at most the largest pool.
+THREAD_LIMIT = 16 + 8
+THREADS_CHILD = f"""
 import os
+import time
+LIMIT = {THREAD_LIMIT}
 import numpy as np
 import ii_manip as im
 theta = np.tile([0.1, 0.2, 0.3], (64, 1))  # enough rows for several chunks
 for k in range(1, 17):
     for controller in ("ii", "bs"):
         im.batch_sim(theta, [0.5, 0.0, 0.0], controller=controller, t_final=0.1, num_threads=k)
+# A replaced pool's threads end on their own after its last call returns, not at once: give
+# them a few seconds on a busy machine, so that only threads that stay are counted.
+deadline = time.monotonic() + 10.0
+while len(os.listdir("/proc/self/task")) > LIMIT and time.monotonic() < deadline:
+    time.sleep(0.05)
 print(len(os.listdir("/proc/self/task")))
 """
 
@@ -372,5 +381,4 @@ def test_worker_threads_stay_bounded_across_thread_counts():
         [sys.executable, "-c", THREADS_CHILD], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    # The main thread, a few others, and at most the largest pool.
-    assert int(proc.stdout) <= 16 + 8, proc.stdout
+    assert int(proc.stdout) <= THREAD_LIMIT, (proc.stdout, proc.stderr[-2000:])
