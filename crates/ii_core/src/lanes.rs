@@ -180,6 +180,22 @@ struct Regs<V> {
     g: [[V; 3]; 7],
 }
 
+impl<V: Vector> Regs<V> {
+    /// The lanes of `lanes` move to the end of their step: state, first stage of the next
+    /// step, quadratures and their derivatives.
+    #[inline(always)]
+    fn advance(&mut self, lanes: Mask, y1: &[V; 6], f1: &[V; 6], q1: &[V; 3], g1: &[V; 3]) {
+        for i in 0..6 {
+            self.y[i] = self.y[i].blend(lanes, y1[i]);
+            self.k[0][i] = self.k[0][i].blend(lanes, f1[i]);
+        }
+        for i in 0..3 {
+            self.q[i] = self.q[i].blend(lanes, q1[i]);
+            self.g[0][i] = self.g[0][i].blend(lanes, g1[i]);
+        }
+    }
+}
+
 enum Started<'a> {
     Running {
         lane: Lane<'a>,
@@ -421,7 +437,6 @@ fn run_chunk_body<V: Vector>(
             .collect()
     };
     let mut results: Vec<Option<RowSummary>> = vec![None; n];
-    let mut done = vec![false; n];
     let regs = Regs {
         sys: LoopLanes {
             k: *k,
@@ -435,6 +450,9 @@ fn run_chunk_body<V: Vector>(
         k: [[V::splat(0.0); 6]; 7],
         g: [[V::splat(0.0); 3]; 7],
     };
+    // A call of `drive` per method, each with its method known: the compiler builds a loop
+    // for each, with only that method's round in it (one loop holding both rounds ran RK4
+    // 7-10 % slower on the AVX-512 path).
     match spec.method {
         MethodSpec::Dopri5 {
             rtol,
@@ -447,25 +465,11 @@ fn run_chunk_body<V: Vector>(
                 min_step,
                 h0: None,
             };
-            drive(
-                &chunk,
-                regs,
-                &mut outs,
-                &mut results,
-                &mut done,
-                Method::Dopri5(&d),
-            );
+            drive(&chunk, regs, &mut outs, &mut results, Method::Dopri5(&d));
         }
         MethodSpec::Rk4 { dt } => {
             let rk = Rk4 { dt };
-            drive(
-                &chunk,
-                regs,
-                &mut outs,
-                &mut results,
-                &mut done,
-                Method::Rk4(&rk),
-            );
+            drive(&chunk, regs, &mut outs, &mut results, Method::Rk4(&rk));
         }
     }
     results
@@ -491,7 +495,6 @@ fn drive<'a, V: Vector>(
     mut regs: Regs<V>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
     results: &mut [Option<RowSummary>],
-    done: &mut [bool],
     method: Method<'_>,
 ) {
     let dopri = match method {
@@ -511,10 +514,7 @@ fn drive<'a, V: Vector>(
                 next += 1;
                 let (s, u) = outs[r].take().expect("each row starts once");
                 match chunk.start(r, s, u, dopri) {
-                    Started::Done(res) => {
-                        results[r] = res;
-                        done[r] = true;
-                    }
+                    Started::Done(res) => results[r] = res,
                     Started::Running {
                         lane,
                         c,
@@ -550,7 +550,6 @@ fn drive<'a, V: Vector>(
                 lane.obs.set_watch(&regs.w.lane(l));
                 let r = lane.row;
                 results[r] = Chunk::finish(lane, out);
-                done[r] = true;
             }
         }
     }
@@ -564,36 +563,115 @@ fn end_lane<'a>(lanes: &mut Lanes<'a>, ended: &mut Ended<'a>, l: usize, out: Out
     1 << l
 }
 
-/// Lane `l`'s step through its observer's own `Observer::step`, for a step that ends outside
-/// the OK states or has output times inside; the lane's bit if its row ended there.
+/// Ends the row of lane `l` with `status` where the lane stands: at its time, with the state
+/// `y` and quadratures `q` of the step's start.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn observe_lane<'a, V: Vector>(
+fn end_in_place<'a, V: Vector>(
+    ctl: &Control<V>,
+    y: &[V; 6],
+    q: &[V; 3],
+    lanes: &mut Lanes<'a>,
+    ended: &mut Ended<'a>,
+    l: usize,
+    status: Status,
+) -> Mask {
+    let out = ctl
+        .counters(l)
+        .outcome(status, ctl.time(l), get6(y, l), get3(q, l));
+    end_lane(lanes, ended, l, out)
+}
+
+/// The steps a round took, as the registers hold them: start and end times, states, slopes,
+/// quadrature derivatives at both ends, quadratures at the end and, for Dormand–Prince, every
+/// stage (for its interpolant).
+struct Taken<'r, V> {
+    t0: V,
+    t1: V,
+    y0: &'r [V; 6],
+    y1: &'r [V; 6],
+    f0: &'r [V; 6],
+    f1: &'r [V; 6],
+    g0: &'r [V; 3],
+    g1: &'r [V; 3],
+    q1: &'r [V; 3],
+    stages: Option<&'r [[V; 6]; 7]>,
+}
+
+/// The observer's part of the steps taken in the lanes of `taken` (whose ends are not OK
+/// states in `not_ok`): the observer's own `Observer::step` where a step ends outside the OK
+/// states or has output times inside (the lane's numbers are gathered only then), the vector
+/// observer ([`watch_steps`]) elsewhere. The lanes whose rows ended, with their outcomes in
+/// `ended`.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn observe<'a, V: Vector>(
+    chunk: &Chunk<'a, '_>,
     ctl: &mut Control<V>,
     w: &mut Watches<V>,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
-    l: usize,
-    view: &StepView<'_, 6>,
+    taken: Mask,
+    not_ok: Mask,
+    step: &Taken<'_, V>,
 ) -> Mask {
-    let obs = &mut lanes[l].as_mut().expect("an observed lane is busy").obs;
-    let flow = w.with_observer(l, obs, |obs| obs.step(view));
-    ctl.set_next_sample(l, obs.next_sample_time());
-    match ctl.counters(l).flow(flow, view.t1, *view.y1, *view.q1) {
-        None => 0,
-        Some(out) => end_lane(lanes, ended, l, out),
+    let sampling = taken & ctl.next_sample.le(step.t1);
+    let observed = taken & (not_ok | sampling);
+    let mut ending = 0;
+    if observed != 0 {
+        let (t0, t1) = (step.t0.to_array(), step.t1.to_array());
+        for l in 0..V::N {
+            if !has(observed, l) {
+                continue;
+            }
+            let (y0, y1, f0, f1) = (
+                get6(step.y0, l),
+                get6(step.y1, l),
+                get6(step.f0, l),
+                get6(step.f1, l),
+            );
+            let (g0, g1, q1) = (get3(step.g0, l), get3(step.g1, l), get3(step.q1, l));
+            // Dormand–Prince samples from its interpolant, RK4 (and a step without output
+            // times) from the Hermite cubic of the ends.
+            let mut stages = [f0; 7];
+            let dense = match step.stages {
+                Some(k) if has(sampling, l) => {
+                    for j in 1..7 {
+                        stages[j] = get6(&k[j], l);
+                    }
+                    Dense::Dopri5(&stages)
+                }
+                _ => Dense::Hermite,
+            };
+            let view = StepView {
+                t0: t0[l],
+                t1: t1[l],
+                y0: &y0,
+                y1: &y1,
+                f0: &f0,
+                f1: &f1,
+                g0: &g0,
+                g1: &g1,
+                q1: &q1,
+                dense,
+            };
+            let obs = &mut lanes[l].as_mut().expect("an observed lane is busy").obs;
+            let flow = w.with_observer(l, obs, |obs| obs.step(&view));
+            ctl.set_next_sample(l, obs.next_sample_time());
+            if let Some(out) = ctl.counters(l).flow(flow, t1[l], y1, q1) {
+                ending |= end_lane(lanes, ended, l, out);
+            }
+        }
     }
+    ending | watch_steps(chunk, w, ctl, taken & !observed, lanes, ended, step)
 }
 
 /// The observer's part of a step for the lanes in `lanes_mask`, whose steps were taken, end
 /// in an OK state and have no output time inside: what `Observer::step` of
 /// `TrajectoryObserver` does for such steps, for all of them at once. The metrics' quiet test
 /// and update run in vector registers ([`Watches`]); lanes where something might happen
-/// inside the step get the observer's full treatment. `t` holds the steps' start and end
-/// times, `x` x1 at both ends, its slope at both ends, ∫x1 at the end and u² at both ends,
-/// `end` the state and quadratures at the end. The lanes whose rows ended (cancelled), with
-/// their outcomes in `ended`.
-#[allow(clippy::too_many_arguments)]
+/// inside the step get the observer's full treatment. The lanes whose rows ended
+/// (cancelled), with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
 fn watch_steps<'a, V: Vector>(
@@ -603,16 +681,14 @@ fn watch_steps<'a, V: Vector>(
     lanes_mask: Mask,
     lanes: &mut Lanes<'a>,
     ended: &mut Ended<'a>,
-    t: (V, V),
-    x: [&V; 7],
-    end: (&[V; 6], &[V; 3]),
+    step: &Taken<'_, V>,
 ) -> Mask {
     if lanes_mask == 0 {
         return 0;
     }
-    let [p0, p1, f0, f1, q1, u2_0, u2_1] = x;
-    let (t0, t1) = t;
-    let quiet = w.quiet(lanes_mask, t1, t1 - t0, *p0, *p1, *f0, *f1, *q1);
+    let (t0, t1) = (step.t0, step.t1);
+    let (p0, p1, f0, f1, q1) = (step.y0[0], step.y1[0], step.f0[0], step.f1[0], step.q1[0]);
+    let quiet = w.quiet(lanes_mask, t1, t1 - t0, p0, p1, f0, f1, q1);
     let loud = lanes_mask & !quiet;
     if loud != 0 {
         let (t0, t1) = (t0.to_array(), t1.to_array());
@@ -633,7 +709,7 @@ fn watch_steps<'a, V: Vector>(
             }
         }
     }
-    w.peak_u2(lanes_mask, *u2_0, *u2_1);
+    w.peak_u2(lanes_mask, step.g0[2], step.g1[2]);
     let mut ending = 0;
     // Without a poll a row's cancel check is the shared flag alone: one look serves all lanes.
     if chunk.cancel.is_some_and(|c| c.polls() || c.is_cancelled()) {
@@ -641,7 +717,12 @@ fn watch_steps<'a, V: Vector>(
             if has(lanes_mask, l) && lanes[l].as_mut().is_some_and(|s| s.obs.cancelled()) {
                 let out = ctl
                     .counters(l)
-                    .flow(Flow::Cancel, ctl.time(l), get6(end.0, l), get3(end.1, l))
+                    .flow(
+                        Flow::Cancel,
+                        ctl.time(l),
+                        get6(step.y1, l),
+                        get3(step.q1, l),
+                    )
                     .expect("a cancel ends the row");
                 ending |= end_lane(lanes, ended, l, out);
             }
@@ -696,10 +777,7 @@ fn dopri5_round<'a, V: Vector>(
             } else {
                 Status::StepTooSmall
             };
-            let out =
-                ctl.counters(l)
-                    .outcome(status, ctl.time(l), get6(&regs.y, l), get3(&regs.q, l));
-            ending |= end_lane(lanes, ended, l, out);
+            ending |= end_in_place(ctl, &regs.y, &regs.q, lanes, ended, l, status);
         }
     }
     let attempting = busy & !stop;
@@ -844,64 +922,21 @@ fn dopri5_round<'a, V: Vector>(
     ctl.last_rejected = (ctl.last_rejected & !attempting) | rejected;
     ctl.t = ctl.t.blend(accepted, t1);
 
-    // The observer: its own `step` where the step ends outside the OK states or has output
-    // times inside (the stages are gathered only then), the vector observer elsewhere.
-    let (sampling, observed) = ctl.observed(accepted, not_ok, t1);
-    if observed != 0 {
-        let (t0s, t1s) = (t.to_array(), t1.to_array());
-        for l in 0..V::N {
-            if !has(observed, l) {
-                continue;
-            }
-            let (yl, y1l, f0l, f1l) = (get6(y, l), get6(&y1, l), get6(&k[0], l), get6(&k[6], l));
-            let mut kl = [f0l; 7];
-            if has(sampling, l) {
-                for j in 1..7 {
-                    kl[j] = get6(&k[j], l);
-                }
-            }
-            let (g0l, g1l, q1l) = (get3(&g[0], l), get3(&g[6], l), get3(&q1, l));
-            let view = StepView {
-                t0: t0s[l],
-                t1: t1s[l],
-                y0: &yl,
-                y1: &y1l,
-                f0: &f0l,
-                f1: &f1l,
-                g0: &g0l,
-                g1: &g1l,
-                q1: &q1l,
-                dense: if has(sampling, l) {
-                    Dense::Dopri5(&kl)
-                } else {
-                    Dense::Hermite
-                },
-            };
-            ending |= observe_lane(ctl, w, lanes, ended, l, &view);
-        }
-    }
-    ending |= watch_steps(
-        chunk,
-        w,
-        ctl,
-        accepted & !observed,
-        lanes,
-        ended,
-        (t, t1),
-        [
-            &y[0], &y1[0], &k[0][0], &k[6][0], &q1[0], &g[0][2], &g[6][2],
-        ],
-        (&y1, &q1),
-    );
-    // Accepted lanes move to the new point (first stage of their next step).
-    for i in 0..6 {
-        regs.y[i] = regs.y[i].blend(accepted, y1[i]);
-        k[0][i] = k[0][i].blend(accepted, k[6][i]);
-    }
-    for i in 0..3 {
-        regs.q[i] = regs.q[i].blend(accepted, q1[i]);
-        g[0][i] = g[0][i].blend(accepted, g[6][i]);
-    }
+    let step = Taken {
+        t0: t,
+        t1,
+        y0: y,
+        y1: &y1,
+        f0: &k[0],
+        f1: &k[6],
+        g0: &g[0],
+        g1: &g[6],
+        q1: &q1,
+        stages: Some(k),
+    };
+    ending |= observe(chunk, ctl, w, lanes, ended, accepted, not_ok, &step);
+    let (f1, g1) = (k[6], g[6]);
+    regs.advance(accepted, &y1, &f1, &q1, &g1);
     ending
 }
 
@@ -940,13 +975,7 @@ fn rk4_round<'a, V: Vector>(
                 } else {
                     Status::MaxSteps
                 };
-                let out = ctl.counters(l).outcome(
-                    status,
-                    ctl.time(l),
-                    get6(&regs.y, l),
-                    get3(&regs.q, l),
-                );
-                ending |= end_lane(lanes, ended, l, out);
+                ending |= end_in_place(ctl, &regs.y, &regs.q, lanes, ended, l, status);
             }
         }
     }
@@ -996,72 +1025,50 @@ fn rk4_round<'a, V: Vector>(
             if !has(failed, l) {
                 continue;
             }
-            let c = ctl.counters(l);
-            let out = if has(singular_end, l) {
-                c.outcome(
+            ending |= if has(singular_end, l) {
+                let out = ctl.counters(l).outcome(
                     Status::SingularInput,
                     t1.to_array()[l],
                     get6(&y1, l),
                     get3(&q1, l),
-                )
+                );
+                end_lane(lanes, ended, l, out)
             } else {
                 let status = if has(nonfinite, l) {
                     Status::NonFinite
                 } else {
                     Status::SingularInput
                 };
-                c.outcome(status, ctl.time(l), get6(y, l), get3(q, l))
+                end_in_place(ctl, y, q, lanes, ended, l, status)
             };
-            ending |= end_lane(lanes, ended, l, out);
         }
     }
     let advanced = advanced & !singular_end;
     add_where(&mut ctl.i, advanced, 1);
     ctl.t = ctl.t.blend(advanced, t1);
 
-    let (_, observed) = ctl.observed(advanced, not_ok, t1);
-    if observed != 0 {
-        let (t0s, t1s) = (t.to_array(), t1.to_array());
-        for l in 0..V::N {
-            if !has(observed, l) {
-                continue;
-            }
-            let (yl, y1l, fl, f1l) = (get6(y, l), get6(&y1, l), get6(f, l), get6(&f1, l));
-            let (gl, g1l, q1l) = (get3(g, l), get3(&g1, l), get3(&q1, l));
-            let view = StepView {
-                t0: t0s[l],
-                t1: t1s[l],
-                y0: &yl,
-                y1: &y1l,
-                f0: &fl,
-                f1: &f1l,
-                g0: &gl,
-                g1: &g1l,
-                q1: &q1l,
-                dense: Dense::Hermite,
-            };
-            ending |= observe_lane(ctl, &mut regs.w, lanes, ended, l, &view);
-        }
-    }
-    ending |= watch_steps(
+    let step = Taken {
+        t0: t,
+        t1,
+        y0: y,
+        y1: &y1,
+        f0: f,
+        f1: &f1,
+        g0: g,
+        g1: &g1,
+        q1: &q1,
+        stages: None,
+    };
+    ending |= observe(
         chunk,
-        &mut regs.w,
         ctl,
-        advanced & !observed,
+        &mut regs.w,
         lanes,
         ended,
-        (t, t1),
-        [&y[0], &y1[0], &f[0], &f1[0], &q1[0], &g[2], &g1[2]],
-        (&y1, &q1),
+        advanced,
+        not_ok,
+        &step,
     );
-    // Lanes that took the step move to its end (the first stage of their next step).
-    for i in 0..6 {
-        regs.y[i] = regs.y[i].blend(advanced, y1[i]);
-        regs.k[0][i] = regs.k[0][i].blend(advanced, f1[i]);
-    }
-    for i in 0..3 {
-        regs.q[i] = regs.q[i].blend(advanced, q1[i]);
-        regs.g[0][i] = regs.g[0][i].blend(advanced, g1[i]);
-    }
+    regs.advance(advanced, &y1, &f1, &q1, &g1);
     ending
 }

@@ -97,15 +97,6 @@ impl<V: Vector> Control<V> {
         self.t.to_array()[l]
     }
 
-    /// Of the lanes in `taken`, whose steps end at `t1`: those with an output time inside the
-    /// step, and those that need their observer's own `step`: these and the steps that end
-    /// outside the OK states (`not_ok`).
-    #[inline(always)]
-    pub(super) fn observed(&self, taken: Mask, not_ok: Mask, t1: V) -> (Mask, Mask) {
-        let sampling = taken & self.next_sample.le(t1);
-        (sampling, taken & (not_ok | sampling))
-    }
-
     /// The busy lanes whose attempts (steps and rejections) have used up `max_steps`.
     #[inline(always)]
     pub(super) fn out_of_attempts(&self, max_steps: u64) -> Mask {
