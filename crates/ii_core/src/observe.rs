@@ -59,18 +59,7 @@ pub struct TrajectoryObserver<'a, C> {
     cancel: Option<&'a Cancel<'a>>,
     /// Steps to the next poll of `cancel`.
     countdown: u32,
-    x1_0: f64,
-    band: f64,
-    /// Last time |x1| was outside the settling band (None: never).
-    last_outside: Option<f64>,
-    /// Largest excursion of x1 to the side opposite x1(0).
-    overshoot: f64,
-    /// The largest u² so far: its square root at the end is the largest |u| (the root is
-    /// monotone and correctly rounded), without a root per step.
-    u2_peak: f64,
-    /// ∫|x1| so far, and the signed quadrature ∫x1 at the previous step's end.
-    iae: f64,
-    q0_prev: f64,
+    m: Watch,
 }
 
 /// `1/3`, for the Bernstein control points of [`TrajectoryObserver::quiet_metrics`].
@@ -97,15 +86,21 @@ fn monotone(p0: f64, p1: f64, m0: f64, m1: f64) -> bool {
     (m0 >= 0.0 && d1 >= 0.0 && m1 >= 0.0) || (m0 <= 0.0 && d1 <= 0.0 && m1 <= 0.0)
 }
 
-/// The metrics' state, which the lane path keeps in vector registers between the steps that
-/// need the observer itself (see [`TrajectoryObserver::watch`]).
+/// The metrics' state of a trajectory, which the lane path keeps in vector registers between
+/// the steps that need the observer itself (see [`TrajectoryObserver::watch`]).
 #[derive(Clone, Copy, Debug)]
 pub(crate) struct Watch {
     pub x1_0: f64,
+    /// Half-width of the settling band around 0.
     pub band: f64,
+    /// Last time |x1| was outside the settling band (None: never).
     pub last_outside: Option<f64>,
+    /// Largest excursion of x1 to the side opposite x1(0).
     pub overshoot: f64,
+    /// The largest u² so far: its square root at the end is the largest |u| (the root is
+    /// monotone and correctly rounded), without a root per step.
     pub u2_peak: f64,
+    /// ∫|x1| so far, and the signed quadrature ∫x1 at the previous step's end.
     pub iae: f64,
     pub q0_prev: f64,
 }
@@ -115,25 +110,11 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     /// `quiet_metrics` would succeed (the lane path, for steps ending in an OK state with no
     /// output time inside) and hands it back with [`Self::set_watch`] before any other call.
     pub(crate) fn watch(&self) -> Watch {
-        Watch {
-            x1_0: self.x1_0,
-            band: self.band,
-            last_outside: self.last_outside,
-            overshoot: self.overshoot,
-            u2_peak: self.u2_peak,
-            iae: self.iae,
-            q0_prev: self.q0_prev,
-        }
+        self.m
     }
 
     pub(crate) fn set_watch(&mut self, w: &Watch) {
-        self.x1_0 = w.x1_0;
-        self.band = w.band;
-        self.last_outside = w.last_outside;
-        self.overshoot = w.overshoot;
-        self.u2_peak = w.u2_peak;
-        self.iae = w.iae;
-        self.q0_prev = w.q0_prev;
+        self.m = *w;
     }
 
     /// The cancel check that ends [`Observer::step`]: whether the row should stop here.
@@ -162,13 +143,15 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             u_out,
             cancel,
             countdown: POLL_EVERY,
-            x1_0: 0.0,
-            band: 1e-3,
-            last_outside: None,
-            overshoot: 0.0,
-            u2_peak: 0.0,
-            iae: 0.0,
-            q0_prev: 0.0,
+            m: Watch {
+                x1_0: 0.0,
+                band: 1e-3,
+                last_outside: None,
+                overshoot: 0.0,
+                u2_peak: 0.0,
+                iae: 0.0,
+                q0_prev: 0.0,
+            },
         }
     }
 
@@ -205,7 +188,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     /// Opposite-side excursion relative to x1(0) (positive when past zero).
     #[inline]
     fn excursion(&self, x1: f64) -> f64 {
-        if self.x1_0 > 0.0 {
+        if self.m.x1_0 > 0.0 {
             -x1
         } else {
             x1
@@ -227,17 +210,17 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         };
         let one_sign = lo > 0.0 || hi < 0.0;
         // No excursion past the largest one so far (which is >= 0): overshoot cannot change.
-        let no_new_peak =
-            (self.x1_0 > 0.0 && -lo <= self.overshoot) || (self.x1_0 < 0.0 && hi <= self.overshoot);
-        let outside = p1.abs() > self.band;
-        let band_decided = outside || (lo.abs() <= self.band && hi.abs() <= self.band);
-        if !(one_sign && (no_new_peak || self.x1_0 == 0.0) && band_decided) {
+        let no_new_peak = (self.m.x1_0 > 0.0 && -lo <= self.m.overshoot)
+            || (self.m.x1_0 < 0.0 && hi <= self.m.overshoot);
+        let outside = p1.abs() > self.m.band;
+        let band_decided = outside || (lo.abs() <= self.m.band && hi.abs() <= self.m.band);
+        if !(one_sign && (no_new_peak || self.m.x1_0 == 0.0) && band_decided) {
             return false;
         }
-        self.iae += (q1_0 - self.q0_prev).abs();
-        self.q0_prev = q1_0;
+        self.m.iae += (q1_0 - self.m.q0_prev).abs();
+        self.m.q0_prev = q1_0;
         if outside {
-            self.last_outside = Some(t1);
+            self.m.last_outside = Some(t1);
         }
         true
     }
@@ -297,17 +280,17 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         }
         let at = &at[..n];
 
-        if self.x1_0 != 0.0 {
+        if self.m.x1_0 != 0.0 {
             for &v in at {
-                self.overshoot = self.overshoot.max(self.excursion(v));
+                self.m.overshoot = self.m.overshoot.max(self.excursion(v));
             }
         }
 
         // IAE: the signed quadrature of x1 is 5th-order accurate, and its magnitude is the
         // step's ∫|x1| unless x1 changes sign inside the step. There |x1| has a kink that no
         // quadrature rule resolves, so integrate |cubic| piecewise between its roots instead.
-        let signed = q1_0 - self.q0_prev;
-        self.q0_prev = q1_0;
+        let signed = q1_0 - self.m.q0_prev;
+        self.m.q0_prev = q1_0;
         let mut roots = [0.0f64; 3];
         let mut n_roots = 0;
         for j in 1..n {
@@ -319,18 +302,18 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             }
         }
         if n_roots == 0 {
-            self.iae += signed.abs();
+            self.m.iae += signed.abs();
         } else {
             let mut a = 0.0;
             for &r in roots[..n_roots].iter().chain(std::iter::once(&1.0)) {
-                self.iae += (cubic.integral(r) - cubic.integral(a)).abs() * h;
+                self.m.iae += (cubic.integral(r) - cubic.integral(a)).abs() * h;
                 a = r;
             }
         }
 
-        let band = self.band;
+        let band = self.m.band;
         if p1.abs() > band {
-            self.last_outside = Some(t1);
+            self.m.last_outside = Some(t1);
             return;
         }
         // Ends inside: find the last candidate outside; the crossing lies before the next one,
@@ -338,7 +321,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         if let Some(i) = at.iter().rposition(|v| v.abs() > band) {
             let edge = if at[i] > 0.0 { band } else { -band };
             let s = cubic.solve((pts[i], at[i]), (pts[i + 1], at[i + 1]), edge, CROSSING_TOL);
-            self.last_outside = Some(t0 + s * h);
+            self.m.last_outside = Some(t0 + s * h);
         }
     }
 
@@ -346,15 +329,15 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     pub fn finish(self, out: &Outcome<6>) -> RowSummary {
         let s = out.y;
         let ok = out.status.is_ok();
-        let settling_time = if ok && s[0].abs() <= self.band {
-            self.last_outside.unwrap_or(0.0)
+        let settling_time = if ok && s[0].abs() <= self.m.band {
+            self.m.last_outside.unwrap_or(0.0)
         } else {
             f64::NAN
         };
-        let overshoot = if self.x1_0 == 0.0 {
+        let overshoot = if self.m.x1_0 == 0.0 {
             0.0
         } else {
-            self.overshoot.max(0.0) / self.x1_0.abs()
+            self.m.overshoot.max(0.0) / self.m.x1_0.abs()
         };
         // Scaled so that a huge (but finite) error does not overflow when squared.
         let e = self.sys.ctrl.estimate(&s) - self.sys.theta;
@@ -373,10 +356,10 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             n_rhs: out.n_rhs,
             settling_time,
             overshoot,
-            iae: self.iae,
+            iae: self.m.iae,
             ise: nonnegative(out.q[1]),
             u_energy: nonnegative(out.q[2]),
-            u_peak: self.u2_peak.sqrt(),
+            u_peak: self.m.u2_peak.sqrt(),
             est_error,
         }
     }
@@ -385,10 +368,10 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
     fn start(&mut self, t0: f64, y0: &State) -> Flow {
         let s = *y0;
-        self.x1_0 = s[0];
-        self.band = (0.02 * s[0].abs()).max(1e-3);
-        if s[0].abs() > self.band {
-            self.last_outside = Some(t0);
+        self.m.x1_0 = s[0];
+        self.m.band = (0.02 * s[0].abs()).max(1e-3);
+        if s[0].abs() > self.m.band {
+            self.m.last_outside = Some(t0);
         }
         // The initial state is data even when the run cannot leave it.
         while self.t_eval.get(self.next_sample) == Some(&t0) {
@@ -408,7 +391,7 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
             step.t0, step.t1, step.y0[0], step.y1[0], step.f0[0], step.f1[0], step.q1[0],
         );
         // f0 of the first step is the initial point's; later f0s repeat the previous f1.
-        self.u2_peak = self.u2_peak.max(step.g0[2].max(step.g1[2]));
+        self.m.u2_peak = self.m.u2_peak.max(step.g0[2].max(step.g1[2]));
         if status != Status::Ok {
             return Flow::Stop(status);
         }
