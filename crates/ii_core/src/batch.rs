@@ -16,6 +16,29 @@ use crate::plant::{Constants, PlantParams};
 use crate::{lanes, workers};
 use crate::{with_controller, State, Vec3};
 
+/// The integration methods' names, as users select them.
+pub const METHODS: [&str; 2] = ["dopri5", "rk4"];
+
+/// The per-row outputs of a batch, in the order the bindings hand them over: the summaries,
+/// then the samples at the output times.
+pub const OUTPUT_FIELDS: [&str; 15] = [
+    "status",
+    "t_reached",
+    "state_final",
+    "n_steps",
+    "n_rejected",
+    "n_rhs",
+    "settling_time",
+    "overshoot",
+    "iae",
+    "ise",
+    "u_energy",
+    "u_peak",
+    "est_error",
+    "states",
+    "u",
+];
+
 /// The integration method and its settings.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MethodSpec {

@@ -19,10 +19,44 @@ pub enum Status {
 }
 
 impl Status {
+    /// Every status, in the order of its code.
+    pub const ALL: [Status; 6] = [
+        Status::Ok,
+        Status::Diverged,
+        Status::NonFinite,
+        Status::MaxSteps,
+        Status::StepTooSmall,
+        Status::SingularInput,
+    ];
+
+    /// The name the Python API gives it (`Status.OK`, ...).
+    pub fn name(self) -> &'static str {
+        match self {
+            Status::Ok => "OK",
+            Status::Diverged => "DIVERGED",
+            Status::NonFinite => "NONFINITE",
+            Status::MaxSteps => "MAX_STEPS",
+            Status::StepTooSmall => "STEP_TOO_SMALL",
+            Status::SingularInput => "SINGULAR_INPUT",
+        }
+    }
+
     pub fn code(self) -> i8 {
         self as i8
     }
     pub fn is_ok(self) -> bool {
         self == Status::Ok
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::Status;
+
+    #[test]
+    fn all_lists_every_status_in_code_order() {
+        for (i, s) in Status::ALL.iter().enumerate() {
+            assert_eq!(s.code() as usize, i, "{}", s.name());
+        }
     }
 }

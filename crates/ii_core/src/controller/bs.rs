@@ -41,6 +41,14 @@ impl BsGains {
     }
 }
 
+/// Backstepping's entry in [`super::CONTROLLERS`].
+pub(super) const INFO: super::ControllerInfo = super::ControllerInfo {
+    name: "bs",
+    gains: &["c1", "c2", "c3", "gamma1", "gamma2", "gamma3", "theta3_min"],
+    defaults: &[1.0, 1.0, 1.0, 1.0, 1.0, 1.0, 0.0],
+    state_dim: 6,
+};
+
 #[derive(Clone, Copy, Debug)]
 pub struct BsController {
     gains: BsGains,

@@ -39,6 +39,23 @@ impl IiGains {
     }
 }
 
+const GAIN_NAMES: &[&str] = &["delta", "k1", "k2"];
+const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0];
+
+/// The re-derived law's entry in [`super::CONTROLLERS`].
+pub(super) const INFO_II: super::ControllerInfo = super::ControllerInfo {
+    name: "ii",
+    gains: GAIN_NAMES,
+    defaults: GAIN_DEFAULTS,
+    state_dim: 6,
+};
+
+/// The printed law's entry in [`super::CONTROLLERS`].
+pub(super) const INFO_II_PAPER: super::ControllerInfo = super::ControllerInfo {
+    name: "ii_paper",
+    ..INFO_II
+};
+
 /// Which of the two published forms of the control law.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum IiLaw {

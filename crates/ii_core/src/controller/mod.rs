@@ -38,6 +38,23 @@ pub trait Controller: Sync + Send {
     fn estimate(&self, s: &State) -> Vec3;
 }
 
+/// One entry of the controller table: what the bindings and the docs need to know of a
+/// controller without running it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ControllerInfo {
+    /// The name users select it by.
+    pub name: &'static str,
+    /// Its gains' names, in the order [`ControllerSpec::from_values`] takes them.
+    pub gains: &'static [&'static str],
+    /// Their defaults, in the same order.
+    pub defaults: &'static [f64],
+    /// The length of its closed-loop state: (x1, x2, x3, θ̂1, θ̂2, θ̂3), then its own states.
+    pub state_dim: usize,
+}
+
+/// Every controller, in the order the bindings list them.
+pub const CONTROLLERS: &[ControllerInfo] = &[ii::INFO_II, ii::INFO_II_PAPER, bs::INFO];
+
 /// Which controller to run, with its gains: the user's choice, matched once per batch.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum ControllerSpec {
@@ -56,12 +73,19 @@ impl ControllerSpec {
             "ii" => Ok(ControllerSpec::Ii(IiGains::default())),
             "ii_paper" => Ok(ControllerSpec::IiPaper(IiGains::default())),
             "bs" => Ok(ControllerSpec::Bs(BsGains::default())),
-            other => Err(CoreError::arg(
-                "controller",
-                format!(
-                    "unknown controller {other:?}; expected one of \"ii\", \"ii_paper\", \"bs\""
-                ),
-            )),
+            other => {
+                let names: Vec<String> = CONTROLLERS
+                    .iter()
+                    .map(|c| format!("{:?}", c.name))
+                    .collect();
+                Err(CoreError::arg(
+                    "controller",
+                    format!(
+                        "unknown controller {other:?}; expected one of {}",
+                        names.join(", ")
+                    ),
+                ))
+            }
         }
     }
 
@@ -138,5 +162,27 @@ impl ControllerSpec {
         };
         spec.validate()?;
         Ok(spec)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_table_names_every_controller_with_its_default_gains() {
+        for info in CONTROLLERS {
+            let spec = ControllerSpec::by_name(info.name).unwrap();
+            assert_eq!(info.gains.len(), info.defaults.len(), "{}", info.name);
+            assert_eq!(
+                ControllerSpec::from_values(info.name, Some(info.defaults)).unwrap(),
+                spec,
+                "{}: the table's defaults are not the gains' defaults",
+                info.name
+            );
+            let short = &info.defaults[..info.defaults.len() - 1];
+            assert!(ControllerSpec::from_values(info.name, Some(short)).is_err());
+        }
+        assert!(ControllerSpec::by_name("nope").is_err());
     }
 }
