@@ -8,7 +8,7 @@ use std::sync::OnceLock;
 
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
-use crate::controller::{Controller, ControllerSpec, IiController, IiLaw};
+use crate::controller::{Controller, ControllerSpec};
 use crate::error::{positive, CoreError};
 use crate::integrate::{Dopri5, Integrator, Rk4};
 use crate::observe::{RowSummary, TrajectoryObserver};
@@ -359,7 +359,7 @@ fn chunk_len(n: usize, threads: Option<usize>, at_least: usize, at_most: usize) 
     n.div_ceil(4 * threads).clamp(at_least, at_most)
 }
 
-fn run_generic<C: Controller + Copy, I: Integrator>(
+fn run_generic<C: Controller, I: Integrator>(
     integrator: &I,
     k: &Constants,
     ctrl: C,
@@ -398,10 +398,10 @@ fn run_generic<C: Controller + Copy, I: Integrator>(
     })
 }
 
-/// The I&I controllers: rows in chunks, each chunk four or eight rows at a time in SIMD lanes.
-fn run_lanes(
+/// Rows in chunks, each chunk four or eight rows at a time in SIMD lanes.
+fn run_lanes<C: Controller>(
     k: &Constants,
-    ctrl: IiController,
+    ctrl: C,
     spec: &BatchSpec,
     inputs: &BatchInputs<'_>,
     n: usize,
@@ -465,13 +465,10 @@ pub fn run_batch(
     check_output_size(n, spec.t_eval.len())?;
     // The lane path and the scalar path give identical results (tests/lanes.rs), so the
     // choice is only about speed: lanes pay off once four rows can share them.
-    if let (ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g), true) = (spec.controller, n >= 4) {
-        let law = if matches!(spec.controller, ControllerSpec::Ii(_)) {
-            IiLaw::Corrected
-        } else {
-            IiLaw::Paper
-        };
-        return run_lanes(&k, IiController::new(g, law), spec, inputs, n, cancel);
+    if n >= 4 {
+        return with_controller!(spec.controller, |c| run_lanes(
+            &k, c, spec, inputs, n, cancel
+        ));
     }
     with_controller!(spec.controller, |c| match spec.method {
         MethodSpec::Rk4 { dt } => run_generic(&Rk4 { dt }, &k, c, spec, inputs, n, cancel),

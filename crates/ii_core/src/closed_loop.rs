@@ -27,9 +27,16 @@ impl<C: Controller> ClosedLoop<C> {
     /// The 6-state right-hand side and the control at `s`.
     #[inline(always)]
     pub fn eval(&self, s: &State) -> Result<Evaluation, Singular> {
-        let trig = Trig::new(s[0]);
+        let trig = Trig::new(s[0], C::COSINES);
         let a = self.ctrl.act(&self.k, s, &trig)?;
-        let dx = self.k.plant([s[0], s[1], s[2]], &self.theta, a.u, &trig);
+        let th = &self.theta;
+        let dx = self.k.plant_of(
+            [s[0], s[1], s[2]],
+            [th[0], th[1], th[2]],
+            a.u,
+            trig.s01,
+            trig.s1,
+        );
         let th = a.theta_hat_dot;
         Ok(Evaluation {
             ds: State::new(dx[0], dx[1], dx[2], th[0], th[1], th[2]),
@@ -39,7 +46,7 @@ impl<C: Controller> ClosedLoop<C> {
 
     /// The control at `s`.
     pub fn control(&self, s: &State) -> Result<f64, Singular> {
-        let trig = Trig::new(s[0]);
+        let trig = Trig::new(s[0], C::COSINES);
         Ok(self.ctrl.act(&self.k, s, &trig)?.u)
     }
 }

@@ -29,14 +29,14 @@ use watch::Watches;
 
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
-use crate::controller::IiController;
+use crate::controller::Controller;
 use crate::integrate::dopri5::tableau::{A, E};
 use crate::integrate::dopri5::{scale_newton, scale_start, FAC_MAX, FAC_MIN};
 use crate::integrate::{
     Counters, Dense, Dopri5, Flow, Observer, OdeSystem, Outcome, Quad, Rk4, StepView,
 };
 use crate::observe::{RowSummary, TrajectoryObserver};
-use crate::plant::Constants;
+use crate::plant::{Constants, Trig};
 #[cfg(target_arch = "x86_64")]
 use crate::vector::avx2::Avx4;
 #[cfg(target_arch = "x86_64")]
@@ -124,52 +124,54 @@ fn checked_lanes<V: Vector>(y: &[V; 6], diverge_above: f64) -> (Mask, Mask) {
 }
 
 /// The closed loop of a vector's rows at once.
-struct LoopLanes<V> {
+struct LoopLanes<V, C> {
     k: Constants,
-    ctrl: IiController,
+    ctrl: C,
     theta: [V; 3],
 }
 
-impl<V: Vector> LoopLanes<V> {
+impl<V: Vector, C: Controller> LoopLanes<V, C> {
     /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
     /// of the mask for lane `l`).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
     fn rhs(&self, s: &[V; 6]) -> ([V; 6], [V; 3], Mask) {
         let x1 = s[0];
-        let s01 = (V::splat(0.1) * x1).sin();
-        let s1 = x1.sin();
-        let (u, th1, th2, gain) = self.ctrl.law(&self.k, s, s01, s1);
-        let dx = self.k.plant_of([s[0], s[1], s[2]], self.theta, u, s01, s1);
-        // At most SINGULAR_EPS (a NaN gain is not singular, as in `IiController::act`).
-        let singular = gain.le(V::splat(SINGULAR_EPS));
+        let trig = Trig::new(x1, C::COSINES);
+        let a = self.ctrl.law(&self.k, s, &trig);
+        let dx = self
+            .k
+            .plant_of([s[0], s[1], s[2]], self.theta, a.u, trig.s01, trig.s1);
+        // At most SINGULAR_EPS (a NaN gain is not singular, as in `Controller::act`).
+        let singular = a.gain.le(V::splat(SINGULAR_EPS));
+        let [th1, th2, th3] = a.theta_hat_dot;
         (
-            [dx[0], dx[1], dx[2], th1, th2, V::splat(0.0)],
-            [x1, x1 * x1, u * u],
+            [dx[0], dx[1], dx[2], th1, th2, th3],
+            [x1, x1 * x1, a.u * a.u],
             singular,
         )
     }
 }
 
 /// What a busy lane keeps outside the registers: its row and the row's observer.
-struct Lane<'a> {
+struct Lane<'a, C> {
     row: usize,
-    obs: TrajectoryObserver<'a, IiController>,
+    obs: TrajectoryObserver<'a, C>,
 }
 
 /// Everything a chunk of rows shares.
-struct Chunk<'a, 'b> {
+struct Chunk<'a, 'b, C> {
     spec: &'a BatchSpec,
     max_steps: u64,
     inputs: &'a BatchInputs<'b>,
-    systems: &'a [ClosedLoop<IiController>],
+    systems: &'a [ClosedLoop<C>],
     first_row: usize,
     cancel: Option<&'a Cancel<'a>>,
 }
 
 /// The lanes' vector state.
-struct Regs<V> {
-    sys: LoopLanes<V>,
+struct Regs<V, C> {
+    sys: LoopLanes<V, C>,
     /// The observers' metrics state.
     w: Watches<V>,
     /// Time, steps and counts.
@@ -180,7 +182,7 @@ struct Regs<V> {
     g: [[V; 3]; 7],
 }
 
-impl<V: Vector> Regs<V> {
+impl<V: Vector, C> Regs<V, C> {
     /// The lanes of `lanes` move to the end of their step: state, first stage of the next
     /// step, quadratures and their derivatives.
     #[inline(always)]
@@ -196,9 +198,9 @@ impl<V: Vector> Regs<V> {
     }
 }
 
-enum Started<'a> {
+enum Started<'a, C> {
     Running {
-        lane: Lane<'a>,
+        lane: Lane<'a, C>,
         c: Counters,
         /// Dormand–Prince: the initial step.
         h: f64,
@@ -209,7 +211,7 @@ enum Started<'a> {
     Done(Option<RowSummary>),
 }
 
-impl<'a> Chunk<'a, '_> {
+impl<'a, C: Controller> Chunk<'a, '_, C> {
     fn row_start(&self, r: usize) -> State {
         let i = self.first_row + r;
         let x = &self.inputs.x0[3 * i..3 * i + 3];
@@ -217,7 +219,7 @@ impl<'a> Chunk<'a, '_> {
         State::from([x[0], x[1], x[2], th[0], th[1], th[2]])
     }
 
-    fn finish(lane: Lane<'a>, out: Outcome<6>) -> Option<RowSummary> {
+    fn finish(lane: Lane<'a, C>, out: Outcome<6>) -> Option<RowSummary> {
         if out.cancelled {
             None
         } else {
@@ -233,7 +235,7 @@ impl<'a> Chunk<'a, '_> {
         states: &'a mut [f64],
         u: &'a mut [f64],
         dopri: Option<&Dopri5>,
-    ) -> Started<'a> {
+    ) -> Started<'a, C> {
         let sys = &self.systems[r];
         let mut obs = TrajectoryObserver::new(
             sys,
@@ -340,9 +342,9 @@ pub(crate) fn width() -> usize {
 /// Runs a chunk of rows [`width`] at a time, writing their samples into the chunk's part of
 /// the outputs. `None` for a row means cancelled.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn run_chunk(
+pub(crate) fn run_chunk<C: Controller>(
     k: &Constants,
-    ctrl: IiController,
+    ctrl: C,
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
@@ -350,7 +352,7 @@ pub(crate) fn run_chunk(
     cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
     match kind() {
-        Kind::Portable => run_chunk_body::<F4>(k, ctrl, spec, max_steps, inputs, rows, cancel),
+        Kind::Portable => run_chunk_body::<F4, C>(k, ctrl, spec, max_steps, inputs, rows, cancel),
         // SAFETY: `kind` returns these only when the CPU has the features.
         #[cfg(target_arch = "x86_64")]
         Kind::Avx2 => unsafe { run_chunk_avx2(k, ctrl, spec, max_steps, inputs, rows, cancel) },
@@ -365,16 +367,16 @@ pub(crate) fn run_chunk(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_chunk_avx2(
+unsafe fn run_chunk_avx2<C: Controller>(
     k: &Constants,
-    ctrl: IiController,
+    ctrl: C,
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
-    run_chunk_body::<Avx4>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+    run_chunk_body::<Avx4, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 /// The chunk runner compiled for AVX-512F, on [`Avx8`] registers; no fused multiply-add, as
@@ -382,23 +384,23 @@ unsafe fn run_chunk_avx2(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_chunk_avx512(
+unsafe fn run_chunk_avx512<C: Controller>(
     k: &Constants,
-    ctrl: IiController,
+    ctrl: C,
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
 ) -> Vec<Option<RowSummary>> {
-    run_chunk_body::<Avx8>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+    run_chunk_body::<Avx8, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_chunk_body<V: Vector>(
+fn run_chunk_body<V: Vector, C: Controller>(
     k: &Constants,
-    ctrl: IiController,
+    ctrl: C,
     spec: &BatchSpec,
     max_steps: u64,
     inputs: &BatchInputs<'_>,
@@ -411,7 +413,7 @@ fn run_chunk_body<V: Vector>(
         states,
         u,
     } = rows;
-    let systems: Vec<ClosedLoop<IiController>> = (0..n)
+    let systems: Vec<ClosedLoop<C>> = (0..n)
         .map(|r| {
             let i = first_row + r;
             let th = &inputs.theta[3 * i..3 * i + 3];
@@ -475,8 +477,8 @@ fn run_chunk_body<V: Vector>(
     results
 }
 
-type Lanes<'a> = [Option<Lane<'a>>; MAX_LANES];
-type Ended<'a> = [Option<(Lane<'a>, Outcome<6>)>; MAX_LANES];
+type Lanes<'a, C> = [Option<Lane<'a, C>>; MAX_LANES];
+type Ended<'a, C> = [Option<(Lane<'a, C>, Outcome<6>)>; MAX_LANES];
 
 /// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
 /// function of its own, outside the AVX2 build of the chunk runner.
@@ -490,9 +492,9 @@ enum Method<'m> {
 /// every row is done.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn drive<'a, V: Vector>(
-    chunk: &Chunk<'a, '_>,
-    mut regs: Regs<V>,
+fn drive<'a, V: Vector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
+    mut regs: Regs<V, C>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
     results: &mut [Option<RowSummary>],
     method: Method<'_>,
@@ -503,10 +505,10 @@ fn drive<'a, V: Vector>(
     };
     let n = outs.len();
     let mut next = 0;
-    let mut lanes: Lanes<'a> = std::array::from_fn(|_| None);
+    let mut lanes: Lanes<'a, C> = std::array::from_fn(|_| None);
     // Lanes that ended in a round, with their outcomes; kept across rounds so that a round
     // does not build and return this (large) array each time.
-    let mut ended: Ended<'a> = std::array::from_fn(|_| None);
+    let mut ended: Ended<'a, C> = std::array::from_fn(|_| None);
     loop {
         for (l, slot) in lanes.iter_mut().enumerate().take(V::N) {
             while slot.is_none() && next < n {
@@ -557,7 +559,12 @@ fn drive<'a, V: Vector>(
 
 /// Ends the row of lane `l` with `out`: the lane's bit.
 #[inline(always)]
-fn end_lane<'a>(lanes: &mut Lanes<'a>, ended: &mut Ended<'a>, l: usize, out: Outcome<6>) -> Mask {
+fn end_lane<'a, C>(
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
+    l: usize,
+    out: Outcome<6>,
+) -> Mask {
     let lane = lanes[l].take().expect("an ending lane is busy");
     ended[l] = Some((lane, out));
     1 << l
@@ -567,12 +574,12 @@ fn end_lane<'a>(lanes: &mut Lanes<'a>, ended: &mut Ended<'a>, l: usize, out: Out
 /// `y` and quadratures `q` of the step's start.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn end_in_place<'a, V: Vector>(
+fn end_in_place<'a, V: Vector, C: Controller>(
     ctl: &Control<V>,
     y: &[V; 6],
     q: &[V; 3],
-    lanes: &mut Lanes<'a>,
-    ended: &mut Ended<'a>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
     l: usize,
     status: Status,
 ) -> Mask {
@@ -605,12 +612,12 @@ struct Taken<'r, V> {
 /// `ended`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn observe<'a, V: Vector>(
-    chunk: &Chunk<'a, '_>,
+fn observe<'a, V: Vector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
     ctl: &mut Control<V>,
     w: &mut Watches<V>,
-    lanes: &mut Lanes<'a>,
-    ended: &mut Ended<'a>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
     taken: Mask,
     not_ok: Mask,
     step: &Taken<'_, V>,
@@ -674,13 +681,13 @@ fn observe<'a, V: Vector>(
 /// (cancelled), with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn watch_steps<'a, V: Vector>(
-    chunk: &Chunk<'a, '_>,
+fn watch_steps<'a, V: Vector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
     w: &mut Watches<V>,
     ctl: &Control<V>,
     lanes_mask: Mask,
-    lanes: &mut Lanes<'a>,
-    ended: &mut Ended<'a>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
     step: &Taken<'_, V>,
 ) -> Mask {
     if lanes_mask == 0 {
@@ -736,12 +743,12 @@ fn watch_steps<'a, V: Vector>(
 /// in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn dopri5_round<'a, V: Vector>(
-    chunk: &Chunk<'a, '_>,
+fn dopri5_round<'a, V: Vector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
-    regs: &mut Regs<V>,
-    lanes: &mut Lanes<'a>,
-    ended: &mut Ended<'a>,
+    regs: &mut Regs<V, C>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let tf = V::splat(t_final);
@@ -944,12 +951,12 @@ fn dopri5_round<'a, V: Vector>(
 /// with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn rk4_round<'a, V: Vector>(
-    chunk: &Chunk<'a, '_>,
+fn rk4_round<'a, V: Vector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
     rk: &Rk4,
-    regs: &mut Regs<V>,
-    lanes: &mut Lanes<'a>,
-    ended: &mut Ended<'a>,
+    regs: &mut Regs<V, C>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);

@@ -8,7 +8,6 @@
 
 use crate::error::{finite, positive, CoreError};
 use crate::real::Real;
-use crate::Vec3;
 
 /// Physical parameters of the manipulator and its motor (the paper's section 4 by default).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -72,32 +71,43 @@ impl PlantParams {
     }
 }
 
-/// The two sines of `x1` that the plant and the I&I laws share; computed once per evaluation.
+/// The sines (and, for the controllers that differentiate through them, the cosines) of `x1`
+/// and `0.1·x1` that the plant and the laws share; computed once per evaluation, over any
+/// [`Real`].
 #[derive(Clone, Copy, Debug)]
-pub struct Trig {
+pub struct Trig<T = f64> {
     /// `sin(0.1·x1)`
-    pub s01: f64,
+    pub s01: T,
     /// `sin(x1)`
-    pub s1: f64,
+    pub s1: T,
+    /// `cos(0.1·x1)`; NaN unless asked for.
+    pub c01: T,
+    /// `cos(x1)`; NaN unless asked for.
+    pub c1: T,
 }
 
-impl Trig {
+impl<T: Real> Trig<T> {
+    /// The sines of `x1`, and the cosines too when `cosines` (a constant of the controller, so
+    /// the branch is decided at compile time).
     #[inline(always)]
-    pub fn new(x1: f64) -> Self {
-        Trig {
-            s01: crate::real::sin(0.1 * x1),
-            s1: crate::real::sin(x1),
+    pub fn new(x1: T, cosines: bool) -> Self {
+        let x01 = T::splat(0.1) * x1;
+        if cosines {
+            let ((s01, c01), (s1, c1)) = (x01.sin_cos(), x1.sin_cos());
+            Trig { s01, s1, c01, c1 }
+        } else {
+            let nan = T::splat(f64::NAN);
+            Trig {
+                s01: x01.sin(),
+                s1: x1.sin(),
+                c01: nan,
+                c1: nan,
+            }
         }
     }
 }
 
 impl Constants {
-    /// The plant vector field at `x` with true parameters `theta` and input `u`.
-    #[inline(always)]
-    pub fn plant(&self, x: [f64; 3], theta: &Vec3, u: f64, trig: &Trig) -> [f64; 3] {
-        self.plant_of(x, [theta[0], theta[1], theta[2]], u, trig.s01, trig.s1)
-    }
-
     /// The vector field over any [`Real`], with the sines `s01 = sin(0.1·x1)`, `s1 = sin(x1)`.
     #[inline(always)]
     pub fn plant_of<T: Real>(&self, x: [T; 3], theta: [T; 3], u: T, s01: T, s1: T) -> [T; 3] {

@@ -8,7 +8,7 @@
 // `!(a <= b)` is meant: it is true for NaN.
 #![allow(clippy::neg_cmp_op_on_partial_ord)]
 
-use std::ops::{Add, Div, Mul, Neg, Sub};
+use std::ops::{Add, BitAnd, BitOr, Div, Mul, Neg, Sub};
 
 /// The operations the right-hand sides need.
 pub trait Real:
@@ -19,13 +19,26 @@ pub trait Real:
     + Div<Output = Self>
     + Neg<Output = Self>
 {
+    /// The result of a comparison: `bool` for one value, a lane mask for vectors.
+    type Cond: Copy + BitAnd<Output = Self::Cond> + BitOr<Output = Self::Cond>;
+
     fn splat(v: f64) -> Self;
     fn abs(self) -> Self;
     /// [`sin`] lane by lane.
     fn sin(self) -> Self;
+    /// [`sin_cos`] lane by lane.
+    fn sin_cos(self) -> (Self, Self);
+    /// `self < o` (false for NaN).
+    fn lt(self, o: Self) -> Self::Cond;
+    /// `self <= o` (false for NaN).
+    fn le(self, o: Self) -> Self::Cond;
+    /// `a` where `c` holds, else `b`.
+    fn select(c: Self::Cond, a: Self, b: Self) -> Self;
 }
 
 impl Real for f64 {
+    type Cond = bool;
+
     #[inline(always)]
     fn splat(v: f64) -> f64 {
         v
@@ -37,6 +50,26 @@ impl Real for f64 {
     #[inline(always)]
     fn sin(self) -> f64 {
         sin(self)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (f64, f64) {
+        sin_cos(self)
+    }
+    #[inline(always)]
+    fn lt(self, o: f64) -> bool {
+        self < o
+    }
+    #[inline(always)]
+    fn le(self, o: f64) -> bool {
+        self <= o
+    }
+    #[inline(always)]
+    fn select(c: bool, a: f64, b: f64) -> f64 {
+        if c {
+            a
+        } else {
+            b
+        }
     }
 }
 
@@ -79,7 +112,7 @@ pub(crate) fn sin_kernel<T: Real>(r: T) -> T {
 
 /// cos(r) for |r| ≤ π/4: Taylor terms through r^18, with 1 − z/2 formed last.
 #[inline(always)]
-fn cos_kernel<T: Real>(r: T) -> T {
+pub(crate) fn cos_kernel<T: Real>(r: T) -> T {
     let c = T::splat;
     let z = r * r;
     let p = c(1.0 / 6_402_373_705_728_000.0);
@@ -120,6 +153,44 @@ pub(crate) fn quadrant(s: f64, c: f64, shifted: f64) -> f64 {
 fn sin_reduced(x: f64) -> f64 {
     let (s, c, shifted) = reduce(x);
     quadrant(s, c, shifted)
+}
+
+/// The shifted value of `x + π/2`: one more quadrant (exact, the quadrant sits in the low
+/// mantissa bits whose unit is 1), so that [`quadrant`] of it picks the cosine.
+#[inline(always)]
+pub(crate) fn next_quadrant<T: Real>(shifted: T) -> T {
+    shifted + T::splat(1.0)
+}
+
+/// The cosine outside the reduced range (the C library's, for huge, infinite or NaN `x`),
+/// `reduced` inside it; below [`TINY`] the kernel's 1 is already the rounded cosine.
+#[inline(always)]
+pub(crate) fn cos_outside(x: f64, reduced: f64) -> f64 {
+    if !(x.abs() <= REDUCE_MAX) {
+        x.cos()
+    } else {
+        reduced
+    }
+}
+
+/// sin(x) and cos(x) from one reduction, each bit for bit what [`sin`] and [`cos`] give.
+#[inline(always)]
+pub fn sin_cos(x: f64) -> (f64, f64) {
+    let a = x.abs();
+    if (TINY..=NO_REDUCTION).contains(&a) {
+        return (sin_kernel(x), cos_kernel(x));
+    }
+    let (s, c, shifted) = reduce(x);
+    (
+        sin_outside(x, quadrant(s, c, shifted)),
+        cos_outside(x, quadrant(s, c, next_quadrant(shifted))),
+    )
+}
+
+/// cos(x), with the arithmetic of [`sin`] (the same reduction and kernels, one quadrant on).
+#[inline(always)]
+pub fn cos(x: f64) -> f64 {
+    sin_cos(x).1
 }
 
 /// The value outside the reduced range, `reduced` inside it.
@@ -188,6 +259,35 @@ mod tests {
         });
         let (u, x) = worst(edges);
         assert!(u <= 2, "{u} ulps at x = {x}");
+    }
+
+    #[test]
+    fn cosine_agrees_with_the_c_library_and_shares_the_sine_s_reduction() {
+        let near = (0..400_000).map(|i| -20.0 + 40.0 * (i as f64 + 0.5) / 400_000.0);
+        let (mut worst, mut at) = (0, 0.0);
+        for x in near.chain((1..2000).map(|k| k as f64 * std::f64::consts::FRAC_PI_2)) {
+            let u = ulps(cos(x), x.cos());
+            if u > worst {
+                (worst, at) = (u, x);
+            }
+            let (s, c) = sin_cos(x);
+            assert_eq!(s.to_bits(), sin(x).to_bits(), "x = {x}");
+            assert_eq!(c.to_bits(), cos(x).to_bits(), "x = {x}");
+        }
+        assert!(worst <= 2, "{worst} ulps at x = {at}");
+        // The shortcut's kernel is the reduction's quadrant 0, bit for bit.
+        for i in 0..=100_000 {
+            let x = TINY + (NO_REDUCTION - TINY) * i as f64 / 100_000.0;
+            for x in [x, -x, x * 1e-3] {
+                let (s, c, shifted) = reduce(x);
+                let full = cos_outside(x, quadrant(s, c, next_quadrant(shifted)));
+                assert_eq!(cos_kernel(x).to_bits(), full.to_bits(), "x = {x}");
+            }
+        }
+        assert_eq!(cos(0.0), 1.0);
+        assert_eq!(cos(-0.0), 1.0);
+        assert!(cos(f64::NAN).is_nan() && cos(f64::INFINITY).is_nan());
+        assert_eq!(cos(1e300), 1e300f64.cos());
     }
 
     #[test]

@@ -1,16 +1,18 @@
 //! The lane paths give every row exactly (bit for bit) what the scalar integrators give it
-//! alone, for both I&I laws, both methods, ordinary and failing rows, with and without outputs.
+//! alone, for every controller, both methods, the paper's and other plants and gains, ordinary
+//! and failing rows, with and without outputs.
 
 #![allow(clippy::needless_range_loop)]
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
-use ii_core::controller::{IiController, IiLaw};
+use ii_core::controller::{BsGains, IiGains, CONTROLLERS};
 use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
 use std::sync::Mutex;
 
-use ii_core::{set_lane_path, ControllerSpec, LanePath, State, Status, Vec3};
+use ii_core::{set_lane_path, with_controller, ControllerSpec, LanePath, PlantParams, State};
+use ii_core::{Status, Vec3};
 
 /// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
 /// (θ̂3 < 0), a tiny step budget is set per spec, plus odd starts.
@@ -37,27 +39,63 @@ fn rows() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
 
 fn scalar_row<I: Integrator>(
     integ: &I,
-    law: IiLaw,
     spec: &BatchSpec,
     max_steps: u64,
     row: &([f64; 3], [f64; 3], [f64; 3]),
 ) -> (RowSummary, Vec<f64>, Vec<f64>) {
     let k = spec.plant.constants().unwrap();
-    let g = match spec.controller {
-        ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g,
-        _ => unreachable!(),
+    with_controller!(spec.controller, |c| {
+        let sys = ClosedLoop::new(k, Vec3::from(row.0), c);
+        let n_t = spec.t_eval.len();
+        let (mut s, mut u) = (vec![f64::NAN; 6 * n_t], vec![f64::NAN; n_t]);
+        let y0 = State::from([row.1[0], row.1[1], row.1[2], row.2[0], row.2[1], row.2[2]]);
+        let summary = {
+            let mut obs = TrajectoryObserver::new(
+                &sys,
+                spec.diverge_above,
+                &spec.t_eval,
+                &mut s,
+                &mut u,
+                None,
+            );
+            let out = integ.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
+            obs.finish(&out)
+        };
+        (summary, s, u)
+    })
+}
+
+/// Every controller with its default gains, then with gains none of which is the default.
+fn controllers() -> Vec<ControllerSpec> {
+    let mut v: Vec<ControllerSpec> = CONTROLLERS
+        .iter()
+        .map(|c| ControllerSpec::by_name(c.name).unwrap())
+        .collect();
+    let ii = IiGains {
+        delta: 1.7,
+        k1: 0.6,
+        k2: 1.4,
     };
-    let sys = ClosedLoop::new(k, Vec3::from(row.0), IiController::new(g, law));
-    let n_t = spec.t_eval.len();
-    let (mut s, mut u) = (vec![f64::NAN; 6 * n_t], vec![f64::NAN; n_t]);
-    let y0 = State::from([row.1[0], row.1[1], row.1[2], row.2[0], row.2[1], row.2[2]]);
-    let summary = {
-        let mut obs =
-            TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, &mut s, &mut u, None);
-        let out = integ.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
-        obs.finish(&out)
-    };
-    (summary, s, u)
+    v.push(ControllerSpec::Ii(ii));
+    v.push(ControllerSpec::IiPaper(ii));
+    v.push(ControllerSpec::Bs(BsGains {
+        c: [1.3, 0.8, 2.1],
+        gamma: [0.7, 1.6, 0.4],
+        theta3_min: 0.05,
+    }));
+    v
+}
+
+/// A plant none of whose parameters is the paper's (so D0, B0, N0, M0, Km0, H0 all differ).
+fn other_plant() -> PlantParams {
+    PlantParams {
+        d: 1.3,
+        m: 0.06,
+        b: 0.8,
+        km: 9.0,
+        h: 0.6,
+        n: 8.5,
+    }
 }
 
 fn same(a: f64, b: f64) -> bool {
@@ -89,24 +127,32 @@ fn check_lanes() {
         },
         MethodSpec::Rk4 { dt: 2e-3 },
     ];
-    for (name, law) in [("ii", IiLaw::Corrected), ("ii_paper", IiLaw::Paper)] {
-        for method in methods {
-            for (t_eval, max_steps) in [(vec![], None), (vec![0.0, 0.3, 1.7, 3.0], Some(400))] {
-                let spec = BatchSpec {
-                    t_final: 3.0,
-                    t_eval: t_eval.clone(),
-                    max_steps,
-                    num_threads: Some(2),
-                    ..BatchSpec::new(ControllerSpec::by_name(name).unwrap(), method)
-                };
-                let batch = assert_rows_match(&spec, law, &rows);
-                // The endings this set of rows is meant to exercise.
-                if max_steps.is_none() {
-                    assert!(batch.status.contains(&0));
-                    assert!(
-                        batch.status.contains(&1),
-                        "{name} {method:?}: no DIVERGED row"
-                    );
+    for controller in controllers() {
+        for (plant, diverge_above) in [(PlantParams::default(), 1e4), (other_plant(), 40.0)] {
+            for method in methods {
+                for (t_eval, max_steps) in [(vec![], None), (vec![0.0, 0.3, 1.7, 3.0], Some(400))] {
+                    let spec = BatchSpec {
+                        t_final: 3.0,
+                        t_eval: t_eval.clone(),
+                        max_steps,
+                        num_threads: Some(2),
+                        plant,
+                        diverge_above,
+                        ..BatchSpec::new(controller, method)
+                    };
+                    let batch = assert_rows_match(&spec, &rows);
+                    // The endings this set of rows is meant to exercise.
+                    if max_steps.is_none() {
+                        assert!(batch.status.contains(&0), "{controller:?} {method:?}");
+                        // θ̂3(0) = 0 escapes under the I&I laws on the paper's plant.
+                        let ii = !matches!(controller, ControllerSpec::Bs(_));
+                        if ii && plant == PlantParams::default() {
+                            assert!(
+                                batch.status.contains(&1),
+                                "{controller:?} {method:?}: no DIVERGED row"
+                            );
+                        }
+                    }
                 }
             }
         }
@@ -136,30 +182,35 @@ fn lanes_match_the_scalar_integrators_where_steps_fail() {
                 },
             )
         };
-        let batch = assert_rows_match(&floor, IiLaw::Corrected, &rows);
-        assert!(batch.status.contains(&Status::StepTooSmall.code()));
-        for method in [floor.method, MethodSpec::Rk4 { dt: 2e-3 }] {
-            let unbounded = BatchSpec {
-                diverge_above: f64::INFINITY,
-                method,
+        for controller in controllers() {
+            let floor = BatchSpec {
+                controller,
                 ..floor.clone()
             };
-            let batch = assert_rows_match(&unbounded, IiLaw::Corrected, &rows);
+            let batch = assert_rows_match(&floor, &rows);
             assert!(
-                batch.status.contains(&Status::NonFinite.code()),
-                "{method:?}"
+                batch.status.contains(&Status::StepTooSmall.code()),
+                "{controller:?}"
             );
+            for method in [floor.method, MethodSpec::Rk4 { dt: 2e-3 }] {
+                let unbounded = BatchSpec {
+                    diverge_above: f64::INFINITY,
+                    method,
+                    ..floor.clone()
+                };
+                let batch = assert_rows_match(&unbounded, &rows);
+                assert!(
+                    batch.status.contains(&Status::NonFinite.code()),
+                    "{controller:?} {method:?}"
+                );
+            }
         }
     }
     set_lane_path(LanePath::Widest);
 }
 
 /// Runs `rows` as one batch and checks every row against the scalar integrator run alone.
-fn assert_rows_match(
-    spec: &BatchSpec,
-    law: IiLaw,
-    rows: &[([f64; 3], [f64; 3], [f64; 3])],
-) -> BatchOutput {
+fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) -> BatchOutput {
     let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
     let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
     let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
@@ -169,7 +220,10 @@ fn assert_rows_match(
         theta_hat0: &th0,
     };
     let method = spec.method;
-    let name = format!("{:?}", spec.controller);
+    let name = format!(
+        "{:?} {:?} above {}",
+        spec.controller, spec.plant, spec.diverge_above
+    );
     let batch = run_batch(spec, &inputs, None).unwrap();
     let budget = spec.max_steps.unwrap_or(method.default_max_steps());
     let n_t = spec.t_eval.len();
@@ -186,12 +240,11 @@ fn assert_rows_match(
                     min_step,
                     h0: None,
                 },
-                law,
                 spec,
                 budget,
                 row,
             ),
-            MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, law, spec, budget, row),
+            MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, spec, budget, row),
         };
         let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
         assert_eq!(batch.status[i], r.status.code(), "{ctx}");

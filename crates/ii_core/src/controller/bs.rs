@@ -2,14 +2,16 @@
 //! and Kokotović 1995, ch. 4), with a projection that keeps θ̂3 ≥ θ3_min.
 //!
 //! The stabilising functions α1(x1, θ̂1) and α2(x1, x2, θ̂1, θ̂2) are evaluated once in dual
-//! numbers seeded on (x1, x2, θ̂1, θ̂2), which yields every partial derivative the law needs.
+//! numbers seeded on (x1, x2, θ̂1, θ̂2), which yields every partial derivative the law needs;
+//! over lane vectors the duals differentiate every lane at once.
 //! Neither depends on θ̂3, so the u-dependent third components of w3 and τ3 never enter v.
 
-use super::{Action, Controller, Singular};
+use super::{Controller, Law};
 use crate::dual::Dual;
 use crate::error::{finite, positive, CoreError};
 use crate::plant::{Constants, Trig};
-use crate::{State, Vec3, SINGULAR_EPS};
+use crate::real::Real;
+use crate::{State, Vec3};
 
 /// Gains of the backstepping design: c = (c1, c2, c3), Γ = diag(γ), projection bound θ3_min.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -54,19 +56,17 @@ pub struct BsController {
     gains: BsGains,
 }
 
-type D4 = Dual<4>;
-
 /// The error coordinates and the pieces of steps 1 and 2 that step 3 reuses.
-struct Steps {
-    z1: f64,
-    z2: f64,
-    z3: f64,
-    g1: f64,
-    g2: f64,
+struct Steps<T> {
+    z1: T,
+    z2: T,
+    z3: T,
+    g1: T,
+    g2: T,
     /// τ2, first two components (the third is zero).
-    tau2: [f64; 2],
+    tau2: [T; 2],
     /// ∂α2/∂(x1, x2, θ̂1, θ̂2).
-    da2: [f64; 4],
+    da2: [T; 4],
 }
 
 impl BsController {
@@ -74,8 +74,11 @@ impl BsController {
         BsController { gains }
     }
 
+    /// Steps 1 and 2 in dual numbers seeded on (x1, x2, θ̂1, θ̂2); `trig` must hold the
+    /// cosines.
     #[inline(always)]
-    fn steps(&self, k: &Constants, s: &State) -> Steps {
+    fn steps<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Steps<T> {
+        type D4<T> = Dual<T, 4>;
         let BsGains { c, gamma, .. } = self.gains;
         let x1 = D4::variable(s[0], 0);
         let x2 = D4::variable(s[1], 1);
@@ -85,9 +88,12 @@ impl BsController {
         // Step 1: z1 = x1.
         let phi1 = x1 * x1;
         let phi2 = x2 * x2;
-        let g1 = (x1 * 0.1).sin() * 0.2;
+        let x01 = x1 * 0.1;
+        let g1 = x01.sin_from(trig.s01, trig.c01) * 0.2;
         let alpha1 = -(x1 * c[0]) - g1 - th1 * phi1;
-        let da1_dx1 = D4::constant(-c[0]) - (x1 * 0.1).cos() * 0.02 - th1 * x1 * 2.0;
+        let da1_dx1 = D4::constant(T::splat(-c[0]))
+            - x01.cos_from(trig.s01, trig.c01) * 0.02
+            - th1 * x1 * 2.0;
         let da1_dth1 = -phi1;
 
         // Step 2.
@@ -96,7 +102,7 @@ impl BsController {
         let w22 = phi2;
         let tau21 = phi1 * x1 + w21 * z2;
         let tau22 = w22 * z2;
-        let g2 = -(x2 * k.b0) - x1.sin() * k.n0;
+        let g2 = -(x2 * k.b0) - x1.sin_from(trig.s1, trig.c1) * k.n0;
         let alpha2 = (-x1 - z2 * c[1] - g2 + da1_dx1 * (x2 + g1) - (w21 * th1 + w22 * th2)
             + da1_dth1 * tau21 * gamma[0])
             / k.d0;
@@ -114,20 +120,21 @@ impl BsController {
 }
 
 impl Controller for BsController {
-    fn act(&self, k: &Constants, s: &State, _trig: &Trig) -> Result<Action, Singular> {
+    const COSINES: bool = true;
+
+    /// Step 3 and the update law θ̂' = Γ·τ3, with the projection as a selection (a mask in
+    /// the lanes): θ̂3' = 0 where θ̂3 ≤ θ3_min and (Γ·τ3)3 < 0.
+    #[inline(always)]
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T> {
         let BsGains {
             c,
             gamma,
             theta3_min,
         } = self.gains;
+        let r = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
-        let gain = 1.0 + s[5] * x3 * x3;
-        // A NaN gain (from a non-finite state) is not singular: it makes u NaN, which the
-        // integrators report as NONFINITE.
-        if gain <= SINGULAR_EPS {
-            return Err(Singular);
-        }
-        let st = self.steps(k, s);
+        let gain = r(1.0) + s[5] * x3 * x3;
+        let st = self.steps(k, s, trig);
         let [da2_dx1, da2_dx2, da2_dth1, da2_dth2] = st.da2;
 
         // Step 3.
@@ -135,30 +142,34 @@ impl Controller for BsController {
         let w32 = -da2_dx2 * x2 * x2;
         let tau31 = st.tau2[0] + w31 * st.z3;
         let tau32 = st.tau2[1] + w32 * st.z3;
-        let g3 = -k.km0 * x2 - k.h0 * x3;
+        let g3 = r(-k.km0) * x2 - r(k.h0) * x3;
         let da1_dth1 = -x1 * x1;
-        let v = -k.d0 * st.z2 - c[2] * st.z3 - g3
+        let v = r(-k.d0) * st.z2 - r(c[2]) * st.z3 - g3
             + da2_dx1 * (x2 + st.g1)
-            + da2_dx2 * (k.d0 * x3 + st.g2)
+            + da2_dx2 * (r(k.d0) * x3 + st.g2)
             - (w31 * s[3] + w32 * s[4])
-            + da2_dth1 * gamma[0] * tau31
-            + da2_dth2 * gamma[1] * tau32
-            + st.z2 * da1_dth1 * gamma[0] * w31;
-        let u = v / (k.m0 * gain);
+            + da2_dth1 * r(gamma[0]) * tau31
+            + da2_dth2 * r(gamma[1]) * tau32
+            + st.z2 * da1_dth1 * r(gamma[0]) * w31;
+        let u = v / (r(k.m0) * gain);
 
-        let tau33 = k.m0 * x3 * x3 * u * st.z3;
-        let mut th3_dot = gamma[2] * tau33;
-        if s[5] <= theta3_min && th3_dot < 0.0 {
-            th3_dot = 0.0;
-        }
-        Ok(Action {
+        let tau33 = r(k.m0) * x3 * x3 * u * st.z3;
+        let th3_dot = r(gamma[2]) * tau33;
+        let hold = s[5].le(r(theta3_min)) & th3_dot.lt(r(0.0));
+        Law {
             u,
-            theta_hat_dot: Vec3::new(gamma[0] * tau31, gamma[1] * tau32, th3_dot),
-        })
+            theta_hat_dot: [
+                r(gamma[0]) * tau31,
+                r(gamma[1]) * tau32,
+                T::select(hold, r(0.0), th3_dot),
+            ],
+            gain,
+        }
     }
 
     fn lyapunov(&self, k: &Constants, s: &State, theta: &Vec3) -> f64 {
-        let st = self.steps(k, s);
+        let trig = Trig::new(s[0], true);
+        let st = self.steps(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], &trig);
         let g = self.gains.gamma;
         let mut v = 0.5 * (st.z1 * st.z1 + st.z2 * st.z2 + st.z3 * st.z3);
         for i in 0..3 {

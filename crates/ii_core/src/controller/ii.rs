@@ -4,11 +4,11 @@
 //! The two laws differ in one term only: the paper differentiates x2²·(θ̂2 + β2) as if θ̂2 were
 //! absent, which drops 2·x2·θ̂2·f̂2/D0 from the cancellation.
 
-use super::{Action, Controller, Singular};
+use super::{Controller, Law};
 use crate::error::{positive, CoreError};
 use crate::plant::{Constants, Trig};
 use crate::real::Real;
-use crate::{State, Vec3, SINGULAR_EPS};
+use crate::{State, Vec3};
 
 /// Design gains of the I&I controller (paper: δ = k1 = k2 = 1).
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -86,11 +86,12 @@ impl IiController {
     }
 }
 
-impl IiController {
-    /// The law over any [`Real`] (one state, or several in lanes): `(u, θ̂1', θ̂2', gain)` where
-    /// `gain = 1 + θ̂3·x3²`; θ̂3' = 0. The caller decides what a singular gain means.
+impl Controller for IiController {
+    const COSINES: bool = false;
+
+    /// θ̂3' = 0: the I&I laws never adapt θ3.
     #[inline(always)]
-    pub fn law<T: Real>(&self, k: &Constants, s: &[T; 6], s01: T, s1: T) -> (T, T, T, T) {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T> {
         let IiGains { delta, k1, k2 } = self.gains;
         let c = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
@@ -98,8 +99,8 @@ impl IiController {
         let gain = c(1.0) + s[5] * x3 * x3;
         let est1 = s[3] + c(k1) * x1sq * x1;
         let est2 = s[4] + c(k2) * x2sq * x2;
-        let f1 = x2 + x1sq * est1 + c(0.2) * s01;
-        let f2 = c(k.d0) * x3 + x2sq * est2 - c(k.b0) * x2 - c(k.n0) * s1;
+        let f1 = x2 + x1sq * est1 + c(0.2) * trig.s01;
+        let f2 = c(k.d0) * x3 + x2sq * est2 - c(k.b0) * x2 - c(k.n0) * trig.s1;
         let zeta = x3 + x2sq * est2 / c(k.d0);
         // ∂(x2²·(θ̂2 + β2))/∂x2 without its β2' part, which cancels against the estimator.
         let dterm = match self.law {
@@ -108,25 +109,11 @@ impl IiController {
         };
         let u = (c(-delta) * zeta + c(k.km0) * x2 + c(k.h0) * x3 - c(2.0 / k.d0) * dterm * f2)
             / (c(k.m0) * gain);
-        (u, c(-3.0 * k1) * x1sq * f1, c(-3.0 * k2) * x2sq * f2, gain)
-    }
-}
-
-impl Controller for IiController {
-    #[inline(always)]
-    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
-        let gain = 1.0 + s[5] * s[2] * s[2];
-        // A NaN gain (from a non-finite state) is not singular: it makes u NaN, which the
-        // integrators report as NONFINITE.
-        if gain <= SINGULAR_EPS {
-            return Err(Singular);
-        }
-        let (u, th1, th2, _) =
-            self.law(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], trig.s01, trig.s1);
-        Ok(Action {
+        Law {
             u,
-            theta_hat_dot: Vec3::new(th1, th2, 0.0),
-        })
+            theta_hat_dot: [c(-3.0 * k1) * x1sq * f1, c(-3.0 * k2) * x2sq * f2, c(0.0)],
+            gain,
+        }
     }
 
     fn lyapunov(&self, _k: &Constants, s: &State, theta: &Vec3) -> f64 {

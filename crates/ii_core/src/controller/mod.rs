@@ -1,8 +1,10 @@
-//! Controllers: a control law `u(s)` and an estimator `θ̂'(s, u)` over the closed-loop state.
+//! Controllers: a control law `u(s)` and an estimator `θ̂'(s)` over the closed-loop state,
+//! written once over any [`Real`], so that the same code serves the scalar integrators (`f64`)
+//! and the lanes of the batch path (SIMD vectors).
 //!
 //! A controller is an immutable set of gains; all its memory (the estimates θ̂) lives in the
-//! state vector. A new controller is a new file implementing [`Controller`] plus one arm in
-//! [`ControllerSpec`].
+//! state vector. A new controller is a new file implementing [`Controller`], one entry in
+//! [`CONTROLLERS`] and one arm in [`ControllerSpec`] and [`with_controller!`].
 
 mod bs;
 mod ii;
@@ -12,13 +14,27 @@ pub use ii::{IiController, IiGains, IiLaw};
 
 use crate::error::CoreError;
 use crate::plant::{Constants, Trig};
-use crate::{State, Vec3};
+use crate::real::Real;
+use crate::{State, Vec3, SINGULAR_EPS};
 
 /// The input gain `1 + θ̂3·x3²` is at or below [`crate::SINGULAR_EPS`]: no finite `u` exists.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Singular;
 
-/// What a controller computes at one state.
+/// What a controller computes at one state (or at one state per lane).
+#[derive(Clone, Copy, Debug)]
+pub struct Law<T> {
+    /// Motor voltage.
+    pub u: T,
+    /// Time derivative of the estimates θ̂.
+    pub theta_hat_dot: [T; 3],
+    /// The input gain `1 + θ̂3·x3²` that `u` divides by; at or below [`SINGULAR_EPS`] the
+    /// state is singular and `u` means nothing (a NaN gain is not singular: it makes `u` NaN,
+    /// which the integrators report as NONFINITE).
+    pub gain: T,
+}
+
+/// What a controller computes at one state, once its gain is known not to be singular.
 #[derive(Clone, Copy, Debug)]
 pub struct Action {
     /// Motor voltage.
@@ -27,15 +43,33 @@ pub struct Action {
     pub theta_hat_dot: Vec3,
 }
 
-pub trait Controller: Sync + Send {
-    /// The control and the estimator's update at state `s`. `trig` holds the sines of `s[0]`.
-    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular>;
+pub trait Controller: Copy + Sync + Send {
+    /// Whether [`Controller::law`] reads the cosines of [`Trig`] (they cost a second kernel).
+    const COSINES: bool;
+
+    /// The law and the estimator at `s`, over any [`Real`]: the scalar path and the lanes
+    /// run this same code, so a row's result does not depend on which computed it.
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T>;
 
     /// The controller's Lyapunov function at `s` for true parameters `theta`.
     fn lyapunov(&self, k: &Constants, s: &State, theta: &Vec3) -> f64;
 
     /// The controller's estimate of θ at `s` (θ̂ + β(x) for I&I, θ̂ for backstepping).
     fn estimate(&self, s: &State) -> Vec3;
+
+    /// [`Controller::law`] at one state, or [`Singular`].
+    #[inline(always)]
+    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
+        let a = self.law(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], trig);
+        if a.gain <= SINGULAR_EPS {
+            return Err(Singular);
+        }
+        let [t1, t2, t3] = a.theta_hat_dot;
+        Ok(Action {
+            u: a.u,
+            theta_hat_dot: Vec3::new(t1, t2, t3),
+        })
+    }
 }
 
 /// One entry of the controller table: what the bindings and the docs need to know of a

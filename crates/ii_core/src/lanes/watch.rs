@@ -9,7 +9,7 @@
 //! observer for the call and takes it back after; a row's summary gets it through
 //! [`Watches::lane`].
 
-use crate::controller::IiController;
+use crate::controller::Controller;
 use crate::observe::{TrajectoryObserver, Watch, THIRD};
 use crate::vector::{has, Mask, Vector};
 
@@ -75,11 +75,11 @@ impl<V: Vector> Watches<V> {
 
     /// `f` on the observer of lane `l`, which holds the lane's state meanwhile.
     #[inline(always)]
-    pub(super) fn with_observer<R>(
+    pub(super) fn with_observer<C: Controller, R>(
         &mut self,
         l: usize,
-        obs: &mut TrajectoryObserver<'_, IiController>,
-        f: impl FnOnce(&mut TrajectoryObserver<'_, IiController>) -> R,
+        obs: &mut TrajectoryObserver<'_, C>,
+        f: impl FnOnce(&mut TrajectoryObserver<'_, C>) -> R,
     ) -> R {
         obs.set_watch(&self.lane(l));
         let r = f(obs);

@@ -72,9 +72,14 @@ impl Real for Avx4 {
     fn abs(self) -> Avx4 {
         Avx4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
     }
+    super::real_lane_items!();
     #[inline(always)]
-    fn sin(self) -> Avx4 {
-        super::sin(self)
+    fn lt(self, o: Avx4) -> Mask {
+        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0)) as Mask }
+    }
+    #[inline(always)]
+    fn le(self, o: Avx4) -> Mask {
+        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0)) as Mask }
     }
 }
 
@@ -115,14 +120,6 @@ impl Vector for Avx4 {
             let o_nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0);
             Avx4(_mm256_blendv_pd(m, self.0, o_nan))
         }
-    }
-    #[inline(always)]
-    fn lt(self, o: Avx4) -> Mask {
-        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0)) as Mask }
-    }
-    #[inline(always)]
-    fn le(self, o: Avx4) -> Mask {
-        unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0)) as Mask }
     }
     #[inline(always)]
     fn sqrt(self) -> Avx4 {

@@ -67,9 +67,14 @@ impl Real for Avx8 {
             ))
         })
     }
+    super::real_lane_items!();
     #[inline(always)]
-    fn sin(self) -> Avx8 {
-        super::sin(self)
+    fn lt(self, o: Avx8) -> Mask {
+        unsafe { _mm512_cmp_pd_mask::<_CMP_LT_OQ>(self.0, o.0) }
+    }
+    #[inline(always)]
+    fn le(self, o: Avx8) -> Mask {
+        unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) }
     }
 }
 
@@ -110,14 +115,6 @@ impl Vector for Avx8 {
             let o_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(o.0, o.0);
             Avx8(_mm512_mask_blend_pd(o_nan, m, self.0))
         }
-    }
-    #[inline(always)]
-    fn lt(self, o: Avx8) -> Mask {
-        unsafe { _mm512_cmp_pd_mask::<_CMP_LT_OQ>(self.0, o.0) }
-    }
-    #[inline(always)]
-    fn le(self, o: Avx8) -> Mask {
-        unsafe { _mm512_cmp_pd_mask::<_CMP_LE_OQ>(self.0, o.0) }
     }
     #[inline(always)]
     fn sqrt(self) -> Avx8 {

@@ -33,7 +33,7 @@ pub(crate) fn has(mask: Mask, l: usize) -> bool {
 
 /// `N` `f64` lanes: the arithmetic of [`Real`] lane by lane, plus what the batch path needs to
 /// read single lanes, select between vectors and test ranges.
-pub(crate) trait Vector: Real {
+pub(crate) trait Vector: Real<Cond = Mask> {
     /// The number of lanes, at most [`MAX_LANES`].
     const N: usize;
     /// Every lane.
@@ -59,12 +59,6 @@ pub(crate) trait Vector: Real {
 
     /// `f64::sqrt` lane by lane.
     fn sqrt(self) -> Self;
-
-    /// The lanes where `self < o` (false for NaN).
-    fn lt(self, o: Self) -> Mask;
-
-    /// The lanes where `self <= o` (false for NaN).
-    fn le(self, o: Self) -> Mask;
 
     /// Lane `l` of `a` where `take` has bit `l`, else of `self`.
     fn blend(self, take: Mask, a: Self) -> Self;
@@ -101,6 +95,48 @@ pub(crate) fn sin<V: Vector>(x: V) -> V {
     }
     V::from_array(r)
 }
+
+/// [`real::sin_cos`] lane by lane, with the same arithmetic per lane (see [`sin`]).
+#[inline(always)]
+pub(crate) fn sin_cos<V: Vector>(x: V) -> (V, V) {
+    let a = x.abs();
+    if a.all_within(real::TINY, real::NO_REDUCTION) {
+        return (real::sin_kernel(x), real::cos_kernel(x));
+    }
+    let (s, c, shifted) = real::reduce(x);
+    let rs = V::quadrant(s, c, shifted);
+    let rc = V::quadrant(s, c, real::next_quadrant(shifted));
+    if a.all_within(real::TINY, real::REDUCE_MAX) {
+        return (rs, rc);
+    }
+    let (x, mut rs, mut rc) = (x.to_array(), rs.to_array(), rc.to_array());
+    for i in 0..V::N {
+        rs[i] = real::sin_outside(x[i], rs[i]);
+        rc[i] = real::cos_outside(x[i], rc[i]);
+    }
+    (V::from_array(rs), V::from_array(rc))
+}
+
+/// The [`Real`] items every lane type implements the same way: comparisons as masks, a
+/// selection as a blend, the sines by the shared lane code.
+macro_rules! real_lane_items {
+    () => {
+        type Cond = $crate::vector::Mask;
+        #[inline(always)]
+        fn sin(self) -> Self {
+            $crate::vector::sin(self)
+        }
+        #[inline(always)]
+        fn sin_cos(self) -> (Self, Self) {
+            $crate::vector::sin_cos(self)
+        }
+        #[inline(always)]
+        fn select(c: $crate::vector::Mask, a: Self, b: Self) -> Self {
+            $crate::vector::Vector::blend(b, c, a)
+        }
+    };
+}
+pub(crate) use real_lane_items;
 
 #[cfg(test)]
 mod tests {
@@ -145,6 +181,9 @@ mod tests {
         for a in xs.chunks(V::N) {
             let v: V = vector(a);
             let s = Real::sin(v).to_array();
+            let (sv, cv) = Real::sin_cos(v);
+            let (sv, cv) = (sv.to_array(), cv.to_array());
+            let sel = V::select(v.lt(V::splat(0.3)), V::splat(1.0), v).to_array();
             let w = (v * v + v / V::splat(3.0) - (-v)).to_array();
             let m = v.abs().max(V::splat(0.2)).to_array();
             let q = v.sqrt().to_array();
@@ -153,6 +192,10 @@ mod tests {
             for i in 0..V::N {
                 let x = a[i];
                 assert_eq!(s[i].to_bits(), real::sin(x).to_bits(), "lane {i}: {x}");
+                assert_eq!(sv[i].to_bits(), real::sin(x).to_bits(), "lane {i}: {x}");
+                assert_eq!(cv[i].to_bits(), real::cos(x).to_bits(), "lane {i}: {x}");
+                let want = if x < 0.3 { 1.0 } else { x };
+                assert_eq!(sel[i].to_bits(), want.to_bits(), "lane {i}: {x}");
                 assert_eq!(w[i].to_bits(), (x * x + x / 3.0 - (-x)).to_bits());
                 assert_eq!(m[i].to_bits(), x.abs().max(0.2).to_bits());
                 assert_eq!(q[i].to_bits(), x.sqrt().to_bits());

@@ -58,9 +58,22 @@ impl Real for F4 {
         }
         F4(r)
     }
+    super::real_lane_items!();
     #[inline(always)]
-    fn sin(self) -> F4 {
-        super::sin(self)
+    fn lt(self, o: F4) -> Mask {
+        let mut m = 0;
+        for i in 0..4 {
+            m |= ((self.0[i] < o.0[i]) as Mask) << i;
+        }
+        m
+    }
+    #[inline(always)]
+    fn le(self, o: F4) -> Mask {
+        let mut m = 0;
+        for i in 0..4 {
+            m |= ((self.0[i] <= o.0[i]) as Mask) << i;
+        }
+        m
     }
 }
 
@@ -91,22 +104,6 @@ impl Vector for F4 {
             r[i] = r[i].min(o.0[i]);
         }
         F4(r)
-    }
-    #[inline(always)]
-    fn lt(self, o: F4) -> Mask {
-        let mut m = 0;
-        for i in 0..4 {
-            m |= ((self.0[i] < o.0[i]) as Mask) << i;
-        }
-        m
-    }
-    #[inline(always)]
-    fn le(self, o: F4) -> Mask {
-        let mut m = 0;
-        for i in 0..4 {
-            m |= ((self.0[i] <= o.0[i]) as Mask) << i;
-        }
-        m
     }
     #[inline(always)]
     fn sqrt(self) -> F4 {
