@@ -5,13 +5,16 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use std::sync::{mpsc, Mutex};
 use std::time::Duration;
 
-use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
-use ii_core::{pointwise, Cancel, ControllerSpec, CoreError, PlantParams};
+use ii_core::batch::{
+    run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec, METHODS, OUTPUT_FIELDS,
+};
+use ii_core::controller::CONTROLLERS;
+use ii_core::{pointwise, Cancel, ControllerSpec, CoreError, PlantParams, Status};
 use numpy::ndarray::Array;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
-use pyo3::types::PyDict;
+use pyo3::types::{PyDict, PyTuple};
 
 /// The one conversion of core errors to Python exceptions.
 fn to_py(e: CoreError) -> PyErr {
@@ -107,6 +110,26 @@ fn run_interruptible(spec: &BatchSpec, inputs: &BatchInputs<'_>) -> PyResult<Bat
     })
 }
 
+/// `name` (one of [`METHODS`]) with its settings; an unknown name is an error listing them.
+fn method_spec(name: &str, rtol: f64, atol: f64, dt: f64, min_step: f64) -> PyResult<MethodSpec> {
+    let spec = match METHODS.iter().find(|&&m| m == name) {
+        Some(&"dopri5") => Some(MethodSpec::Dopri5 {
+            rtol,
+            atol,
+            min_step,
+        }),
+        Some(&"rk4") => Some(MethodSpec::Rk4 { dt }),
+        _ => None,
+    };
+    spec.ok_or_else(|| {
+        let names: Vec<String> = METHODS.iter().map(|m| format!("{m:?}")).collect();
+        PyValueError::new_err(format!(
+            "method: unknown method {name:?}; expected one of {}",
+            names.join(", ")
+        ))
+    })
+}
+
 #[pyfunction]
 #[pyo3(signature = (theta, x0, theta_hat0, *, controller, gains, plant, method, t_final, rtol,
                     atol, dt, min_step, max_steps, t_eval, diverge_above, num_threads))]
@@ -130,19 +153,7 @@ fn batch_sim<'py>(
     diverge_above: f64,
     num_threads: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let method = match method {
-        "rk4" => MethodSpec::Rk4 { dt },
-        "dopri5" => MethodSpec::Dopri5 {
-            rtol,
-            atol,
-            min_step,
-        },
-        other => {
-            return Err(PyValueError::new_err(format!(
-                "method: unknown method {other:?}; expected \"dopri5\" or \"rk4\""
-            )))
-        }
-    };
+    let method = method_spec(method, rtol, atol, dt, min_step)?;
     let spec = BatchSpec {
         controller: ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?,
         plant: plant_params(plant),
@@ -168,26 +179,44 @@ fn batch_sim<'py>(
     let n_t = spec.t_eval.len();
     let out = py.detach(|| run_interruptible(&spec, &inputs))?;
 
-    let d = PyDict::new(py);
-    d.set_item("status", out.status.into_pyarray(py))?;
-    d.set_item("t_reached", out.t_reached.into_pyarray(py))?;
     let state_final = Array::from_shape_vec((n, 6), out.state_final).expect("shape");
-    d.set_item("state_final", state_final.into_pyarray(py))?;
-    d.set_item("n_steps", out.n_steps.into_pyarray(py))?;
-    d.set_item("n_rejected", out.n_rejected.into_pyarray(py))?;
-    d.set_item("n_rhs", out.n_rhs.into_pyarray(py))?;
-    d.set_item("settling_time", out.settling_time.into_pyarray(py))?;
-    d.set_item("overshoot", out.overshoot.into_pyarray(py))?;
-    d.set_item("iae", out.iae.into_pyarray(py))?;
-    d.set_item("ise", out.ise.into_pyarray(py))?;
-    d.set_item("u_energy", out.u_energy.into_pyarray(py))?;
-    d.set_item("u_peak", out.u_peak.into_pyarray(py))?;
-    d.set_item("est_error", out.est_error.into_pyarray(py))?;
+    let mut values = vec![
+        ("status", out.status.into_pyarray(py).into_any()),
+        ("t_reached", out.t_reached.into_pyarray(py).into_any()),
+        ("state_final", state_final.into_pyarray(py).into_any()),
+        ("n_steps", out.n_steps.into_pyarray(py).into_any()),
+        ("n_rejected", out.n_rejected.into_pyarray(py).into_any()),
+        ("n_rhs", out.n_rhs.into_pyarray(py).into_any()),
+        (
+            "settling_time",
+            out.settling_time.into_pyarray(py).into_any(),
+        ),
+        ("overshoot", out.overshoot.into_pyarray(py).into_any()),
+        ("iae", out.iae.into_pyarray(py).into_any()),
+        ("ise", out.ise.into_pyarray(py).into_any()),
+        ("u_energy", out.u_energy.into_pyarray(py).into_any()),
+        ("u_peak", out.u_peak.into_pyarray(py).into_any()),
+        ("est_error", out.est_error.into_pyarray(py).into_any()),
+    ];
     if t_eval.is_some() {
         let states = Array::from_shape_vec((n, n_t, 6), out.states).expect("shape");
         let u = Array::from_shape_vec((n, n_t), out.u).expect("shape");
-        d.set_item("states", states.into_pyarray(py))?;
-        d.set_item("u", u.into_pyarray(py))?;
+        values.push(("states", states.into_pyarray(py).into_any()));
+        values.push(("u", u.into_pyarray(py).into_any()));
+    }
+    // The dict holds the outputs in the order of OUTPUT_FIELDS (without the samples when no
+    // t_eval was given); an output the list does not name is a bug of this function.
+    let d = PyDict::new(py);
+    for field in OUTPUT_FIELDS {
+        if let Some(i) = values.iter().position(|(name, _)| *name == field) {
+            d.set_item(field, values.swap_remove(i).1)?;
+        }
+    }
+    if let Some((name, _)) = values.first() {
+        return Err(PyRuntimeError::new_err(format!(
+            "internal error in ii_manip's core (please report): output {name:?} is not in \
+             OUTPUT_FIELDS"
+        )));
     }
     Ok(d)
 }
@@ -238,6 +267,27 @@ fn _panic_in_worker(py: Python<'_>) -> PyResult<()> {
     py.detach(|| guarded(|| ii_core::batch::panic_in_worker(2)))
 }
 
+/// The core's lists, as the module's constants: the one source of the names on both sides.
+fn add_registries(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    let py = m.py();
+    let names: Vec<&str> = CONTROLLERS.iter().map(|c| c.name).collect();
+    m.add("CONTROLLERS", PyTuple::new(py, names)?)?;
+    let gains = PyDict::new(py);
+    let state_dim = PyDict::new(py);
+    for c in CONTROLLERS {
+        gains.set_item(c.name, PyTuple::new(py, c.gains)?)?;
+        state_dim.set_item(c.name, c.state_dim)?;
+    }
+    m.add("CONTROLLER_GAINS", gains)?;
+    m.add("CONTROLLER_STATE_DIM", state_dim)?;
+    m.add("METHODS", PyTuple::new(py, METHODS)?)?;
+    let statuses: Vec<&str> = Status::ALL.iter().map(|s| s.name()).collect();
+    m.add("STATUS_NAMES", PyTuple::new(py, statuses)?)?;
+    m.add("OUTPUT_FIELDS", PyTuple::new(py, OUTPUT_FIELDS)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}
+
 #[pymodule]
 fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(batch_sim, m)?)?;
@@ -246,5 +296,5 @@ fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_worker, m)?)?;
     m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
-    Ok(())
+    add_registries(m)
 }
