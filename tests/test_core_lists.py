@@ -80,3 +80,11 @@ def _workspace_version() -> str:
 def test_core_version_is_the_workspaces():
     assert _ii_core.__version__ == _workspace_version()
     assert metadata.version("ii_manip") == _workspace_version()
+
+
+def test_package_version_is_the_cores(capsys):
+    from ii_manip.cli import main
+
+    assert im.__version__ == _ii_core.__version__
+    assert main(["--version"]) == 0
+    assert capsys.readouterr().out.split() == ["ii-manip", _ii_core.__version__]

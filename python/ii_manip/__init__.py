@@ -6,14 +6,13 @@ The simulation core is written in Rust; :func:`batch_sim` integrates many trajec
 parallel.
 """
 
+from ._ii_core import __version__ as __version__
 from ._validate import CONTROLLERS, METHODS
 from .params import BSGains, IIGains, PlantParams
 from .pointwise import closed_loop_rhs, control, lyapunov
 from .simulate import METRICS, BatchResult, Trajectory, batch_sim, simulate
 from .status import Status
 from .sweep import Fixed, Normal, SweepResult, Uniform, replay, roa, sweep
-
-__version__ = "0.1.0"
 
 __all__ = [
     "BSGains",

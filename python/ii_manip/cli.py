@@ -299,12 +299,7 @@ def build_parser(commands: Sequence[str | Command] = COMMANDS) -> argparse.Argum
 
 
 def _version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("ii_manip")
-    except Exception:  # run from a source tree without installed metadata
-        return "unknown"
+    return im.__version__
 
 
 def main(argv: Sequence[str] | None = None) -> int:

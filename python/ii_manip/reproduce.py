@@ -465,12 +465,7 @@ def metrics_text_table(runs: Mapping[str, Mapping[str, Any]]) -> str:
 
 
 def _package_version() -> str:
-    try:
-        from importlib.metadata import version
-
-        return version("ii_manip")
-    except Exception:  # not installed as a distribution (e.g. run from a source tree)
-        return "unknown"
+    return im.__version__
 
 
 def target_pendulum(plant: im.PlantParams) -> dict[str, float]:

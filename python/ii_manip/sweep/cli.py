@@ -265,7 +265,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     print(
         f"sweep of {result.n_samples:,} samples, seed {args.seed}, controllers "
         f"{' '.join(result.controllers)}, t_final {args.t_final:g} s, {args.method} "
-        f"(ii_manip {getattr(im, '__version__', 'unknown')})"
+        f"(ii_manip {im.__version__})"
     )
     print()
     print(format_summary(summary))

@@ -45,7 +45,7 @@ class ChunkTask:
 def _version() -> str:
     import ii_manip as im
 
-    return str(getattr(im, "__version__", "unknown"))
+    return im.__version__
 
 
 #: Bytes of summaries per sample and controller (outputs, final state, and the sample's share
