@@ -6,7 +6,7 @@ import importlib
 import pytest
 
 # By name: the package re-exports functions that shadow some module names (ii_manip.simulate).
-MODULES = ["ii_manip.params", "ii_manip.pointwise", "ii_manip.simulate"]
+MODULES = ["ii_manip.controllers", "ii_manip.params", "ii_manip.pointwise", "ii_manip.simulate"]
 
 
 @pytest.mark.parametrize("name", MODULES)

@@ -13,10 +13,13 @@ from typing import Any
 
 import numpy as np
 
-from .params import BSGains, IIGains, PlantParams
+from . import _ii_core
+from .controllers import REGISTRY
+from .params import PlantParams
 
-CONTROLLERS: tuple[str, ...] = ("ii", "ii_paper", "bs")
-METHODS: tuple[str, ...] = ("dopri5", "rk4")
+#: The controllers' and the integration methods' names, as the compiled core lists them.
+CONTROLLERS: tuple[str, ...] = _ii_core.CONTROLLERS
+METHODS: tuple[str, ...] = _ii_core.METHODS
 
 
 def real_array(name: str, value: Any) -> np.ndarray:
@@ -162,7 +165,7 @@ def gains(ctrl: str, value: Any) -> list | None:
     """The gains as the flat list the core takes, checked against the controller."""
     if value is None:
         return None
-    want = BSGains if ctrl == "bs" else IIGains
+    want = REGISTRY[ctrl].gains
     if not isinstance(value, want):
         raise TypeError(
             f"gains: controller {ctrl!r} takes {want.__name__} (or None), "

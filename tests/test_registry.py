@@ -1,0 +1,97 @@
+"""The controller registry (``ii_manip.controllers``) against the compiled core's table, and
+the modules that read it."""
+
+from __future__ import annotations
+
+import dataclasses
+
+import ii_manip as im
+import numpy as np
+import pytest
+from ii_manip import _ii_core, controllers
+from ii_manip.controllers import REGISTRY, flat_gain_names
+
+STATE = np.array([0.3, -0.2, 0.1, 0.05, 0.1, 0.2])
+THETA = np.array([0.1, 0.2, 0.3])
+
+
+def _distinct_gains(gains_class: type) -> tuple[object, tuple[float, ...]]:
+    """An instance whose values all differ, and those values in flattened field order."""
+    kwargs, flat = {}, []
+    value = 1.25
+    for field in dataclasses.fields(gains_class):
+        if isinstance(field.default, tuple):
+            kwargs[field.name] = tuple(value + i for i in range(len(field.default)))
+        else:
+            kwargs[field.name] = value
+        items = kwargs[field.name]
+        flat.extend(items if isinstance(items, tuple) else (items,))
+        value += 10.0
+    return gains_class(**kwargs), tuple(flat)
+
+
+# ------------------------------------------------------------------------------- the registry
+
+
+def test_the_public_lists_are_the_cores():
+    assert isinstance(_ii_core.CONTROLLERS, tuple) and isinstance(_ii_core.METHODS, tuple)
+    assert im.CONTROLLERS is _ii_core.CONTROLLERS
+    assert im.METHODS is _ii_core.METHODS
+    assert tuple(REGISTRY) == im.CONTROLLERS
+    assert set(_ii_core.CONTROLLER_GAINS) == set(im.CONTROLLERS)
+    assert set(_ii_core.CONTROLLER_STATE_DIM) == set(im.CONTROLLERS)
+    assert len(set(im.CONTROLLERS)) == len(im.CONTROLLERS)
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_gains_class_fields_are_in_the_cores_order(controller):
+    entry = REGISTRY[controller]
+    assert entry.name == controller
+    assert flat_gain_names(entry.gains) == _ii_core.CONTROLLER_GAINS[controller]
+    assert entry.gain_names == _ii_core.CONTROLLER_GAINS[controller]
+    # as_tuple() (what the core receives) follows the same order.
+    gains, flat = _distinct_gains(entry.gains)
+    assert gains.as_tuple() == flat
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_gains_class_defaults_are_the_cores(controller):
+    # gains=None makes the core use its own defaults; the class's must give the same law.
+    default = REGISTRY[controller].gains()
+    for fn, args in (
+        (im.control, (STATE,)),
+        (im.closed_loop_rhs, (STATE, THETA)),
+        (im.lyapunov, (STATE, THETA)),
+    ):
+        ours = fn(*args, controller=controller, gains=default)
+        core = fn(*args, controller=controller, gains=None)
+        np.testing.assert_array_equal(ours, core, err_msg=f"{fn.__name__}")
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_gains_of_another_class_are_refused(controller):
+    others = {e.gains for e in REGISTRY.values()} - {REGISTRY[controller].gains}
+    assert others, "every controller takes the same gains class"
+    for other in others:
+        with pytest.raises(TypeError, match=r"^gains: controller .* takes "):
+            im.control(STATE, controller=controller, gains=other())
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_state_dim_is_the_length_of_the_closed_loop_state(controller):
+    dim = _ii_core.CONTROLLER_STATE_DIM[controller]
+    assert REGISTRY[controller].state_dim == dim
+    assert im.closed_loop_rhs(STATE, THETA, controller=controller).shape == (dim,)
+    res = im.batch_sim(THETA, STATE[:3], controller=controller, t_final=0.1, t_eval=[0.0, 0.1])
+    assert res.state_final.shape == (1, dim) and res.states.shape == (1, 2, dim)
+
+
+def test_a_registry_out_of_step_with_the_core_is_refused_at_import():
+    entries = controllers._ENTRIES
+    with pytest.raises(ImportError, match=r"missing here: \['bs'\]"):
+        controllers._registry(entries[:-1])
+    extra = dataclasses.replace(entries[0], name="pid")
+    with pytest.raises(ImportError, match=r"unknown to the core: \['pid'\]"):
+        controllers._registry((*entries, extra))
+    with pytest.raises(ImportError, match="rebuild the extension"):
+        controllers._registry(entries[::-1])
