@@ -10,6 +10,7 @@ import numpy as np
 import pytest
 from ii_manip import _ii_core, controllers
 from ii_manip.controllers import REGISTRY, flat_gain_names
+from ii_manip.sweep.config import batch_kwargs, build_config
 
 STATE = np.array([0.3, -0.2, 0.1, 0.05, 0.1, 0.2])
 THETA = np.array([0.1, 0.2, 0.3])
@@ -95,3 +96,35 @@ def test_a_registry_out_of_step_with_the_core_is_refused_at_import():
         controllers._registry((*entries, extra))
     with pytest.raises(ImportError, match="rebuild the extension"):
         controllers._registry(entries[::-1])
+
+
+# ------------------------------------------------------------------------------ the sweep side
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_sweep_configuration_rebuilds_each_controllers_gains(controller):
+    gains, _ = _distinct_gains(REGISTRY[controller].gains)
+    common = dict(theta=THETA, x0=STATE[:3], theta_hat0="zero", seed=1, chunk_size=None)
+    config = build_config(4, controllers=[controller], gains={controller: gains}, **common)
+    assert batch_kwargs(config, controller)["gains"] == gains
+    # One gains object applies to the controllers of its class and to no other.
+    config = build_config(4, controllers=list(im.CONTROLLERS), gains=gains, **common)
+    for c in im.CONTROLLERS:
+        got = batch_kwargs(config, c)["gains"]
+        assert got == (gains if REGISTRY[c].gains is type(gains) else None), c
+
+
+def test_sweep_refuses_a_gains_object_of_no_controller():
+    with pytest.raises(TypeError, match=r"^gains must be IIGains, BSGains, a dict"):
+        im.sweep(2, gains=im.PlantParams(), progress=False)
+
+
+def test_cli_method_choices_are_the_list():
+    from ii_manip.cli import build_parser
+
+    parser = build_parser()
+    for command in (["sweep", "--n", "2"], ["roa"]):
+        for method in im.METHODS:
+            assert parser.parse_args([*command, "--method", method]).method == method
+        with pytest.raises(SystemExit):
+            parser.parse_args([*command, "--method", "euler"])

@@ -50,6 +50,8 @@ def _theta_hat0_arg(values: list[str]) -> Any:
 
 
 def _add_solver_options(parser: argparse.ArgumentParser) -> None:
+    import ii_manip as im
+
     from .config import BATCH_OPTIONS
 
     finite_float, positive_float = _types()
@@ -62,7 +64,7 @@ def _add_solver_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--method",
-        choices=("dopri5", "rk4"),
+        choices=im.METHODS,
         default=BATCH_OPTIONS["method"],
         help="integrator (default: %(default)s)",
     )

@@ -16,6 +16,7 @@ from typing import Any
 
 import numpy as np
 
+from ..controllers import REGISTRY
 from .distributions import (
     Distribution,
     as_distribution,
@@ -102,8 +103,6 @@ def _controller_names(controllers: Any) -> tuple[Any, ...]:
 
 
 def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
-    import ii_manip as im
-
     out: dict[str, Any] = {}
     if gains is None:
         return {c: None for c in controllers}
@@ -116,13 +115,11 @@ def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
             out[c] = None if g is None else _plain(dataclasses.asdict(g))
         return out
     # One gains object: it applies to the controllers of its kind, defaults to the others.
-    if isinstance(gains, im.IIGains):
-        kinds = ("ii", "ii_paper")
-    elif isinstance(gains, im.BSGains):
-        kinds = ("bs",)
-    else:
+    kinds = tuple(c for c, entry in REGISTRY.items() if isinstance(gains, entry.gains))
+    if not kinds:
+        classes = ", ".join(dict.fromkeys(entry.gains.__name__ for entry in REGISTRY.values()))
         raise TypeError(
-            "gains must be IIGains, BSGains, a dict {controller: gains} or None, "
+            f"gains must be {classes}, a dict {{controller: gains}} or None, "
             f"got {type(gains).__name__}"
         )
     if not any(c in kinds for c in controllers):
@@ -229,14 +226,8 @@ def batch_kwargs(config: dict[str, Any], controller: str) -> dict[str, Any]:
     kwargs: dict[str, Any] = dict(opts)
     kwargs["controller"] = controller
     kwargs["plant"] = None if plant is None else im.PlantParams(**plant)
-    if gains is None:
-        kwargs["gains"] = None
-    elif controller == "bs":
-        kwargs["gains"] = im.BSGains(
-            c=tuple(gains["c"]), gamma=tuple(gains["gamma"]), theta3_min=gains["theta3_min"]
-        )
-    else:
-        kwargs["gains"] = im.IIGains(**gains)
+    # The gains classes turn the JSON lists of their tuple fields back into tuples.
+    kwargs["gains"] = None if gains is None else REGISTRY[controller].gains(**gains)
     return kwargs
 
 

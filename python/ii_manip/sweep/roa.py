@@ -161,7 +161,7 @@ def roa(
 
     Parameters
     ----------
-    controller : "ii", "ii_paper" or "bs"
+    controller : one of ``ii_manip.CONTROLLERS``
     theta : (3,) true parameters
     theta_hat0 : (3,) initial estimate, ``"zero"`` or ``"theta3_known"`` (0, 0, θ3)
     x1_range, x2_range : (low, high) of the initial angle and velocity (grid end points
