@@ -10,6 +10,8 @@ import numpy as np
 import pytest
 from ii_manip import _ii_core, controllers
 from ii_manip.controllers import REGISTRY, flat_gain_names
+from ii_manip.plots import Series
+from ii_manip.reproduce import CONTROLLER_LABELS, default_gains, parameter_estimates
 from ii_manip.sweep.config import batch_kwargs, build_config
 
 STATE = np.array([0.3, -0.2, 0.1, 0.05, 0.1, 0.2])
@@ -128,3 +130,31 @@ def test_cli_method_choices_are_the_list():
             assert parser.parse_args([*command, "--method", method]).method == method
         with pytest.raises(SystemExit):
             parser.parse_args([*command, "--method", "euler"])
+
+
+# ------------------------------------------------------------------- reports and figures
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_reports_use_each_controllers_gains_class(controller):
+    assert type(default_gains(controller)) is REGISTRY[controller].gains
+    estimate = parameter_estimates(STATE, controller)
+    g = default_gains(controller)
+    if isinstance(g, im.IIGains):
+        # I&I: theta_hat + beta(x), beta = (k1 x1^3, k2 x2^3, 0).
+        beta = [g.k1 * STATE[0] ** 3, g.k2 * STATE[1] ** 3, 0.0]
+        np.testing.assert_allclose(estimate - STATE[3:], beta, rtol=1e-12)
+    else:
+        np.testing.assert_array_equal(estimate, STATE[3:])
+
+
+def test_labels_and_styles_tell_the_controllers_apart():
+    labels = [e.label for e in REGISTRY.values()]
+    styles = [(e.style["color"], e.style["linestyle"]) for e in REGISTRY.values()]
+    assert len(set(labels)) == len(labels) and len(set(styles)) == len(styles)
+    empty = np.empty((0,))
+    for c, entry in REGISTRY.items():
+        assert c in entry.label and CONTROLLER_LABELS[c] == entry.label
+        series = Series(c, entry.label, empty, empty, empty, empty)
+        assert series.style == dict(entry.style)
+    assert Series("nope", "x", empty, empty, empty, empty).style == {"linewidth": 1.9}

@@ -1,9 +1,10 @@
 """Matplotlib figures of closed-loop trajectories (Agg backend: no display needed).
 
 The figures take plain arrays wrapped in :class:`Series`, so this module knows nothing about the
-simulator; :mod:`ii_manip.reproduce` and the command line build the series. Sizes and fonts are
-chosen to be readable at 100 % zoom: 8 x 9 in at 100 dpi for a single column of panels, fonts of
-10-12 pt, every axis labelled with its quantity and unit.
+simulator but each controller's line style (from :mod:`ii_manip.controllers`);
+:mod:`ii_manip.reproduce` and the command line build the series. Sizes and fonts are chosen to
+be readable at 100 % zoom: 8 x 9 in at 100 dpi for a single column of panels, fonts of 10-12 pt,
+every axis labelled with its quantity and unit.
 """
 
 from __future__ import annotations
@@ -20,6 +21,8 @@ import numpy as np
 matplotlib.use("Agg")
 import matplotlib.pyplot as plt  # noqa: E402
 from matplotlib.figure import Figure  # noqa: E402
+
+from .controllers import REGISTRY  # noqa: E402
 
 #: Resolution of every saved figure [dots per inch].
 DPI = 100
@@ -50,11 +53,7 @@ STATE_LABELS = (
 PARAMETER_UNITS = ("1/(rad s)", "1/rad", r"1/(N m)$^2$")
 TIME_LABEL = "t [s]"
 
-_STYLES = {
-    "ii": {"color": "tab:blue", "linestyle": "-", "linewidth": 1.9},
-    "ii_paper": {"color": "tab:orange", "linestyle": "-.", "linewidth": 1.9},
-    "bs": {"color": "tab:green", "linestyle": "-", "linewidth": 1.9},
-}
+_DEFAULT_STYLE = {"linewidth": 1.9}
 _TRUE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.3}
 
 
@@ -65,7 +64,8 @@ class Series:
     Attributes
     ----------
     key : str
-        Controller name ("ii", "ii_paper", "bs"); selects colour and line style.
+        Controller name (one of ``ii_manip.CONTROLLERS``); selects the colour and line style
+        of its entry in :data:`ii_manip.controllers.REGISTRY`.
     label : str
         Legend text.
     t : ndarray, shape (T,)
@@ -101,8 +101,9 @@ class Series:
 
     @property
     def style(self) -> dict:
-        """Line properties of this controller."""
-        return dict(_STYLES.get(self.key, {"linewidth": 1.9}))
+        """Line properties of this controller (a plain line for a key that is none)."""
+        entry = REGISTRY.get(self.key)
+        return dict(entry.style if entry is not None else _DEFAULT_STYLE)
 
 
 def save(fig: Figure, path: Path | str) -> Path:

@@ -1,7 +1,7 @@
 """Reproduce the paper's simulation study and set its claims beside the results.
 
 ``ii-manip reproduce [--out DIR]`` runs the reference scenarios A and B (see
-:mod:`ii_manip.scenarios`) under the three controllers "ii", "ii_paper" and "bs" at tight
+:mod:`ii_manip.scenarios`) under every controller of ``ii_manip.CONTROLLERS`` at tight
 tolerance and writes into DIR:
 
 - ``fig2_states.png``: x1, x2, x3 of scenario A (the paper's Figure 2);
@@ -29,6 +29,8 @@ from typing import Any
 import numpy as np
 
 import ii_manip as im
+from ii_manip.controllers import REGISTRY
+from ii_manip.params import Gains
 from ii_manip.scenarios import SCENARIOS, Scenario
 
 #: Metric fields of a result, in the order the tables show them (model specification, sec. 6).
@@ -46,14 +48,11 @@ RECORD_FIELDS = (
     "state_final",
     "estimate_final",
 )
-#: The two I&I laws, the paper's printed one first.
+#: The two I&I laws whose claims the report judges against "bs", the paper's printed one first.
 II_CONTROLLERS = ("ii_paper", "ii")
 
-CONTROLLER_LABELS = {
-    "ii": "I&I, re-derived law (ii)",
-    "ii_paper": "I&I, law as printed (ii_paper)",
-    "bs": "adaptive backstepping (bs)",
-}
+#: Each controller's name in tables, legends and titles (from the registry).
+CONTROLLER_LABELS = {c: entry.label for c, entry in REGISTRY.items()}
 
 HOLDS, PARTLY, FAILS = "holds", "partly", "does not hold"
 
@@ -97,13 +96,14 @@ def sample_times(t_final: float, dt: float) -> np.ndarray:
     return t
 
 
-def default_gains(controller: str) -> im.IIGains | im.BSGains:
-    """The design gains of `controller`: the paper's delta = k1 = k2 = 1, or the bs defaults."""
-    if controller == "bs":
-        return im.BSGains()
-    if controller in II_CONTROLLERS:
-        return im.IIGains()
-    raise ValueError(f"controller: unknown {controller!r} (expected one of {im.CONTROLLERS})")
+def default_gains(controller: str) -> Gains:
+    """The design gains of `controller`: the defaults of its gains class.
+
+    For I&I these are the paper's delta = k1 = k2 = 1.
+    """
+    if controller not in im.CONTROLLERS:
+        raise ValueError(f"controller: unknown {controller!r} (expected one of {im.CONTROLLERS})")
+    return REGISTRY[controller].gains()
 
 
 def simulation_options(
@@ -144,13 +144,14 @@ def run_scenario(
 def parameter_estimates(states: np.ndarray, controller: str) -> np.ndarray:
     """The controller's estimate of theta from closed-loop states (..., 6).
 
-    For I&I the estimate is th_hat + beta(x) with beta = (k1*x1^3, k2*x2^3, 0); for
-    backstepping it is th_hat itself.
+    For I&I (the controllers that take :class:`~ii_manip.IIGains`) the estimate is
+    th_hat + beta(x) with beta = (k1*x1^3, k2*x2^3, 0); for backstepping it is th_hat itself.
     """
     states = np.asarray(states, dtype=float)
     est = states[..., 3:6].copy()
-    if controller in II_CONTROLLERS:
-        gains = default_gains(controller)
+    entry = REGISTRY.get(controller)
+    if entry is not None and issubclass(entry.gains, im.IIGains):
+        gains = entry.gains()
         est[..., 0] += gains.k1 * states[..., 0] ** 3
         est[..., 1] += gains.k2 * states[..., 1] ** 3
     return est
@@ -532,8 +533,20 @@ def build_metrics(
 def _settings_lines(metrics: Mapping[str, Any]) -> list[str]:
     st = metrics["settings"]
     p = im.PlantParams(**st["plant"])
-    ii_g = st["gains"].get("ii") or st["gains"].get("ii_paper")
-    bs_g = st["gains"].get("bs")
+
+    def recorded(gains_class: type) -> Any:
+        # The first recorded gains of the controllers that take gains_class.
+        return next(
+            (
+                g
+                for c, g in st["gains"].items()
+                if g and c in REGISTRY and REGISTRY[c].gains is gains_class
+            ),
+            None,
+        )
+
+    ii_g = recorded(im.IIGains)
+    bs_g = recorded(im.BSGains)
     lines = [
         f"- Plant (paper, section 4): D = {p.D:g}, M = {p.M:g}, B = {p.B:g}, Km = {p.Km:g}, "
         f"H = {p.H:g}, N = {p.N:g}, hence D0 = {p.D0:g}, B0 = {p.B0:g}, N0 = {p.N0:g}, "
@@ -790,7 +803,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         help="re-run the paper's simulation study: figures, metrics.json, report.md",
         description=(
             "Run the reference scenarios A (theta3 known) and B (theta3 unknown) under the "
-            "controllers ii, ii_paper and bs at tight tolerance; write the figures "
+            f"controllers {', '.join(im.CONTROLLERS)} at tight tolerance; write the figures "
             f"({', '.join(FIGURE_FILES.values())}), {METRICS_FILE} and {REPORT_FILE}, which "
             "sets each claim of the paper's section 4 beside the simulated numbers."
         ),
