@@ -42,7 +42,8 @@ def closed_loop_rhs(
     theta : array_like, shape (3,)
         True plant parameters.
     controller, plant, gains
-        As in :func:`ii_manip.batch_sim`.
+        As in :func:`ii_manip.batch_sim` (a name of :data:`ii_manip.CONTROLLERS` and an
+        instance of its gains class).
 
     Returns
     -------

@@ -152,12 +152,14 @@ def batch_sim(
         Initial plant state ``(x1, x2, x3)``.
     theta_hat0 : array_like, shape (N, 3) or (3,), optional
         Initial estimates; zeros by default.
-    controller : {"ii", "ii_paper", "bs"}
-        Re-derived I&I, I&I as printed in the paper, or adaptive backstepping.
+    controller : str
+        One of :data:`ii_manip.CONTROLLERS`; its entry in :data:`ii_manip.controllers.REGISTRY`
+        says what it is (``label``) and which gains it takes.
     t_final : float
         End time, > 0.
-    method : {"dopri5", "rk4"}
-        Adaptive Dormand-Prince 5(4) (``rtol``, ``atol``) or classic RK4 with fixed step ``dt``.
+    method : str
+        One of :data:`ii_manip.METHODS`: adaptive Dormand-Prince 5(4) ("dopri5", with ``rtol``,
+        ``atol``) or classic RK4 with fixed step ``dt`` ("rk4").
     rtol, atol : float
         Tolerances of ``dopri5`` (RMS norm over the six states).
     dt : float
@@ -174,8 +176,9 @@ def batch_sim(
         ``t``, ``states`` and ``u``.
     plant : PlantParams, optional
         Plant parameters; the paper's by default.
-    gains : IIGains or BSGains, optional
-        Controller gains (``IIGains`` for "ii"/"ii_paper", ``BSGains`` for "bs").
+    gains : Gains, optional
+        Controller gains, an instance of the controller's gains class
+        (``ii_manip.controllers.REGISTRY[controller].gains``); its defaults by default.
     diverge_above : float
         A state with magnitude above this ends the row with ``DIVERGED``.
     num_threads : int, optional
