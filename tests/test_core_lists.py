@@ -10,8 +10,9 @@ from pathlib import Path
 import ii_manip as im
 import numpy as np
 import pytest
-from ii_manip import _ii_core
+from ii_manip import _ii_core, status
 from ii_manip.simulate import _FIELDS
+from ii_manip.sweep.roa import STATUS_COLORS
 
 ROOT = Path(__file__).resolve().parents[1]
 THETA = np.array([0.1, 0.2, 0.3])
@@ -88,3 +89,22 @@ def test_package_version_is_the_cores(capsys):
     assert im.__version__ == _ii_core.__version__
     assert main(["--version"]) == 0
     assert capsys.readouterr().out.split() == ["ii-manip", _ii_core.__version__]
+
+
+# ------------------------------------------------------------------------------------ statuses
+
+
+def test_status_is_the_cores_list():
+    assert tuple(s.name for s in im.Status) == _ii_core.STATUS_NAMES
+    assert [int(s) for s in im.Status] == list(range(len(_ii_core.STATUS_NAMES)))
+
+
+def test_status_out_of_step_with_the_core_is_refused(monkeypatch):
+    status._check_against_core()
+    monkeypatch.setattr(_ii_core, "STATUS_NAMES", (*_ii_core.STATUS_NAMES, "NEW"))
+    with pytest.raises(ImportError, match="NEW"):
+        status._check_against_core()
+
+
+def test_region_maps_have_a_colour_for_every_failure():
+    assert set(STATUS_COLORS) == {"OK, not settled", *_ii_core.STATUS_NAMES[1:]}

@@ -25,3 +25,20 @@ class Status(enum.IntEnum):
     """The adaptive step fell below the minimum step."""
     SINGULAR_INPUT = 5
     """The input gain ``1 + theta_hat3 * x3**2`` reached ``1e-8``: no finite control exists."""
+
+
+def _check_against_core() -> None:
+    """The members must be the core's statuses, by name and in code order."""
+    from . import _ii_core
+
+    names = tuple(s.name for s in Status)
+    codes = tuple(int(s) for s in Status)
+    if names != tuple(_ii_core.STATUS_NAMES) or codes != tuple(range(len(names))):
+        raise ImportError(
+            f"ii_manip.status: the compiled core's statuses are {_ii_core.STATUS_NAMES} (codes "
+            f"0, 1, ...), Status has {dict(zip(names, codes))}; rebuild the extension "
+            "(pip install -e .) or bring Status up to date"
+        )
+
+
+_check_against_core()

@@ -16,6 +16,8 @@ from typing import Any
 
 import numpy as np
 
+from .. import _ii_core
+
 __all__ = [
     "SweepResult",
     "wilson_interval",
@@ -59,7 +61,8 @@ COLUMNS = (
     "n_rhs",
     *METRICS,
 )
-STATUS_NAMES = ("OK", "DIVERGED", "NONFINITE", "MAX_STEPS", "STEP_TOO_SMALL", "SINGULAR_INPUT")
+#: The status names in code order, as the compiled core lists them.
+STATUS_NAMES: tuple[str, ...] = _ii_core.STATUS_NAMES
 _Z95 = 1.959963984540054  # standard normal 97.5% quantile
 _QUANTILES = (0.05, 0.5, 0.95)
 
