@@ -1,21 +1,33 @@
 """Types of the compiled extension (crates/ii_py). Call the public API in ``ii_manip`` instead."""
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
+from typing import Literal
 
 import numpy as np
 import numpy.typing as npt
 
+# The names of CONTROLLERS and METHODS (tests/test_stub.py checks them against the module).
+_Controller = Literal["ii", "ii_paper", "bs"]
+_Method = Literal["dopri5", "rk4"]
+
 SINGULAR_EPS: float
+CONTROLLERS: tuple[str, ...]
+CONTROLLER_GAINS: Mapping[str, tuple[str, ...]]
+CONTROLLER_STATE_DIM: Mapping[str, int]
+METHODS: tuple[str, ...]
+STATUS_NAMES: tuple[str, ...]
+OUTPUT_FIELDS: tuple[str, ...]
+__version__: str
 
 def batch_sim(
     theta: npt.NDArray[np.float64],
     x0: npt.NDArray[np.float64],
     theta_hat0: npt.NDArray[np.float64],
     *,
-    controller: str,
+    controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
-    method: str,
+    method: _Method,
     t_final: float,
     rtol: float,
     atol: float,
@@ -30,14 +42,14 @@ def closed_loop_rhs(
     state: Sequence[float],
     theta: Sequence[float],
     *,
-    controller: str,
+    controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
 ) -> npt.NDArray[np.float64]: ...
 def control(
     state: Sequence[float],
     *,
-    controller: str,
+    controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
 ) -> float: ...
@@ -45,7 +57,7 @@ def lyapunov(
     state: Sequence[float],
     theta: Sequence[float],
     *,
-    controller: str,
+    controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
 ) -> float: ...
