@@ -334,6 +334,60 @@ def test_progress_bar_line():
     assert text.rstrip().splitlines()[-1].count("500/1,000") == 1
 
 
+class _Terminal(io.StringIO):
+    def isatty(self) -> bool:
+        return True
+
+
+def test_progress_in_a_log_is_whole_lines_and_few():
+    stream = io.StringIO()
+    bar = ProgressBar(1000, stream=stream, label="roa ii", unit="cells", log_interval=3600.0)
+    for _ in range(10):
+        bar.update(100)
+        bar.refresh()
+    bar.close("finished")
+    text = stream.getvalue()
+    assert "\r" not in text
+    lines = text.splitlines()
+    # The start, the end (nothing in between: the interval has not passed), the message.
+    assert len(lines) == 3, lines
+    assert lines[0].startswith("roa ii") and "0/1,000 cells" in lines[0]
+    assert "1,000/1,000 cells" in lines[1] and "100.0%" in lines[1]
+    assert lines[2] == "finished"
+
+
+def test_progress_on_a_terminal_is_redrawn_in_place(monkeypatch):
+    stream = _Terminal()
+    bar = ProgressBar(1000, initial=100, stream=stream, min_interval=0.0)
+    for _ in range(9):
+        bar.update(100)
+    bar.close("finished")
+    text = stream.getvalue()
+    # One line, redrawn after each carriage return, ended once, then the message.
+    assert text.count("\n") == 2 and text.endswith("\nfinished\n")
+    draws = text.split("\n")[0].split("\r")
+    assert len(draws) > 2 and "1000/1000" in draws[-1] and "sweep" in draws[-1]
+    # In Jupyter stderr is no terminal, but the bar is still drawn in place (tqdm.auto).
+    from ii_manip.sweep import progress
+
+    monkeypatch.setattr(progress, "_in_notebook", lambda: True)
+    captured = io.StringIO()
+    monkeypatch.setattr(progress.sys, "stderr", captured)
+    bar = ProgressBar(10)
+    bar.update(10)
+    bar.close()
+    assert isinstance(bar._bar, progress._InPlace) and "\r" in captured.getvalue()
+
+
+def test_progress_disabled_writes_nothing():
+    stream = _Terminal()
+    bar = ProgressBar(10, stream=stream, enabled=False)
+    bar.update(5)
+    bar.refresh()
+    bar.close("finished")
+    assert stream.getvalue() == ""
+
+
 def test_progress_false_is_silent(capsys):
     sweep(6, chunk_size=2, **{**BASE, "progress": False})
     captured = capsys.readouterr()

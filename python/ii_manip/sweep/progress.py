@@ -1,39 +1,119 @@
-"""A small text progress bar on stderr: samples done, rate and estimated time left."""
+"""Progress of a sweep or a region map on stderr, drawn by tqdm: units done, rate and time left.
+
+On a terminal, and in Jupyter (where it is a widget), the bar is ``tqdm.auto``'s, redrawn in
+place. Anywhere else (a log file, a pipe) a bar redrawn in place would leave one long line of
+carriage returns, so whole lines are written instead: one at the start, one at most every
+``log_interval`` seconds, and one at the end.
+"""
 
 from __future__ import annotations
 
 import sys
 import time
-from typing import TextIO
+from typing import Any, TextIO
 
-__all__ = ["ProgressBar", "format_duration"]
+from tqdm import std as _std
+from tqdm.auto import tqdm as _auto_tqdm
+
+__all__ = ["ProgressBar"]
 
 
-def format_duration(seconds: float) -> str:
-    """``h:mm:ss`` (or ``--:--`` when unknown)."""
-    if not seconds == seconds or seconds == float("inf") or seconds < 0:  # NaN, inf
-        return "--:--"
-    s = int(round(seconds))
-    h, rem = divmod(s, 3600)
-    m, s = divmod(rem, 60)
-    return f"{h}:{m:02d}:{s:02d}"
+class _InPlace(_auto_tqdm):
+    """``tqdm.auto``'s bar, without the monitor thread.
+
+    The monitor only matters for bars that skip updates (``miniters`` > 1); these bars draw
+    every update that is due, so it would be one more thread per sweep for nothing.
+    """
+
+    monitor_interval = 0
+
+
+class _LogLines(_std.tqdm):
+    """A tqdm bar that writes each display as a whole line and never a carriage return."""
+
+    monitor_interval = 0
+    _LINE = (
+        "{desc} [{bar:24}] {count} {unit} {percentage:5.1f}%  {rate_text}/s  "
+        "elapsed {elapsed}  ETA {remaining}"
+    )
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        self._shown: int | None = None
+        super().__init__(*args, bar_format=self._LINE, ascii="-#", leave=False, **kwargs)
+
+    @property
+    def format_dict(self) -> dict[str, Any]:
+        d = super().format_dict
+        # Never cut to a terminal's width (tqdm reads COLUMNS where it finds no terminal).
+        d["ncols"] = None
+        d["count"] = f"{self.n:,}/{self.total:,}"
+        fresh = self.n - d["initial"]
+        elapsed = d["elapsed"]
+        d["rate_text"] = f"{fresh / elapsed:,.0f}" if elapsed > 0 else "0"
+        return d
+
+    def display(self, msg: str | None = None, pos: int | None = None) -> bool:
+        if msg == "":  # tqdm clearing the bar: there is nothing on the line to clear
+            return False
+        self.fp.write((self.__str__() if msg is None else msg) + "\n")
+        self.fp.flush()
+        self._shown = self.n
+        return True
+
+    def clear(self, nolock: bool = False) -> None:
+        """Lines once written stay (tqdm.write would otherwise send a carriage return)."""
+
+    def close(self) -> None:
+        # The last line must show the final count; tqdm's own close would redraw in place.
+        if not self.disable and self._shown != self.n:
+            self.refresh()
+        super().close()
+
+
+def _isatty(stream: Any) -> bool:
+    try:
+        return bool(stream.isatty())
+    except (AttributeError, ValueError):  # no such method, or a closed file
+        return False
+
+
+def _in_notebook() -> bool:
+    """Running in a Jupyter kernel (the test ``tqdm.autonotebook`` makes)."""
+    ipython = sys.modules.get("IPython")
+    if ipython is None:
+        return False
+    try:
+        shell = ipython.get_ipython()
+        return shell is not None and "IPKernelApp" in shell.config
+    except Exception:  # an IPython too old or too unusual to tell
+        return False
 
 
 class ProgressBar:
-    """Progress of ``total`` units of work, redrawn at most every ``min_interval`` seconds.
+    """Progress of ``total`` units of work, shown by tqdm.
 
-    On a terminal the line is redrawn in place; otherwise (a log file, a pipe) a full line is
-    written at most every ``log_interval`` seconds so logs stay short. The rate and the ETA
-    count only the work done since the bar was created, so a resumed sweep's ETA is not
-    distorted by chunks that were already on disk.
+    On a terminal, or in Jupyter when writing to stderr, ``tqdm.auto`` draws the bar in
+    place, at most every ``min_interval`` seconds. Otherwise (a log file, a pipe) whole lines
+    are written, at most every ``log_interval`` seconds and once more at the end, so that logs
+    stay short. The rate and the ETA are averages over the work done since the bar was
+    created, so a resumed sweep's ETA is not distorted by chunks that were already on disk.
 
     Parameters
     ----------
-    total : units of work in all (samples)
-    initial : units already done before the bar started (resumed chunks)
-    label : text in front of the bar
-    enabled : False makes every method a no-op
-    stream : where to write (stderr by default)
+    total : int
+        Units of work in all (samples, cells).
+    initial : int
+        Units already done before the bar started (resumed chunks).
+    label : str
+        Text in front of the bar.
+    unit : str
+        Name of the units.
+    enabled : bool
+        False shows nothing and makes every method a no-op.
+    stream : file, optional
+        Where to write (stderr by default).
+    min_interval, log_interval : float
+        Least seconds between two redraws in place, and between two written lines.
     """
 
     def __init__(
@@ -48,72 +128,45 @@ class ProgressBar:
         min_interval: float = 0.2,
         log_interval: float = 10.0,
     ) -> None:
-        self.total = int(total)
-        self.done = int(initial)
-        self._initial = int(initial)
-        self.label = label
-        self.unit = unit
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
-        self._tty = bool(getattr(self.stream, "isatty", lambda: False)())
-        self._interval = min_interval if self._tty else log_interval
-        self._start = time.monotonic()
-        self._last_draw = -float("inf")
-        self._width = 0
-        self._drawn_done = -1
-        if self.enabled:
-            self._draw(force=True)
+        self._bar: _std.tqdm | None = None
+        if not enabled:
+            return
+        in_place = _isatty(self.stream) or (stream is None and _in_notebook())
+        self._bar = (_InPlace if in_place else _LogLines)(
+            total=int(total),
+            initial=int(initial),
+            desc=label,
+            unit=unit,
+            file=self.stream,
+            mininterval=min_interval if in_place else log_interval,
+            miniters=1,  # every update may draw (when due): no skipped counts to tune
+            smoothing=0.0,  # the rate is the average since the start
+        )
 
     def update(self, amount: int) -> None:
         """Record ``amount`` more units of finished work."""
-        self.done += int(amount)
-        if self.enabled:
-            self._draw(force=self.done >= self.total)
+        if self._bar is not None:
+            self._bar.update(int(amount))
 
     def refresh(self) -> None:
         """Redraw if due (keeps the rate and ETA fresh while a long chunk runs)."""
-        if self.enabled:
-            self._draw()
-
-    def line(self) -> str:
-        """The current progress line."""
-        elapsed = time.monotonic() - self._start
-        fresh = self.done - self._initial
-        rate = fresh / elapsed if elapsed > 0 else 0.0
-        left = self.total - self.done
-        eta = left / rate if rate > 0 else float("nan")
-        frac = self.done / self.total if self.total else 1.0
-        width = 24
-        filled = int(frac * width)
-        bar = "#" * filled + "-" * (width - filled)
-        return (
-            f"{self.label} [{bar}] {self.done:,}/{self.total:,} {self.unit} {100 * frac:5.1f}%"
-            f"  {rate:,.0f}/s  elapsed {format_duration(elapsed)}  ETA {format_duration(eta)}"
-        )
-
-    def _draw(self, force: bool = False) -> None:
-        now = time.monotonic()
-        if not force and now - self._last_draw < self._interval:
+        bar = self._bar
+        if bar is None or bar.disable:
             return
-        self._last_draw = now
-        self._drawn_done = self.done
-        text = self.line()
-        if self._tty:
-            pad = " " * max(0, self._width - len(text))
-            self.stream.write("\r" + text + pad)
-            self._width = len(text)
-        else:
-            self.stream.write(text + "\n")
-        self.stream.flush()
+        # tqdm's clock and its record of the last draw, which its own update() throttles by.
+        now = getattr(bar, "_time", time.time)()
+        if now - bar.last_print_t >= bar.mininterval:
+            bar.refresh()
+            bar.last_print_t = now
+            bar.last_print_n = bar.n
 
     def close(self, message: str | None = None) -> None:
-        """Final redraw, end the line, and optionally print a message."""
-        if not self.enabled:
+        """End the bar (showing the final count), then optionally print a message."""
+        if self._bar is None:
             return
-        if self._drawn_done != self.done:
-            self._draw(force=True)
-        if self._tty:
-            self.stream.write("\n")
+        self._bar.close()
         if message:
             self.stream.write(message + "\n")
-        self.stream.flush()
+            self.stream.flush()
