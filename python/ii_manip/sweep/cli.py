@@ -50,6 +50,8 @@ def _theta_hat0_arg(values: list[str]) -> Any:
 
 
 def _add_solver_options(parser: argparse.ArgumentParser) -> None:
+    import ii_manip as im
+
     from .config import BATCH_OPTIONS
 
     finite_float, positive_float = _types()
@@ -62,7 +64,7 @@ def _add_solver_options(parser: argparse.ArgumentParser) -> None:
     )
     parser.add_argument(
         "--method",
-        choices=("dopri5", "rk4"),
+        choices=im.METHODS,
         default=BATCH_OPTIONS["method"],
         help="integrator (default: %(default)s)",
     )
@@ -265,7 +267,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     print(
         f"sweep of {result.n_samples:,} samples, seed {args.seed}, controllers "
         f"{' '.join(result.controllers)}, t_final {args.t_final:g} s, {args.method} "
-        f"(ii_manip {getattr(im, '__version__', 'unknown')})"
+        f"(ii_manip {im.__version__})"
     )
     print()
     print(format_summary(summary))
