@@ -16,7 +16,6 @@ import numpy as np
 import pytest
 from guard_support import (
     DIVERGE_ABOVE,
-    II_GAINS,
     PLANT,
     ROWS,
     assert_results_same_bits,
@@ -89,8 +88,8 @@ def _changed(obj: Any, name: str) -> Any:
 def test_every_constant_reaches_the_rows(controller: str) -> None:
     """Each plant parameter and each gain changes some row of the non-default batch.
 
-    So the comparisons above would see a path that used a default (or another row's) value
-    for any one of them. For the I&I laws th3_hat is constant, so theta3_min is only a "bs"
+    So the comparisons above would see a path that used a default (or a wrong) value for
+    any one of them. For the I&I laws th3_hat is constant, so theta3_min is only a "bs"
     gain; it is moved to 0.3, above some rows' th3_hat(0).
     """
     theta, x0, th0 = batch_inputs(controller)
@@ -166,17 +165,22 @@ def test_threads_and_chunks_do_not_change_a_bit(controller: str, method: str) ->
         )
 
 
-def test_ii_gains_object_is_not_shared_state() -> None:
-    """Two batches with different gains run back to back on the same worker pool keep their
-    own constants (a path caching the previous call's gains would fail)."""
-    theta, x0, th0 = pool("ii", 40)
-    opts: dict[str, Any] = {**nondefault_options("ii", "dopri5"), "t_final": 2.0}
-    other_gains = im.IIGains(delta=0.8, k1=1.4, k2=0.6)
-    other_plant = im.PlantParams(D=0.9, M=0.04, B=1.3, Km=11.0, H=0.4, N=12.0)
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_consecutive_batches_keep_their_own_constants(controller: str) -> None:
+    """Batches with different plants and gains run back to back on the same worker pool each
+    get their own constants (a path that kept the previous call's would fail)."""
+    theta, x0, th0 = pool(controller, 40)
+    opts: dict[str, Any] = {**nondefault_options(controller, "dopri5"), "t_final": 2.0}
+    other = {
+        "plant": im.PlantParams(D=0.9, M=0.04, B=1.3, Km=11.0, H=0.4, N=12.0),
+        "gains": im.BSGains(c=(2.0, 0.8, 1.2), gamma=(1.2, 0.7, 1.8), theta3_min=0.02)
+        if controller == "bs"
+        else im.IIGains(delta=0.8, k1=1.4, k2=0.6),
+    }
     a1 = im.batch_sim(theta, x0, th0, **opts)
-    b1 = im.batch_sim(theta, x0, th0, **{**opts, "gains": other_gains, "plant": other_plant})
+    b1 = im.batch_sim(theta, x0, th0, **{**opts, **other})
     a2 = im.batch_sim(theta, x0, th0, **opts)
-    b2 = im.batch_sim(theta, x0, th0, **{**opts, "gains": other_gains, "plant": other_plant})
+    b2 = im.batch_sim(theta, x0, th0, **{**opts, **other})
+    assert not np.array_equal(a1.state_final, b1.state_final)
     assert_results_same_bits(a1, a2, "first case, again")
     assert_results_same_bits(b1, b2, "second case, again")
-    assert II_GAINS != other_gains
