@@ -130,12 +130,71 @@ struct LoopLanes<V, C> {
     theta: [V; 3],
 }
 
-impl<V: Vector, C: Controller> LoopLanes<V, C> {
-    /// State and quadrature derivatives, and which lanes hit a singular input gain (bit `l`
-    /// of the mask for lane `l`).
+/// State and quadrature derivatives of a vector's rows, and the lanes whose input gain is
+/// singular (bit `l` of the mask for lane `l`).
+type Rhs<V> = ([V; 6], [V; 3], Mask);
+
+/// The lane types, with the way each calls a right-hand side out of line: in a function
+/// compiled for its own instruction set, since a function without the chunk runner's target
+/// features would turn every vector operation into a call.
+trait LaneVector: Vector {
+    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Self, C>, s: &[Self; 6]) -> Rhs<Self>;
+}
+
+impl LaneVector for F4 {
+    #[inline(never)]
+    fn rhs_outlined<C: Controller>(sys: &LoopLanes<F4, C>, s: &[F4; 6]) -> Rhs<F4> {
+        sys.rhs_inline(s)
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LaneVector for Avx4 {
+    #[inline(always)]
+    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Avx4, C>, s: &[Avx4; 6]) -> Rhs<Avx4> {
+        // SAFETY: an `Avx4` exists only where AVX2 is available (`vector::avx2`).
+        unsafe { rhs_avx2(sys, s) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+#[inline(never)]
+unsafe fn rhs_avx2<C: Controller>(sys: &LoopLanes<Avx4, C>, s: &[Avx4; 6]) -> Rhs<Avx4> {
+    sys.rhs_inline(s)
+}
+
+#[cfg(target_arch = "x86_64")]
+impl LaneVector for Avx8 {
+    #[inline(always)]
+    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Avx8, C>, s: &[Avx8; 6]) -> Rhs<Avx8> {
+        // SAFETY: an `Avx8` exists only where AVX-512F is available (`vector::avx512`).
+        unsafe { rhs_avx512(sys, s) }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f")]
+#[inline(never)]
+unsafe fn rhs_avx512<C: Controller>(sys: &LoopLanes<Avx8, C>, s: &[Avx8; 6]) -> Rhs<Avx8> {
+    sys.rhs_inline(s)
+}
+
+impl<V: LaneVector, C: Controller> LoopLanes<V, C> {
+    /// The right-hand side of every lane: inlined into the stages, or called out of line for
+    /// a controller that asks for it ([`Controller::OUTLINE`]).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
-    fn rhs(&self, s: &[V; 6]) -> ([V; 6], [V; 3], Mask) {
+    fn rhs(&self, s: &[V; 6]) -> Rhs<V> {
+        if C::OUTLINE {
+            V::rhs_outlined(self, s)
+        } else {
+            self.rhs_inline(s)
+        }
+    }
+
+    #[inline(always)]
+    fn rhs_inline(&self, s: &[V; 6]) -> Rhs<V> {
         let x1 = s[0];
         let trig = Trig::new(x1, C::COSINES);
         let a = self.ctrl.law(&self.k, s, &trig);
@@ -182,7 +241,7 @@ struct Regs<V, C> {
     g: [[V; 3]; 7],
 }
 
-impl<V: Vector, C> Regs<V, C> {
+impl<V: LaneVector, C> Regs<V, C> {
     /// The lanes of `lanes` move to the end of their step: state, first stage of the next
     /// step, quadratures and their derivatives.
     #[inline(always)]
@@ -398,7 +457,7 @@ unsafe fn run_chunk_avx512<C: Controller>(
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn run_chunk_body<V: Vector, C: Controller>(
+fn run_chunk_body<V: LaneVector, C: Controller>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -492,7 +551,7 @@ enum Method<'m> {
 /// every row is done.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn drive<'a, V: Vector, C: Controller>(
+fn drive<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     mut regs: Regs<V, C>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
@@ -574,7 +633,7 @@ fn end_lane<'a, C>(
 /// `y` and quadratures `q` of the step's start.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn end_in_place<'a, V: Vector, C: Controller>(
+fn end_in_place<'a, V: LaneVector, C: Controller>(
     ctl: &Control<V>,
     y: &[V; 6],
     q: &[V; 3],
@@ -612,7 +671,7 @@ struct Taken<'r, V> {
 /// `ended`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
-fn observe<'a, V: Vector, C: Controller>(
+fn observe<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     ctl: &mut Control<V>,
     w: &mut Watches<V>,
@@ -681,7 +740,7 @@ fn observe<'a, V: Vector, C: Controller>(
 /// (cancelled), with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn watch_steps<'a, V: Vector, C: Controller>(
+fn watch_steps<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     w: &mut Watches<V>,
     ctl: &Control<V>,
@@ -743,7 +802,7 @@ fn watch_steps<'a, V: Vector, C: Controller>(
 /// in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn dopri5_round<'a, V: Vector, C: Controller>(
+fn dopri5_round<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
     regs: &mut Regs<V, C>,
@@ -951,7 +1010,7 @@ fn dopri5_round<'a, V: Vector, C: Controller>(
 /// with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-fn rk4_round<'a, V: Vector, C: Controller>(
+fn rk4_round<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     rk: &Rk4,
     regs: &mut Regs<V, C>,

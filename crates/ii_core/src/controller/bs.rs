@@ -121,6 +121,7 @@ impl BsController {
 
 impl Controller for BsController {
     const COSINES: bool = true;
+    const OUTLINE: bool = true;
 
     /// Step 3 and the update law θ̂' = Γ·τ3, with the projection as a selection (a mask in
     /// the lanes): θ̂3' = 0 where θ̂3 ≤ θ3_min and (Γ·τ3)3 < 0.

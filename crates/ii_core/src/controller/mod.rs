@@ -47,6 +47,11 @@ pub trait Controller: Copy + Sync + Send {
     /// Whether [`Controller::law`] reads the cosines of [`Trig`] (they cost a second kernel).
     const COSINES: bool;
 
+    /// Whether the lane path calls the law out of line rather than inlining it into every
+    /// stage: for a law of a thousand operations inlining buys nothing measurable and
+    /// multiplies the build time of the lane runners.
+    const OUTLINE: bool = false;
+
     /// The law and the estimator at `s`, over any [`Real`]: the scalar path and the lanes
     /// run this same code, so a row's result does not depend on which computed it.
     fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T>;
