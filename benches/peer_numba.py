@@ -1,6 +1,7 @@
 """The numba peer: ``@njit(parallel=True)`` with ``prange`` over trajectories.
 
-Two integrators, each written out here:
+Two integrators, each written out here once for any right-hand side (``peer_numba_bs.py``
+runs the same ones on the backstepping loop):
 
 - classic RK4 with a fixed step (the last step shortened to land on t_final);
 - Dormand-Prince 5(4) with the usual step control: error norm RMS over the six states with
@@ -15,6 +16,15 @@ initial step guess plus 6 per attempted step.
 
 Compiled functions are cached on disk (``cache=True``), so only the first run on a machine pays
 the compilation.
+
+The one-trajectory integrators ``rk4_one`` and ``dopri5_one`` take the right-hand side as their
+first argument, a numba function ``rhs(y, th1, th2, th3, out)`` that writes the six derivatives
+into ``out``. numba compiles them once per right-hand side, with the call resolved at compile
+time (no indirect call). They carry no ``cache=True`` of their own (numba's disk cache never
+hits for a function with a function argument: that argument's type is part of the key and is new
+in every process); they are cached as part of each ``prange`` batch function that calls them
+with a module-level right-hand side, as ``_rk4_batch`` and ``_dopri5_batch`` below do for the
+"ii" loop. ``run_dopri5`` calls such a batch function on a workload.
 """
 
 from __future__ import annotations
@@ -107,9 +117,9 @@ def _check(y: np.ndarray, limit: float) -> int:
     return _OK
 
 
-@njit(cache=True)
-def _rk4_one(y0, theta, dt, t_final, n_total, limit, y):
-    """One RK4 trajectory; leaves the final state in ``y``, returns (status, t, steps)."""
+@njit(inline="always")
+def rk4_one(rhs, y0, theta, dt, t_final, n_total, limit, y):
+    """One RK4 trajectory of ``rhs``; final state in ``y``; returns (status, t, steps)."""
     th1, th2, th3 = theta[0], theta[1], theta[2]
     k1 = np.empty(6)
     k2 = np.empty(6)
@@ -122,16 +132,16 @@ def _rk4_one(y0, theta, dt, t_final, n_total, limit, y):
     for step in range(n_total):
         # Times are k * dt (no accumulated rounding); the last step ends exactly on t_final.
         h = dt if step < n_total - 1 else t_final - step * dt
-        _rhs(y, th1, th2, th3, k1)
+        rhs(y, th1, th2, th3, k1)
         for j in range(6):
             yt[j] = y[j] + 0.5 * h * k1[j]
-        _rhs(yt, th1, th2, th3, k2)
+        rhs(yt, th1, th2, th3, k2)
         for j in range(6):
             yt[j] = y[j] + 0.5 * h * k2[j]
-        _rhs(yt, th1, th2, th3, k3)
+        rhs(yt, th1, th2, th3, k3)
         for j in range(6):
             yt[j] = y[j] + h * k3[j]
-        _rhs(yt, th1, th2, th3, k4)
+        rhs(yt, th1, th2, th3, k4)
         for j in range(6):
             y[j] = y[j] + (h / 6.0) * (k1[j] + 2.0 * k2[j] + 2.0 * k3[j] + k4[j])
         t = t_final if step == n_total - 1 else (step + 1) * dt
@@ -144,7 +154,7 @@ def _rk4_one(y0, theta, dt, t_final, n_total, limit, y):
 @njit(parallel=True, cache=True)
 def _rk4_batch(theta, y0, dt, t_final, n_total, limit, status, t_reached, y_out, n_steps):
     for i in prange(theta.shape[0]):
-        st, t, ns = _rk4_one(y0[i], theta[i], dt, t_final, n_total, limit, y_out[i])
+        st, t, ns = rk4_one(_rhs, y0[i], theta[i], dt, t_final, n_total, limit, y_out[i])
         status[i] = st
         t_reached[i] = t
         n_steps[i] = ns
@@ -161,9 +171,12 @@ def _rms(v: np.ndarray, y_a: np.ndarray, y_b: np.ndarray, rtol: float, atol: flo
     return math.sqrt(acc / 6.0)
 
 
-@njit(cache=True)
-def _dopri5_one(y0, theta, rtol, atol, t_final, max_steps, limit, y):
-    """One Dormand-Prince trajectory; final state in ``y``; returns (status, t, acc, rej, rhs)."""
+@njit(inline="always")
+def dopri5_one(rhs, y0, theta, rtol, atol, t_final, max_steps, limit, y):
+    """One Dormand-Prince trajectory of ``rhs``; final state in ``y``.
+
+    Returns (status, t, accepted steps, rejected steps, RHS evaluations).
+    """
     th1, th2, th3 = theta[0], theta[1], theta[2]
     k1 = np.empty(6)
     k2 = np.empty(6)
@@ -180,7 +193,7 @@ def _dopri5_one(y0, theta, rtol, atol, t_final, max_steps, limit, y):
     n_rhs = 0
 
     # Initial step (Hairer, Norsett & Wanner, Solving ODEs I, II.4), in the RMS norm.
-    _rhs(y, th1, th2, th3, k1)
+    rhs(y, th1, th2, th3, k1)
     n_rhs += 1
     d0 = _rms(y, y, y, rtol, atol)
     d1 = _rms(k1, y, y, rtol, atol)
@@ -188,7 +201,7 @@ def _dopri5_one(y0, theta, rtol, atol, t_final, max_steps, limit, y):
     h = min(h, t_final)
     for j in range(6):
         yt[j] = y[j] + h * k1[j]
-    _rhs(yt, th1, th2, th3, k2)
+    rhs(yt, th1, th2, th3, k2)
     n_rhs += 1
     for j in range(6):
         er[j] = k2[j] - k1[j]
@@ -214,26 +227,26 @@ def _dopri5_one(y0, theta, rtol, atol, t_final, max_steps, limit, y):
         t_new = t_final if last else t + h
         for j in range(6):
             yt[j] = y[j] + h * (_A21 * k1[j])
-        _rhs(yt, th1, th2, th3, k2)
+        rhs(yt, th1, th2, th3, k2)
         for j in range(6):
             yt[j] = y[j] + h * (_A31 * k1[j] + _A32 * k2[j])
-        _rhs(yt, th1, th2, th3, k3)
+        rhs(yt, th1, th2, th3, k3)
         for j in range(6):
             yt[j] = y[j] + h * (_A41 * k1[j] + _A42 * k2[j] + _A43 * k3[j])
-        _rhs(yt, th1, th2, th3, k4)
+        rhs(yt, th1, th2, th3, k4)
         for j in range(6):
             yt[j] = y[j] + h * (_A51 * k1[j] + _A52 * k2[j] + _A53 * k3[j] + _A54 * k4[j])
-        _rhs(yt, th1, th2, th3, k5)
+        rhs(yt, th1, th2, th3, k5)
         for j in range(6):
             yt[j] = y[j] + h * (
                 _A61 * k1[j] + _A62 * k2[j] + _A63 * k3[j] + _A64 * k4[j] + _A65 * k5[j]
             )
-        _rhs(yt, th1, th2, th3, k6)
+        rhs(yt, th1, th2, th3, k6)
         for j in range(6):
             y1[j] = y[j] + h * (
                 _A71 * k1[j] + _A73 * k3[j] + _A74 * k4[j] + _A75 * k5[j] + _A76 * k6[j]
             )
-        _rhs(y1, th1, th2, th3, k7)
+        rhs(y1, th1, th2, th3, k7)
         n_rhs += 6
         for j in range(6):
             er[j] = h * (
@@ -267,8 +280,8 @@ def _dopri5_batch(
     theta, y0, rtol, atol, t_final, max_steps, limit, status, t_reached, y_out, n_steps, n_rhs
 ):
     for i in prange(theta.shape[0]):
-        st, t, na, _nr, nf = _dopri5_one(
-            y0[i], theta[i], rtol, atol, t_final, max_steps, limit, y_out[i]
+        st, t, na, _nr, nf = dopri5_one(
+            _rhs, y0[i], theta[i], rtol, atol, t_final, max_steps, limit, y_out[i]
         )
         status[i] = st
         t_reached[i] = t
@@ -319,10 +332,35 @@ def dopri5(
     threads: int = 0,
 ) -> PeerResult:
     """Adaptive Dormand-Prince 5(4) over the batch, trajectories spread over ``threads``."""
+    return run_dopri5(
+        _dopri5_batch,
+        workload,
+        rtol=rtol,
+        atol=atol,
+        t_final=t_final,
+        max_steps=max_steps,
+        threads=threads,
+    )
+
+
+def run_dopri5(
+    batch,
+    workload: Workload,
+    *,
+    rtol: float = RTOL,
+    atol: float = ATOL,
+    t_final: float = T_FINAL,
+    max_steps: int = MAX_STEPS,
+    threads: int = 0,
+) -> PeerResult:
+    """Run a Dormand-Prince batch function with ``_dopri5_batch``'s signature on ``workload``.
+
+    ``threads`` = 0 leaves numba's thread count as it is (all cores unless set before).
+    """
     status, t_reached, y_out, n_steps, n_rhs = _outputs(len(workload))
     if threads:
         numba.set_num_threads(threads)
-    _dopri5_batch(
+    batch(
         workload.theta,
         workload.y0,
         rtol,
