@@ -2,12 +2,19 @@
 
 This is what a user without a compiled simulator would write. RK45 at the workload tolerances
 is the speed peer; DOP853 at rtol 1e-10 is the accuracy reference every method is checked
-against. Divergence is a terminal event on max|y| = 1e4, so a diverged row stops at the
-crossing (located by scipy's root finder) rather than at the end of the step that crossed it;
-the runner compares statuses, not states, of diverged rows.
+against. ``controller="bs"`` runs the adaptive-backstepping loop instead (``make_rhs_bs``: the
+law with hand-derived partial derivatives, in the order of tests/reference_models.py), which is
+the reference of the backstepping peers. Divergence is a terminal event on max|y| = 1e4, so a
+diverged row stops at the crossing (located by scipy's root finder) rather than at the end of
+the step that crossed it; the runner compares statuses, not states, of diverged rows.
 
 The input gain 1 + th3_hat * x3^2 is not monitored: the "ii" estimator keeps th3_hat constant
-(its update law is zero) and the workload starts it at theta3 >= 0, so the gain is >= 1.
+(its update law is zero) and the workload starts it at theta3 >= 0, so the gain is >= 1; the
+"bs" projection keeps th3_hat >= theta3_min = 0 (up to the overshoot of one step).
+
+The "bs" projection makes th3_hat' jump where th3_hat reaches 0 while decreasing; DOP853 steps
+across the jump with its error control (no event splits the integration there), which at
+rtol 1e-10 still puts it far closer to the exact solution than the rtol 1e-6 methods it checks.
 """
 
 from __future__ import annotations
@@ -20,6 +27,9 @@ from scipy.integrate import solve_ivp
 from workload import (
     ATOL,
     B0,
+    BS_C,
+    BS_GAMMA,
+    BS_THETA3_MIN,
     D0,
     DELTA,
     DIVERGE_ABOVE,
@@ -81,6 +91,88 @@ def make_rhs(theta: np.ndarray) -> Callable[[float, np.ndarray], list]:
     return rhs
 
 
+def make_rhs_bs(theta: np.ndarray) -> Callable[[float, np.ndarray], list]:
+    """The "bs" closed-loop right-hand side for one theta, with the projection of th3_hat.
+
+    The partial derivatives of alpha1 and alpha2 are written out by hand (product rule); see
+    ``bs_law.py`` for the design and tests/reference_models.py for the derivation.
+    """
+    th1, th2, th3 = (float(v) for v in theta)
+    c1, c2, c3 = BS_C
+    gm1, gm2, gm3 = BS_GAMMA
+
+    def rhs(_t: float, y: np.ndarray) -> list:
+        x1, x2, x3, h1, h2, h3 = (float(v) for v in y)
+        sn, cs = math.sin(0.1 * x1), math.cos(0.1 * x1)
+        s0, c0 = math.sin(x1), math.cos(x1)
+        g1 = 0.2 * sn
+        dg1 = 0.02 * cs
+        g2 = -B0 * x2 - N0 * s0
+        g3 = -KM0 * x2 - H0 * x3
+        phi1, phi2 = x1 * x1, x2 * x2
+        # Step 1: alpha1 and a = d alpha1/d x1 with its partials.
+        alpha1 = -c1 * x1 - g1 - h1 * phi1
+        a = -c1 - dg1 - 2.0 * h1 * x1
+        a_x1 = 0.002 * sn - 2.0 * h1
+        a_h1 = -2.0 * x1
+        # Step 2: D0 * alpha2 = n2 and its partials.
+        z2 = x2 - alpha1
+        tau21 = phi1 * x1 - a * phi1 * z2
+        tau22 = phi2 * z2
+        n2 = -x1 - c2 * z2 - g2 + a * (x2 + g1) + a * phi1 * h1 - phi2 * h2 - gm1 * phi1 * tau21
+        dtau_x1 = 3.0 * phi1 - a_x1 * phi1 * z2 - 2.0 * a * x1 * z2 + a * a * phi1
+        dtau_x2 = -a * phi1
+        dtau_h1 = -a_h1 * phi1 * z2 - a * phi1 * phi1
+        n2_x1 = (
+            -1.0
+            + c2 * a
+            + N0 * c0
+            + a_x1 * (x2 + g1)
+            + a * dg1
+            + a_x1 * phi1 * h1
+            + 2.0 * a * x1 * h1
+            - gm1 * (2.0 * x1 * tau21 + phi1 * dtau_x1)
+        )
+        n2_x2 = -c2 + B0 + a - 2.0 * x2 * h2 - gm1 * phi1 * dtau_x2
+        n2_h1 = -c2 * phi1 + a_h1 * (x2 + g1) + a_h1 * phi1 * h1 + a * phi1 - gm1 * phi1 * dtau_h1
+        n2_h2 = -phi2
+        a2_x1, a2_x2, a2_h1, a2_h2 = n2_x1 / D0, n2_x2 / D0, n2_h1 / D0, n2_h2 / D0
+        # Step 3.
+        z3 = x3 - n2 / D0
+        w31 = -a2_x1 * phi1
+        w32 = -a2_x2 * phi2
+        tau31 = tau21 + w31 * z3
+        tau32 = tau22 + w32 * z3
+        v = (
+            -D0 * z2
+            - c3 * z3
+            - g3
+            + a2_x1 * (x2 + g1)
+            + a2_x2 * (D0 * x3 + g2)
+            - (w31 * h1 + w32 * h2)
+            + a2_h1 * gm1 * tau31
+            + a2_h2 * gm2 * tau32
+            - z2 * phi1 * gm1 * w31
+        )
+        u = v / (M0 * (1.0 + h3 * x3 * x3))
+        h3_dot = gm3 * M0 * x3 * x3 * u * z3
+        if h3 <= BS_THETA3_MIN and h3_dot < 0.0:
+            h3_dot = 0.0
+        return [
+            x2 + th1 * phi1 + g1,
+            D0 * x3 + th2 * phi2 + g2,
+            M0 * (1.0 + th3 * x3 * x3) * u + g3,
+            gm1 * tau31,
+            gm2 * tau32,
+            h3_dot,
+        ]
+
+    return rhs
+
+
+RHS = {"ii": make_rhs, "bs": make_rhs_bs}
+
+
 def _diverged(_t: float, y: np.ndarray) -> float:
     return DIVERGE_ABOVE - float(np.max(np.abs(y)))
 
@@ -95,6 +187,7 @@ def solve(
     rtol: float = RTOL,
     atol: float = ATOL,
     t_final: float = T_FINAL,
+    controller: str = "ii",
 ) -> PeerResult:
     """Integrate every trajectory of ``workload`` with one ``solve_ivp`` call each.
 
@@ -108,6 +201,8 @@ def solve(
         Tolerances passed to ``solve_ivp``.
     t_final : float
         End of the time interval.
+    controller : {"ii", "bs"}
+        The closed loop: I&I (``make_rhs``) or adaptive backstepping (``make_rhs_bs``).
 
     Returns
     -------
@@ -115,6 +210,7 @@ def solve(
         ``n_rhs`` is scipy's own ``nfev``; ``n_steps`` is the number of accepted steps (the
         number of output points minus one, since no ``t_eval`` is given).
     """
+    make = RHS[controller]
     n = len(workload)
     y0 = workload.y0
     status = np.zeros(n, dtype=np.int8)
@@ -124,7 +220,7 @@ def solve(
     n_rhs = np.empty(n, dtype=np.int64)
     for i in range(n):
         sol = solve_ivp(
-            make_rhs(workload.theta[i]),
+            make(workload.theta[i]),
             (0.0, t_final),
             y0[i],
             method=method,
@@ -145,8 +241,15 @@ def solve(
     return PeerResult(status, t_reached, state_final, n_steps, n_rhs)
 
 
-def reference(workload: Workload, *, t_final: float = T_FINAL) -> PeerResult:
+def reference(
+    workload: Workload, *, t_final: float = T_FINAL, controller: str = "ii"
+) -> PeerResult:
     """The accuracy reference: DOP853 at rtol 1e-10, atol 1e-12."""
     return solve(
-        workload, method="DOP853", rtol=REFERENCE_RTOL, atol=REFERENCE_ATOL, t_final=t_final
+        workload,
+        method="DOP853",
+        rtol=REFERENCE_RTOL,
+        atol=REFERENCE_ATOL,
+        t_final=t_final,
+        controller=controller,
     )

@@ -9,6 +9,7 @@ trajectory from ``numpy.random.default_rng(12345)``:
 - theta_hat0 = (0, 0, theta3)              (theta3 known, the other two estimated)
 
 integrated on t in [0, 20] with divergence declared when any state exceeds 1e4 in magnitude.
+The same rows also run the adaptive-backstepping ("bs") loop with ii_manip's default gains.
 This module holds data only; every peer writes the closed-loop right-hand side in its own code.
 """
 
@@ -41,6 +42,12 @@ H0 = _H / _M
 DELTA = 1.0
 K1 = 1.0
 K2 = 1.0
+
+# Backstepping design gains, ii_manip's BSGains defaults: c = (c1, c2, c3), Gamma = diag(gamma),
+# and the projection bound that keeps th3_hat >= theta3_min.
+BS_C = (1.0, 1.0, 1.0)
+BS_GAMMA = (1.0, 1.0, 1.0)
+BS_THETA3_MIN = 0.0
 
 # Below this the input gain 1 + th3_hat * x3^2 counts as singular (as in ii_manip).
 SINGULAR_EPS = 1e-8
