@@ -5,12 +5,17 @@ Run from the repository root::
     python benches/run.py --n 10000 --repeats 3
 
 Steps: build the workload (see ``workload.py``); integrate a random subset of it with scipy's
-DOP853 at rtol 1e-10 as the accuracy reference; warm every method up (numba and JAX compile
+DOP853 at rtol 1e-10 as the accuracy reference, once for the "ii" loop and once for the
+adaptive-backstepping ("bs") loop on the same rows; warm every method up (numba and JAX compile
 here, untimed); time every method in ``--repeats`` rounds, round-robin so that drifts in machine
 load hit all methods alike; check each method's final states and statuses against the
-reference before its speed is reported; then measure ii_manip's thread scaling, the fixed
-cost of one call and the output memory per trajectory, print the tables and write
+reference of its loop before its speed is reported; then measure ii_manip's thread scaling, the
+fixed cost of one call and the output memory per trajectory, print the tables and write
 ``benches/RESULTS.md``.
+
+The backstepping comparison (rows marked ", bs") is ii_manip's ``batch_sim(controller="bs")``
+against the numba peer of ``peer_numba_bs.py`` (the SymPy-expanded law), both Dormand-Prince on
+``--threads`` threads; ``--skip bs`` leaves it out, ``--skip numba`` leaves out its numba row.
 
 Nothing here uses BLAS, so BLAS tuning variables do not affect the figures; the runner sets
 ``OPENBLAS_NUM_THREADS=1`` (unless already set) only so that idle BLAS threads stay out of the
@@ -50,6 +55,11 @@ import workload as wl  # noqa: E402
 # peer, not rank accurate ones: on this workload RK4 at dt = 1e-3 is ~1e-11 off the reference and
 # Dormand-Prince at rtol 1e-6 ~4e-7; the table reports the measured errors.
 ACCURACY_GATE = {"rk4": 1e-8, "dopri5": 1e-4}
+# The same for the "bs" loop. Its th3_hat is not excited once x is near 0 (nothing pulls it
+# back), so the integration error it picked up on the way stays: at rtol 1e-6 every
+# Dormand-Prince code here (ii_manip, numba, scipy's RK45) ends ~1.2e-4 off the reference in
+# th3_hat on the 200 default rows (x itself ~1e-8). The gate is ten times that.
+ACCURACY_GATE_BS = {"dopri5": 1e-3}
 
 # "No worse than the peer" for the targets allows for last-bit differences between codes that
 # run the same integrator.
@@ -70,6 +80,7 @@ class Method:
     # Rows of this method's result that are the reference subset, in reference order.
     ref_rows: np.ndarray
     note: str = ""
+    controller: str = "ii"  # the closed loop: "ii" or "bs" (its own reference and ii_manip row)
     times: list = dataclasses.field(default_factory=list)
     cpu_times: list = dataclasses.field(default_factory=list)  # process CPU s, all threads
     result: wl.PeerResult | None = None
@@ -84,6 +95,16 @@ class Method:
     @property
     def rate(self) -> float:
         return statistics.median(self.rates)
+
+    @property
+    def key(self) -> tuple:
+        """(controller, family): the ii_manip row this one is compared with."""
+        return (self.controller, self.family)
+
+    @property
+    def gate(self) -> float:
+        """The largest final-state error that passes the accuracy check."""
+        return (ACCURACY_GATE if self.controller == "ii" else ACCURACY_GATE_BS)[self.family]
 
 
 def _cpu_model() -> str:
@@ -107,8 +128,12 @@ def _from_batch(res) -> wl.PeerResult:
     )
 
 
-def _ii_runner(im, work: wl.Workload, method: str, threads: int | None) -> Callable:
-    opts = dict(controller="ii", t_final=wl.T_FINAL, method=method, diverge_above=wl.DIVERGE_ABOVE)
+def _ii_runner(
+    im, work: wl.Workload, method: str, threads: int | None, controller: str = "ii"
+) -> Callable:
+    opts = dict(
+        controller=controller, t_final=wl.T_FINAL, method=method, diverge_above=wl.DIVERGE_ABOVE
+    )
     if method == "rk4":
         opts["dt"] = wl.RK4_DT
     else:
@@ -134,7 +159,7 @@ def _check(m: Method, ref: wl.PeerResult) -> None:
         )
     else:
         m.max_err = 0.0
-    m.passed = bool(agree.all()) and m.max_err <= ACCURACY_GATE[m.family]
+    m.passed = bool(agree.all()) and m.max_err <= m.gate
 
 
 def _cpu_seconds() -> float:
@@ -176,7 +201,10 @@ def main(argv: list | None = None) -> int:
         "--threads", type=int, default=os.cpu_count() or 1, help="threads for parallel methods"
     )
     parser.add_argument(
-        "--skip", nargs="*", default=[], help="peers to leave out: scipy numpy numba jax"
+        "--skip",
+        nargs="*",
+        default=[],
+        help="peers to leave out: scipy numpy numba jax, and bs for the backstepping comparison",
     )
     parser.add_argument("--fixed-calls", type=int, default=2000, help="calls for the fixed cost")
     parser.add_argument(
@@ -205,9 +233,18 @@ def main(argv: list | None = None) -> int:
         f"{peer_scipy.REFERENCE_ATOL:g} on {ref_n} rows in {time.perf_counter() - t0:.1f} s, "
         f"statuses {np.bincount(ref.status, minlength=6).tolist()}"
     )
+    refs = {"ii": ref}
+    if "bs" not in args.skip:
+        t0 = time.perf_counter()
+        refs["bs"] = peer_scipy.reference(sub, controller="bs")
+        log(
+            f"reference, bs loop: the same on the same rows in {time.perf_counter() - t0:.1f} s, "
+            f"statuses {np.bincount(refs['bs'].status, minlength=6).tolist()}"
+        )
 
     methods: list = []
     skipped: list = []
+    bs_methods: list = []  # the backstepping comparison, listed after the "ii" rows
 
     try:
         import ii_manip as im
@@ -230,6 +267,18 @@ def main(argv: list | None = None) -> int:
             for fam in ("rk4", "dopri5")
             for nt in (1, threads)
         }
+        if "bs" not in args.skip:
+            bs_methods.append(
+                Method(
+                    "ii_manip dopri5, bs",
+                    "dopri5",
+                    str(threads),
+                    _ii_runner(im, work, "dopri5", threads, controller="bs"),
+                    args.n,
+                    ref_rows,
+                    controller="bs",
+                )
+            )
     except ImportError as exc:
         im = None
         scaling = {}
@@ -254,6 +303,26 @@ def main(argv: list | None = None) -> int:
                     )
         except ImportError as exc:
             skipped.append(f"numba: not importable ({exc})")
+    if "numba" not in args.skip and "bs" not in args.skip:
+        try:
+            import peer_numba_bs
+
+            t0 = time.perf_counter()
+            peer_numba_bs.warm_up()  # the first run on a machine generates and compiles the law
+            log(f"numba bs peer ready in {time.perf_counter() - t0:.1f} s")
+            bs_methods.append(
+                Method(
+                    "numba dopri5, bs",
+                    "dopri5",
+                    str(threads),
+                    lambda: peer_numba_bs.dopri5(work, threads=threads),
+                    args.n,
+                    ref_rows,
+                    controller="bs",
+                )
+            )
+        except ImportError as exc:
+            skipped.append(f"numba bs peer: not importable ({exc})")
     if "numpy" not in args.skip:
         methods.append(
             Method(
@@ -290,6 +359,7 @@ def main(argv: list | None = None) -> int:
                 note=f"timed on the {ref_n} reference rows, rate = rows / time",
             )
         )
+    methods.extend(bs_methods)
     for s in skipped:
         log("skipped: " + s)
 
@@ -304,6 +374,8 @@ def main(argv: list | None = None) -> int:
         small = wl.make_workload(4)
         for fam in ("rk4", "dopri5"):
             im.batch_sim(small.theta, small.x0, small.theta_hat0, method=fam, t_final=0.1)
+        if bs_methods:
+            im.batch_sim(small.theta, small.x0, small.theta_hat0, controller="bs", t_final=0.1)
 
     for rep in range(args.repeats):
         order = timed[rep % len(timed) :] + timed[: rep % len(timed)]
@@ -334,7 +406,7 @@ def main(argv: list | None = None) -> int:
             )
 
     for m in timed:
-        _check(m, ref)
+        _check(m, refs[m.controller])
 
     # Thread scaling rows: the main rows (threads=`threads`) double as the many-thread rows.
     for fam, nt in list(scaling):
@@ -342,8 +414,9 @@ def main(argv: list | None = None) -> int:
             main_row = next(x for x in methods if x.name == f"ii_manip {fam}")
             scaling[(fam, nt)] = main_row
 
-    ii_rate = {m.family: m.rate for m in methods if m.name.startswith("ii_manip") and m.passed}
-    ii_err = {m.family: m.max_err for m in methods if m.name.startswith("ii_manip")}
+    # Keyed by (controller, family).
+    ii_rate = {m.key: m.rate for m in methods if m.name.startswith("ii_manip") and m.passed}
+    ii_err = {m.key: m.max_err for m in methods if m.name.startswith("ii_manip")}
 
     header = (
         "| method | threads | trajectories/s (median) | min-max | ii_manip speed-up "
@@ -356,7 +429,7 @@ def main(argv: list | None = None) -> int:
         if m.passed:
             rate = _fmt_rate(m.rate)
             spread = f"{_fmt_rate(min(m.rates))}-{_fmt_rate(max(m.rates))}"
-            speedup = f"{ii_rate[m.family] / m.rate:.2f}x" if m.family in ii_rate else "n/a"
+            speedup = f"{ii_rate[m.key] / m.rate:.2f}x" if m.key in ii_rate else "n/a"
         else:
             rate, spread, speedup = "FAILED CHECK", "-", "-"
         cpu_us = statistics.median(m.cpu_times) / m.n_timed * 1e6
@@ -368,7 +441,7 @@ def main(argv: list | None = None) -> int:
     table = "\n".join(lines)
     log("\n" + table)
 
-    extra: list = []
+    extra: list = _bs_section(bs_methods, threads, ref_n)
     targets: list = []
     if im is not None:
         # Thread scaling.
@@ -453,23 +526,23 @@ def main(argv: list | None = None) -> int:
         by = {(m.name, m.threads): m for m in methods}
         for fam in ("rk4", "dopri5"):
             peer = by.get((f"numba {fam}", str(threads)))
-            if peer is None or fam not in ii_rate or not peer.passed:
+            if peer is None or ("ii", fam) not in ii_rate or not peer.passed:
                 continue
-            ratio = ii_rate[fam] / peer.rate
+            ratio = ii_rate[("ii", fam)] / peer.rate
             targets.append(
                 (f"batch_sim >= 2x numba-parallel ({fam})", ratio >= 2.0, f"{ratio:.2f}x")
             )
-            no_worse = ii_err[fam] <= ACCURACY_SLACK * peer.max_err
+            no_worse = ii_err[("ii", fam)] <= ACCURACY_SLACK * peer.max_err
             targets.append(
                 (
                     f"accuracy no worse than numba ({fam})",
                     no_worse,
-                    f"{ii_err[fam]:.2e} vs {peer.max_err:.2e}",
+                    f"{ii_err[('ii', fam)]:.2e} vs {peer.max_err:.2e}",
                 )
             )
         sp = by.get(("scipy solve_ivp RK45 loop", "1"))
-        if sp is not None and sp.passed and "dopri5" in ii_rate:
-            ratio = ii_rate["dopri5"] / sp.rate
+        if sp is not None and sp.passed and ("ii", "dopri5") in ii_rate:
+            ratio = ii_rate[("ii", "dopri5")] / sp.rate
             targets.append(
                 ("batch_sim dopri5 >= 100x the scipy RK45 loop", ratio >= 100.0, f"{ratio:.0f}x")
             )
@@ -485,7 +558,7 @@ def main(argv: list | None = None) -> int:
     for m in failed:
         log(
             f"CHECK FAILED: {m.name} threads={m.threads}: {m.status_agree}/{ref_n} statuses "
-            f"agree, max error {m.max_err:.2e} (gate {ACCURACY_GATE[m.family]:g})"
+            f"agree, max error {m.max_err:.2e} (gate {m.gate:g})"
         )
 
     if not args.no_write:
@@ -497,7 +570,7 @@ def main(argv: list | None = None) -> int:
                 started,
                 threads,
                 ref_n,
-                ref,
+                refs,
                 methods,
                 skipped,
                 table,
@@ -507,6 +580,41 @@ def main(argv: list | None = None) -> int:
         )
         log(f"\nwrote {args.output}")
     return 1 if failed else 0
+
+
+def _bs_section(bs_methods: list, threads: int, ref_n: int) -> list:
+    """Lines of the backstepping summary: batch_sim against the numba peer, same run."""
+    if not bs_methods:
+        return []
+    by = {m.name: m for m in bs_methods}
+    core, peer = by.get("ii_manip dopri5, bs"), by.get("numba dopri5, bs")
+    out = [
+        '\n### Backstepping ("bs"): ii_manip against the numba peer (same workload, same run)\n',
+        f"Dormand-Prince 5(4), rtol {wl.RTOL:g}, atol {wl.ATOL:g}, {threads} threads; errors "
+        f"against scipy DOP853 on the {ref_n} reference rows of the bs loop "
+        f"(gate {ACCURACY_GATE_BS['dopri5']:g}).\n",
+        "| method | trajectories/s (median) | steps/traj | RHS evals/traj "
+        "| max abs error of final state |",
+        "|---|---|---|---|---|",
+    ]
+    for m in (core, peer):
+        if m is None:
+            continue
+        rate = _fmt_rate(m.rate) if m.passed else "FAILED CHECK"
+        out.append(
+            f"| {m.name} | {rate} | {m.result.n_steps.mean():,.1f} "
+            f"| {m.result.n_rhs.mean():,.0f} | {m.max_err:.2e} |"
+        )
+    if core is not None and peer is not None:
+        ratio = f"{core.rate / peer.rate:.2f}x" if core.passed and peer.passed else "n/a"
+        diff = np.abs(core.result.n_steps - peer.result.n_steps)
+        out.append(
+            f"\nbatch_sim / numba: {ratio}. Accepted steps differ on {int((diff > 0).sum())} of "
+            f"{diff.size} rows (largest difference {int(diff.max())}, mean difference "
+            f"{float(np.mean(core.result.n_steps - peer.result.n_steps)):+.3f}): the step "
+            "control is the same, the rounding of the law is not (see benches/README.md)."
+        )
+    return out
 
 
 def _loadavg() -> str:
@@ -546,8 +654,9 @@ def _versions() -> str:
 
 
 def _report(
-    args, command, started, threads, ref_n, ref, methods, skipped, table, extra, load
+    args, command, started, threads, ref_n, refs, methods, skipped, table, extra, load
 ) -> str:
+    ref = refs["ii"]
     notes = [
         f'- Workload: the benchmark workload of `benches/workload.py`, N = {args.n}: the "ii" '
         "closed loop with the paper's plant constants, theta ~ U[0, 0.5]^3, "
@@ -578,6 +687,25 @@ def _report(
         "counting callback in the tests).",
         "- The numpy peer is single-threaded by construction (elementwise ufuncs, no BLAS).",
     ]
+    if any(m.controller == "bs" for m in methods):
+        bs_ref = refs["bs"]
+        counts = np.bincount(bs_ref.status, minlength=6).tolist()
+        st = dict(zip([s.name for s in wl.Status], counts))
+        notes.append(
+            '- Rows marked ", bs": the same workload rows and Dormand-Prince settings with the '
+            'adaptive-backstepping loop ("bs", default gains c = (1, 1, 1), gamma = (1, 1, 1), '
+            "theta3_min = 0, projection of th3_hat). The numba peer runs the SymPy-expanded, "
+            "CSE'd law of `benches/bs_law.py` with the integrator of the I&I numba peer. "
+            "They are checked against scipy DOP853 at rtol 1e-10 of the bs loop on the same "
+            f"rows (statuses {st}), with the gate {ACCURACY_GATE_BS['dopri5']:g} (see "
+            "`ACCURACY_GATE_BS` in `run.py`), and their speed-up is against ii_manip's bs row."
+        )
+        for m in methods:
+            if m.name == "numba dopri5, bs" and m.times:
+                notes[-1] += (
+                    f" One call of the numba bs peer takes {statistics.median(m.times):.0f} s, "
+                    f"{len(m.times)} calls in all."
+                )
     for s in skipped:
         notes.append(f"- Skipped {s}.")
     notes_text = "\n".join(notes)
