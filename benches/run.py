@@ -234,13 +234,6 @@ def main(argv: list | None = None) -> int:
         f"statuses {np.bincount(ref.status, minlength=6).tolist()}"
     )
     refs = {"ii": ref}
-    if "bs" not in args.skip:
-        t0 = time.perf_counter()
-        refs["bs"] = peer_scipy.reference(sub, controller="bs")
-        log(
-            f"reference, bs loop: the same on the same rows in {time.perf_counter() - t0:.1f} s, "
-            f"statuses {np.bincount(refs['bs'].status, minlength=6).tolist()}"
-        )
 
     methods: list = []
     skipped: list = []
@@ -362,6 +355,13 @@ def main(argv: list | None = None) -> int:
     methods.extend(bs_methods)
     for s in skipped:
         log("skipped: " + s)
+    if bs_methods:
+        t0 = time.perf_counter()
+        refs["bs"] = peer_scipy.reference(sub, controller="bs")
+        log(
+            f"reference, bs loop: the same on the same rows in {time.perf_counter() - t0:.1f} s, "
+            f"statuses {np.bincount(refs['bs'].status, minlength=6).tolist()}"
+        )
 
     # Thread-scaling rows of ii_manip join the round robin; the main rows are the
     # threads=`threads` ones, so do not time those twice.
