@@ -702,9 +702,10 @@ def _report(
         )
         for m in methods:
             if m.name == "numba dopri5, bs" and m.times:
+                calls = f"{len(m.times)} call" + ("s" if len(m.times) != 1 else "")
                 notes[-1] += (
-                    f" One call of the numba bs peer takes {statistics.median(m.times):.0f} s, "
-                    f"{len(m.times)} calls in all."
+                    f" One call of the numba bs peer takes {statistics.median(m.times):.1f} s "
+                    f"(median of {calls})."
                 )
     for s in skipped:
         notes.append(f"- Skipped {s}.")
