@@ -19,17 +19,25 @@ g3 = -Km0 x2 - H0 x3 and Gamma = diag(gamma):
 
 SymPy differentiates alpha1 and alpha2 (``derive``). Neither depends on th3_hat, so the
 u-dependent third components of w3 and tau3 drop out of v (checked there). v, z3, tau3_1, tau3_2
-and the first two plant rows are then expanded into sums of monomials in the state and the
-sines and cosines of x1 and x1/10, and ``sympy.cse`` pulls out their common subexpressions
-(``source``). The printed function evaluates those, then u, the plant's third row, Gamma tau3 and
-the projection in a few fixed lines. Expanded, v alone has about 1,300 terms (this is the
-"computing expansion" the paper holds against backstepping); after CSE the whole right-hand
-side is a few thousand operations, against about thirty for the I&I loop.
+and the first two plant rows are assembled as the steps above write them and are not expanded
+(SymPy only flattens sums and distributes numeric factors, as it always does), and
+``sympy.cse`` pulls out the subexpressions they share, all six together (``source``): the
+chain z1, alpha1, z2, alpha2 and the partial derivatives (whose product-rule trees repeat the
+same factors) comes back as some thirty temporaries. The printed function evaluates those,
+then u, the plant's third row, Gamma tau3 and the projection in a few fixed lines. The CSE
+result has 123 operations by ``sympy.count_ops`` (``op_count``), a few times the I&I loop's
+thirty or so.
+
+This is the peer a user would write: derive, CSE, print. An earlier version expanded each
+output into a sum of monomials in the state and the sines and cosines of x1 and x1/10 before
+CSE (``op_count(expand=True)``: 6,528 operations; v alone has about 1,300 terms, the
+"computing expansion" the paper holds against backstepping), and ran 20 or more times slower
+on the benchmark workload.
 
 This module needs only SymPy. ``peer_numba_bs.py`` compiles the printed function with numba;
 ``python_rhs`` runs it as plain Python, which the tests use to check the derivation without
-numba. Building the source takes tens of seconds, so callers keep it (``peer_numba_bs.py``
-writes it to a module on disk once).
+numba. Building the source takes about a second; ``peer_numba_bs.py`` writes it to a module on
+disk once so that numba can cache the compiled code.
 """
 
 from __future__ import annotations
@@ -133,6 +141,37 @@ class _Printer(PythonCodePrinter):
         return "0.5"
 
 
+def _outputs() -> list:
+    """(name, expression) of the quantities the CSE pass computes, unexpanded."""
+    d = derive()
+    v_, z3_, t31_, t32_, f1, f2 = sp.symbols("v z3 tau31 tau32 f1 f2", real=True)
+    return [
+        (v_, d.v),
+        (z3_, d.z3),
+        (t31_, d.tau3[0]),
+        (t32_, d.tau3[1]),
+        (f1, d.plant[0]),
+        (f2, d.plant[1]),
+    ]
+
+
+def _cse(expand: bool = False) -> tuple:
+    """``sympy.cse`` of the outputs together; ``expand`` first expands each into monomials."""
+    exprs = [sp.expand(e) if expand else e for _, e in _outputs()]
+    return sp.cse(exprs, symbols=sp.numbered_symbols("r"))
+
+
+def op_count(expand: bool = False) -> int:
+    """``sympy.count_ops`` of the CSE result (subexpressions and reduced outputs).
+
+    The fixed lines ``source`` prints after it (u, the plant's third row, the update law and
+    the projection, a dozen operations) are not included. ``expand=True`` counts the variant
+    that expands the law into monomials before CSE (measured: 6,528, against 123 unexpanded).
+    """
+    temps, reduced = _cse(expand)
+    return sum(sp.count_ops(e) for _, e in temps) + sum(sp.count_ops(e) for e in reduced)
+
+
 @functools.cache
 def source(name: str = "rhs") -> str:
     """Python source of ``def name(y, th1, th2, th3, out)``, the closed-loop right-hand side.
@@ -142,17 +181,9 @@ def source(name: str = "rhs") -> str:
     """
     d = derive()
     p = _Printer()
-    v_, z3_, t31_, t32_ = sp.symbols("v z3 tau31 tau32", real=True)
-    named = [
-        (v_, d.v),
-        (z3_, d.z3),
-        (t31_, d.tau3[0]),
-        (t32_, d.tau3[1]),
-    ]
-    f1, f2 = sp.symbols("f1 f2", real=True)
-    named += [(f1, d.plant[0]), (f2, d.plant[1])]
-    expanded = [sp.expand(e) for _, e in named]
-    temps, reduced = sp.cse(expanded, symbols=sp.numbered_symbols("r"))
+    named = _outputs()
+    temps, reduced = _cse()
+    z3_, t31_, t32_ = (sym for sym, _ in named[1:4])
 
     gamma = [_exact(g) for g in BS_GAMMA]
     lines = [f"def {name}{SIGNATURE}:"]
@@ -163,7 +194,7 @@ def source(name: str = "rhs") -> str:
         lines.append(f"    {sym} = {p.doprint(e)}")
     for (sym, _), e in zip(named, reduced):
         lines.append(f"    {sym} = {p.doprint(e)}")
-    lines.append(f"    u = v / ({p.doprint(sp.expand(d.gain))})")
+    lines.append(f"    u = v / ({p.doprint(d.gain)})")
     lines.append("    out[0] = f1")
     lines.append("    out[1] = f2")
     lines.append(f"    out[2] = {p.doprint(d.plant[2])}")

@@ -1,16 +1,17 @@
-"""The numba peer for the adaptive-backstepping ("bs") loop: the SymPy-expanded, CSE'd law.
+"""The numba peer for the adaptive-backstepping ("bs") loop: the SymPy-derived law, CSE'd.
 
 What a user would write to simulate the backstepping controller fast without ii_manip: derive
-the law symbolically, expand it, let ``sympy.cse`` share the common subexpressions, print the
-result as Python and compile it with numba. ``bs_law.py`` does the derivation and printing (see
-its docstring for the design); this module compiles and runs it with the integrators of the
-I&I numba peer (``peer_numba.dopri5_one``: the same Dormand-Prince 5(4) pair, step control,
-status checks and RHS counting, inlined into a ``prange`` loop over trajectories). As in that
-peer, only summaries are kept: final state, status, accepted steps and RHS evaluations.
+the law symbolically, let ``sympy.cse`` share the common subexpressions of the unexpanded
+steps, print the result as Python and compile it with numba. ``bs_law.py`` does the derivation
+and printing (see its docstring for the design and the operation counts); this module compiles
+and runs it with the integrators of the I&I numba peer (``peer_numba.dopri5_one``: the same
+Dormand-Prince 5(4) pair, step control, status checks and RHS counting, inlined into a
+``prange`` loop over trajectories). As in that peer, only summaries are kept: final state,
+status, accepted steps and RHS evaluations.
 
 The generated code lives in a module on disk rather than in an ``exec`` at import time, because
-SymPy takes tens of seconds to expand and CSE the law and numba about a minute to compile the
-result, and numba caches compiled code on disk only for functions defined in a file. On first use
+numba caches compiled code on disk only for functions defined in a file, and compiling the
+batch function takes some fifteen seconds (SymPy's part is about a second). On first use
 ``_generated()`` writes ``benches/_generated/bs_rhs_<key>.py`` (ignored by git) holding the
 printed right-hand side ``rhs`` under ``@njit(cache=True)`` and the batch function
 ``dopri5_batch``, then imports it. ``<key>`` is a hash of the source of this file, ``bs_law.py``,

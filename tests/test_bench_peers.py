@@ -9,7 +9,7 @@ those packages are missing; their compilation is most of this file's run time.
 
 The backstepping ("bs") peers are checked the same way on the bs loop, and the SymPy-generated
 law of ``bs_law.py`` against ii_manip's own right-hand side at random states: as plain Python
-(needs SymPy only; building the law takes tens of seconds) and, with numba, compiled.
+(needs SymPy only; building the law takes about a second) and, with numba, compiled.
 """
 
 from __future__ import annotations
@@ -126,7 +126,7 @@ def test_jax_agrees(cases: wl.Workload, reference: wl.PeerResult) -> None:
 # --------------------------------------------------------------------------------------------
 
 #: Largest relative difference of the generated law from ii_manip's right-hand side, relative to
-#: the largest component of the right-hand side (measured: ~1e-12).
+#: the largest component of the right-hand side (measured: 3e-14 on 2000 states).
 LAW_RTOL = 1e-10
 #: Largest final-state difference of the numba bs peer from batch_sim(controller="bs"): the same
 #: step control, but the law's rounding differs, and on this loop that can change which steps
