@@ -14,8 +14,9 @@ fixed cost of one call and the output memory per trajectory, print the tables an
 ``benches/RESULTS.md``.
 
 The backstepping comparison (rows marked ", bs") is ii_manip's ``batch_sim(controller="bs")``
-against the numba peer of ``peer_numba_bs.py`` (the SymPy-expanded law), both Dormand-Prince on
-``--threads`` threads; ``--skip bs`` leaves it out, ``--skip numba`` leaves out its numba row.
+against the numba peer of ``peer_numba_bs.py`` (the SymPy-derived, CSE'd law), both
+Dormand-Prince on ``--threads`` threads; ``--skip bs`` leaves it out, ``--skip numba`` leaves
+out its numba row.
 
 Nothing here uses BLAS, so BLAS tuning variables do not affect the figures; the runner sets
 ``OPENBLAS_NUM_THREADS=1`` (unless already set) only so that idle BLAS threads stay out of the
@@ -694,8 +695,9 @@ def _report(
         notes.append(
             '- Rows marked ", bs": the same workload rows and Dormand-Prince settings with the '
             'adaptive-backstepping loop ("bs", default gains c = (1, 1, 1), gamma = (1, 1, 1), '
-            "theta3_min = 0, projection of th3_hat). The numba peer runs the SymPy-expanded, "
-            "CSE'd law of `benches/bs_law.py` with the integrator of the I&I numba peer. "
+            "theta3_min = 0, projection of th3_hat). The numba peer runs the SymPy-derived, "
+            "unexpanded, CSE'd law of `benches/bs_law.py` with the integrator of the I&I numba "
+            "peer. "
             "They are checked against scipy DOP853 at rtol 1e-10 of the bs loop on the same "
             f"rows (statuses {st}), with the gate {ACCURACY_GATE_BS['dopri5']:g} (see "
             "`ACCURACY_GATE_BS` in `run.py`), and their speed-up is against ii_manip's bs row."
