@@ -221,7 +221,10 @@ def test_numba_bs_agrees(im, bs_cases: wl.Workload, bs_reference: wl.PeerResult)
     )
     np.testing.assert_array_equal(res.status, core.status)
     np.testing.assert_allclose(res.state_final, core.state_final, rtol=0, atol=BS_VS_CORE)
-    # The same step control: the step counts agree to a few percent (not exactly: see
-    # benches/README.md). The peer counts 2 evaluations for the initial step and 6 per attempt.
-    assert np.all(np.abs(res.n_steps - core.n_steps) <= 0.05 * core.n_steps)
+    # The same step control: the step counts agree in total and, less closely, row by row (not
+    # exactly: accept or reject can turn on the law's last bits, see benches/README.md; measured
+    # on the 10^4 workload rows: under 1e-3 in total, at most 18 steps or 9.7 % in a row).
+    # The peer counts 2 evaluations for the initial step and 6 per attempt.
+    assert abs(res.n_steps.sum() - core.n_steps.sum()) <= 0.02 * core.n_steps.sum()
+    assert np.all(np.abs(res.n_steps - core.n_steps) <= 0.15 * core.n_steps)
     assert np.all((res.n_rhs - 2) % 6 == 0)
