@@ -1,7 +1,7 @@
 """Every row is the same bits whichever path, lane, thread count or chunk computed it.
 
-Batches of four or more rows under the I&I laws run in SIMD lanes, smaller batches (and "bs")
-on the scalar path; the rows are split into chunks whose length depends on the batch size and
+Batches of four or more rows run in SIMD lanes under every controller, smaller batches on the
+scalar path; the rows are split into chunks whose length depends on the batch size and
 the thread count. None of that may change a row. These tests run the non-default case of
 ``guard_support`` (every plant constant, gain and the divergence bound changed) so that a
 constant mixed up on one path only would show, and compare bit patterns (-0.0 is not 0.0).
@@ -38,8 +38,7 @@ T_EVAL = np.concatenate([[0.0, 1e-3, 0.01, 0.0125], np.linspace(0.05, T_FINAL, 3
 def test_nondefault_batch_rows_equal_one_row_calls(controller: str, method: str) -> None:
     """A batch of the non-default rows equals the same rows run one by one, in every field.
 
-    One-row calls always take the scalar path; the batch takes the lane path under the I&I
-    laws (and will under "bs").
+    One-row calls always take the scalar path; the batch takes the lane path.
     """
     theta, x0, th0 = batch_inputs(controller)
     n = len(theta)

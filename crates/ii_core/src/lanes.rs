@@ -1,4 +1,4 @@
-//! The lane-parallel batch path for the I&I controllers: four or eight trajectories (the
+//! The lane-parallel batch path, for every controller: four or eight trajectories (the
 //! widest SIMD registers the CPU has, chosen at run time) advance together, each with its own
 //! time, step size, counters and observer.
 //!
