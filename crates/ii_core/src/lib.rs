@@ -16,9 +16,8 @@ pub mod controller;
 pub mod dual;
 pub mod error;
 pub mod integrate;
-mod lanes;
 #[doc(hidden)]
-pub use lanes::{set_lane_path, LanePath};
+pub use batch::lanes::{set_lane_path, LanePath};
 pub mod observe;
 pub mod plant;
 pub mod pointwise;

@@ -18,14 +18,18 @@
 // Lane loops index several arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-use crate::batch::{BatchInputs, BatchSpec, MethodSpec, RowChunk};
-mod control;
-mod watch;
+mod metrics;
+mod step_control;
+
+use super::chunks::{chunk_len, run_chunks, RowChunk};
+use super::output::BatchOutput;
+use super::spec::{BatchInputs, BatchSpec, MethodSpec};
+use crate::error::CoreError;
 
 use std::sync::atomic::{AtomicU8, Ordering};
 
-use control::{add_where, Control};
-use watch::Watches;
+use metrics::Watches;
+use step_control::{add_where, Control};
 
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
@@ -339,6 +343,29 @@ impl<'a, C: Controller> Chunk<'a, '_, C> {
 // debug builds the rounds, the driver and the right-hand side keep frames of their own
 // (`cfg_attr(debug_assertions, inline(never))`): unoptimised, one function inlining them all
 // gives every temporary vector its own stack slot and overflows a thread's stack.
+
+/// Rows in chunks, each chunk four or eight rows at a time in SIMD lanes.
+pub(crate) fn run_lanes<C: Controller>(
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&Cancel<'_>>,
+) -> Result<BatchOutput, CoreError> {
+    let max_steps = spec.step_budget();
+    // At least a row per lane, to keep the lanes busy, and 16 per lane at most: a lane that
+    // finishes its last row idles until the chunk's other lanes finish theirs, so longer
+    // chunks waste less (with 8 lanes, 95 % of the lanes' rounds do work at 64 rows a chunk,
+    // 97 % at 128, on the benchmark workload).
+    let width = width();
+    run_chunks(
+        spec,
+        n,
+        chunk_len(n, spec.num_threads, width, 16 * width),
+        |c| run_chunk(k, ctrl, spec, max_steps, inputs, c, cancel),
+    )
+}
 
 /// Which lanes the batch path uses.
 #[doc(hidden)]

@@ -1,0 +1,62 @@
+//! The outputs of a batch, column by column.
+
+use crate::observe::RowSummary;
+
+/// Column-oriented outputs; `states` is `N × T × 6` and `u` is `N × T`, row-major.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct BatchOutput {
+    pub status: Vec<i8>,
+    pub t_reached: Vec<f64>,
+    pub state_final: Vec<f64>,
+    pub n_steps: Vec<i64>,
+    pub n_rejected: Vec<i64>,
+    pub n_rhs: Vec<i64>,
+    pub settling_time: Vec<f64>,
+    pub overshoot: Vec<f64>,
+    pub iae: Vec<f64>,
+    pub ise: Vec<f64>,
+    pub u_energy: Vec<f64>,
+    pub u_peak: Vec<f64>,
+    pub est_error: Vec<f64>,
+    pub states: Vec<f64>,
+    pub u: Vec<f64>,
+}
+
+impl BatchOutput {
+    pub(crate) fn with_capacity(n: usize) -> Self {
+        let v = || Vec::with_capacity(n);
+        BatchOutput {
+            status: Vec::with_capacity(n),
+            t_reached: v(),
+            state_final: Vec::with_capacity(6 * n),
+            n_steps: Vec::with_capacity(n),
+            n_rejected: Vec::with_capacity(n),
+            n_rhs: Vec::with_capacity(n),
+            settling_time: v(),
+            overshoot: v(),
+            iae: v(),
+            ise: v(),
+            u_energy: v(),
+            u_peak: v(),
+            est_error: v(),
+            states: Vec::new(),
+            u: Vec::new(),
+        }
+    }
+
+    pub(crate) fn push(&mut self, r: &RowSummary) {
+        self.status.push(r.status.code());
+        self.t_reached.push(r.t_reached);
+        self.state_final.extend_from_slice(&r.state_final);
+        self.n_steps.push(r.n_steps as i64);
+        self.n_rejected.push(r.n_rejected as i64);
+        self.n_rhs.push(r.n_rhs as i64);
+        self.settling_time.push(r.settling_time);
+        self.overshoot.push(r.overshoot);
+        self.iae.push(r.iae);
+        self.ise.push(r.ise);
+        self.u_energy.push(r.u_energy);
+        self.u_peak.push(r.u_peak);
+        self.est_error.push(r.est_error);
+    }
+}

@@ -1,0 +1,111 @@
+//! The scalar path: each row of a chunk integrated on its own by [`Dopri5`] or [`Rk4`].
+
+use super::chunks::{chunk_len, run_chunks};
+use super::output::BatchOutput;
+use super::spec::{BatchInputs, BatchSpec, MethodSpec};
+use crate::cancel::Cancel;
+use crate::closed_loop::ClosedLoop;
+use crate::controller::Controller;
+use crate::error::CoreError;
+use crate::integrate::{Dopri5, Integrator, Rk4};
+use crate::observe::{RowSummary, TrajectoryObserver};
+use crate::plant::Constants;
+use crate::{State, Vec3};
+
+fn row3(v: &[f64], i: usize) -> [f64; 3] {
+    [v[3 * i], v[3 * i + 1], v[3 * i + 2]]
+}
+
+/// One trajectory: integrate row `i` and write its samples into `states`/`u`.
+#[allow(clippy::too_many_arguments)]
+fn run_row<C: Controller, I: Integrator>(
+    integrator: &I,
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    i: usize,
+    states: &mut [f64],
+    u: &mut [f64],
+    cancel: Option<&Cancel<'_>>,
+) -> Option<RowSummary> {
+    let theta = Vec3::from(row3(inputs.theta, i));
+    let x0 = row3(inputs.x0, i);
+    let th0 = row3(inputs.theta_hat0, i);
+    let sys = ClosedLoop::new(*k, theta, ctrl);
+    let y0 = State::from([x0[0], x0[1], x0[2], th0[0], th0[1], th0[2]]);
+    let mut obs =
+        TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
+    let out = integrator.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
+    if out.cancelled {
+        return None;
+    }
+    Some(obs.finish(&out))
+}
+
+fn run_generic<C: Controller, I: Integrator>(
+    integrator: &I,
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&Cancel<'_>>,
+) -> Result<BatchOutput, CoreError> {
+    let n_t = spec.t_eval.len();
+    let max_steps = spec.step_budget();
+    run_chunks(spec, n, chunk_len(n, spec.num_threads, 1, 64), |c| {
+        (0..c.len)
+            .map(|r| {
+                let (s, uu) = if n_t == 0 {
+                    (&mut [][..], &mut [][..])
+                } else {
+                    (
+                        &mut c.states[r * n_t * 6..(r + 1) * n_t * 6],
+                        &mut c.u[r * n_t..(r + 1) * n_t],
+                    )
+                };
+                run_row(
+                    integrator,
+                    k,
+                    ctrl,
+                    spec,
+                    max_steps,
+                    inputs,
+                    c.first + r,
+                    s,
+                    uu,
+                    cancel,
+                )
+            })
+            .collect()
+    })
+}
+
+/// Every row on the scalar path, with the integrator `spec` names.
+pub(crate) fn run_scalar<C: Controller>(
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    inputs: &BatchInputs<'_>,
+    n: usize,
+    cancel: Option<&Cancel<'_>>,
+) -> Result<BatchOutput, CoreError> {
+    match spec.method {
+        MethodSpec::Rk4 { dt } => run_generic(&Rk4 { dt }, k, ctrl, spec, inputs, n, cancel),
+        MethodSpec::Dopri5 {
+            rtol,
+            atol,
+            min_step,
+        } => {
+            let integ = Dopri5 {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            };
+            run_generic(&integ, k, ctrl, spec, inputs, n, cancel)
+        }
+    }
+}
