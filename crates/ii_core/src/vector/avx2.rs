@@ -1,6 +1,6 @@
 //! The lanes in one AVX2 register.
 //!
-//! Only the AVX2 build of the chunk runner (`lanes::run_chunk_avx2`, entered after run-time
+//! Only the AVX2 build of the chunk runner (`batch::lanes::run_chunk_avx2`, entered after run-time
 //! detection) creates these values; its callees are inlined into it, so the intrinsics below
 //! run as single instructions there. That is also why the `unsafe` blocks are sound: no
 //! `Avx4` exists on a CPU without AVX2. The operations are the IEEE ones of the scalar code

@@ -1,6 +1,6 @@
 //! Eight lanes in one AVX-512 register.
 //!
-//! Only the AVX-512 build of the chunk runner (`lanes::run_chunk_avx512`, entered after
+//! Only the AVX-512 build of the chunk runner (`batch::lanes::run_chunk_avx512`, entered after
 //! run-time detection of AVX-512F) creates these values; its callees are inlined into it, so
 //! the intrinsics below run as single instructions there, and the `unsafe` blocks are sound:
 //! no `Avx8` exists on a CPU without AVX-512F. Only AVX-512F instructions are used. The

@@ -1,0 +1,223 @@
+//! One Dormand–Prince attempt in every busy lane.
+
+use super::step_control::add_where;
+
+use super::loop_lanes::LaneVector;
+use super::observe::{observe, Taken};
+use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, Regs};
+use super::rows::{end_in_place, Chunk, Ended, Lanes};
+use crate::controller::Controller;
+use crate::integrate::dopri5::tableau::{A, E};
+use crate::integrate::dopri5::{scale_newton, scale_start, FAC_MAX, FAC_MIN};
+use crate::integrate::Dopri5;
+use crate::vector::{has, Mask};
+use crate::Status;
+
+/// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step
+/// (its branches as masks, see [`Control`]); the lanes whose rows ended, with their outcomes
+/// in `ended`.
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
+pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
+    d: &Dopri5,
+    regs: &mut Regs<V, C>,
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
+) -> Mask {
+    let t_final = chunk.spec.t_final;
+    let tf = V::splat(t_final);
+    let ctl = &mut regs.ctl;
+    let busy = ctl.busy;
+    let (t, h) = (ctl.t, ctl.h);
+
+    // The checks at the top of the scalar loop, in its order: the span is covered, the
+    // attempts are used up, the step is below its floor (or not finite).
+    let done = busy & !t.lt(tf);
+    let out_of_attempts = busy & !done & ctl.out_of_attempts(chunk.max_steps);
+    let h_min = V::splat(d.min_step)
+        .max(V::splat(16.0 * f64::EPSILON) * t.abs())
+        .max(V::splat(f64::MIN_POSITIVE))
+        .min(tf - t);
+    let too_small =
+        busy & !done & !out_of_attempts & (h.lt(h_min) | !h.abs().le(V::splat(f64::MAX)));
+    let stop = done | out_of_attempts | too_small;
+    let mut ending: Mask = 0;
+    if stop != 0 {
+        for l in 0..V::N {
+            if !has(stop, l) {
+                continue;
+            }
+            let status = if has(done, l) {
+                Status::Ok
+            } else if has(out_of_attempts, l) {
+                Status::MaxSteps
+            } else if has(ctl.singular, l) {
+                Status::SingularInput
+            } else if has(ctl.nonfinite, l) {
+                Status::NonFinite
+            } else {
+                Status::StepTooSmall
+            };
+            ending |= end_in_place(ctl, &regs.y, &regs.q, lanes, ended, l, status);
+        }
+    }
+    let attempting = busy & !stop;
+    if attempting == 0 {
+        return ending;
+    }
+    // A step that would end within 1 % of t_final is stretched to end on it.
+    let last = attempting & tf.le(t + V::splat(1.01) * h);
+    let h = h.blend(last, tf - t);
+    let t1 = (t + h).blend(last, tf);
+    // Idle lanes step by 0 from where they are: harmless values, ignored.
+    let hv = V::splat(0.0).blend(attempting, h);
+
+    // The stages, for all lanes at once; `sing[i]` has the lanes whose evaluation `i` met a
+    // singular input gain.
+    let mut sing: [Mask; 7] = [0; 7];
+    let y = &regs.y;
+    let k = &mut regs.k;
+    let g = &mut regs.g;
+    let sys = &regs.sys;
+    let w = &mut regs.w;
+    let (k1, g1, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[1][0])]), hv));
+    (k[1], g[1], sing[1]) = (k1, g1, s);
+    let (k2, g2, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]), hv));
+    (k[2], g[2], sing[2]) = (k2, g2, s);
+    let (k3, g3, s) = sys.rhs(&step_by(
+        y,
+        &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
+        hv,
+    ));
+    (k[3], g[3], sing[3]) = (k3, g3, s);
+    let (k4, g4, s) = sys.rhs(&step_by(
+        y,
+        &lin(&[
+            (&k[0], A[4][0]),
+            (&k[1], A[4][1]),
+            (&k[2], A[4][2]),
+            (&k[3], A[4][3]),
+        ]),
+        hv,
+    ));
+    (k[4], g[4], sing[4]) = (k4, g4, s);
+    let (k5, g5, s) = sys.rhs(&step_by(
+        y,
+        &lin(&[
+            (&k[0], A[5][0]),
+            (&k[1], A[5][1]),
+            (&k[2], A[5][2]),
+            (&k[3], A[5][3]),
+            (&k[4], A[5][4]),
+        ]),
+        hv,
+    ));
+    (k[5], g[5], sing[5]) = (k5, g5, s);
+    let y1 = step_by(
+        y,
+        &lin(&[
+            (&k[0], A[6][0]),
+            (&k[2], A[6][2]),
+            (&k[3], A[6][3]),
+            (&k[4], A[6][4]),
+            (&k[5], A[6][5]),
+        ]),
+        hv,
+    );
+    let (k6, g6, s) = sys.rhs(&y1);
+    (k[6], g[6], sing[6]) = (k6, g6, s);
+    let err_vec = lin(&[
+        (&k[0], E[0]),
+        (&k[2], E[2]),
+        (&k[3], E[3]),
+        (&k[4], E[4]),
+        (&k[5], E[5]),
+        (&k[6], E[6]),
+    ]);
+    let mut q1 = step_by(
+        &regs.q,
+        &lin(&[
+            (&g[0], A[6][0]),
+            (&g[2], A[6][2]),
+            (&g[3], A[6][3]),
+            (&g[4], A[6][4]),
+            (&g[5], A[6][5]),
+        ]),
+        hv,
+    );
+    for v in q1.iter_mut() {
+        *v = v.nan_to_inf();
+    }
+
+    // The error norm of every lane at once, in the order `Dopri5::attempt` uses.
+    let mut acc = V::splat(0.0);
+    for i in 0..6 {
+        let sc = V::splat(d.atol) + V::splat(d.rtol) * y[i].abs().max(y1[i].abs());
+        let r = (err_vec[i] * hv) / sc;
+        acc = acc + r * r;
+    }
+    let err = (acc / V::splat(6.0)).sqrt();
+    // The step factors of every lane at once (used only where the error is positive and
+    // finite, as in `Dopri5::attempt`).
+    let errs = err.to_array();
+    let (mut xs, mut ys) = (V::Array::default(), V::Array::default());
+    for l in 0..V::N {
+        (xs[l], ys[l]) = scale_start(errs[l]);
+    }
+    let scale = scale_newton(V::from_array(xs), V::from_array(ys));
+
+    // The verdicts of `Dopri5::integrate`, in its order.
+    let singular = attempting & (sing[1] | sing[2] | sing[3] | sing[4] | sing[5] | sing[6]);
+    let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let nonfinite = attempting
+        & !singular
+        & (!err.abs().le(V::splat(f64::MAX)) | nonfinite_y1 | nonfinite_lanes(&k[6]));
+    let inaccurate = attempting & !singular & !nonfinite & V::splat(1.0).lt(err);
+    let accepted = attempting & !singular & !nonfinite & !inaccurate;
+    let rejected = attempting & !accepted;
+    // A singular attempt counts the evaluations up to its first singular one.
+    add_where(&mut ctl.n_rhs, attempting & !singular, 6);
+    if singular != 0 {
+        for l in 0..V::N {
+            if has(singular, l) {
+                let first = (1..7).find(|&i| has(sing[i], l)).expect("a singular stage");
+                ctl.n_rhs[l] += first as u64;
+            }
+        }
+    }
+    add_where(&mut ctl.n_rejected, rejected, 1);
+    add_where(&mut ctl.n_steps, accepted, 1);
+    ctl.singular = (ctl.singular & !attempting) | singular;
+    ctl.nonfinite = (ctl.nonfinite & !attempting) | nonfinite;
+    let fac_max = V::splat(FAC_MAX).blend(ctl.last_rejected, V::splat(1.0));
+    let fac_min = V::splat(FAC_MIN);
+    // `clamp(FAC_MIN, fac_max)` of a finite factor, and `fac_max` for a zero error.
+    let grow = scale
+        .max(fac_min)
+        .min(fac_max)
+        .blend(err.le(V::splat(0.0)), fac_max);
+    let fac = fac_min
+        .blend(inaccurate, scale.max(fac_min))
+        .blend(accepted, grow);
+    ctl.h = ctl.h.blend(attempting, h * fac);
+    ctl.last_rejected = (ctl.last_rejected & !attempting) | rejected;
+    ctl.t = ctl.t.blend(accepted, t1);
+
+    let step = Taken {
+        t0: t,
+        t1,
+        y0: y,
+        y1: &y1,
+        f0: &k[0],
+        f1: &k[6],
+        g0: &g[0],
+        g1: &g[6],
+        q1: &q1,
+        stages: Some(k),
+    };
+    ending |= observe(chunk, ctl, w, lanes, ended, accepted, not_ok, &step);
+    let (f1, g1) = (k[6], g[6]);
+    regs.advance(accepted, &y1, &f1, &q1, &g1);
+    ending
+}

@@ -1,0 +1,184 @@
+//! The chunk runner: keeps the lanes filled with rows and advances them round by round.
+
+use crate::batch::chunks::RowChunk;
+use crate::batch::spec::{BatchInputs, BatchSpec, MethodSpec};
+
+use super::metrics::Watches;
+use super::step_control::Control;
+
+use super::dopri5::dopri5_round;
+use super::loop_lanes::{LaneVector, LoopLanes};
+use super::registers::{set_lane_of, Regs};
+use super::rk4::rk4_round;
+use super::rows::{Chunk, Ended, Lanes, Started};
+use crate::cancel::Cancel;
+use crate::closed_loop::ClosedLoop;
+use crate::controller::Controller;
+use crate::integrate::{Dopri5, Rk4};
+use crate::observe::RowSummary;
+use crate::plant::Constants;
+use crate::vector::has;
+use crate::Vec3;
+
+// The lane code is written as small functions inlined into the SIMD-built chunk runners. In
+// debug builds the rounds, the driver and the right-hand side keep frames of their own
+// (`cfg_attr(debug_assertions, inline(never))`): unoptimised, one function inlining them all
+// gives every temporary vector its own stack slot and overflows a thread's stack.
+
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    max_steps: u64,
+    inputs: &BatchInputs<'_>,
+    rows: RowChunk<'_>,
+    cancel: Option<&Cancel<'_>>,
+) -> Vec<Option<RowSummary>> {
+    let RowChunk {
+        first: first_row,
+        len: n,
+        states,
+        u,
+    } = rows;
+    let systems: Vec<ClosedLoop<C>> = (0..n)
+        .map(|r| {
+            let i = first_row + r;
+            let th = &inputs.theta[3 * i..3 * i + 3];
+            ClosedLoop::new(*k, Vec3::new(th[0], th[1], th[2]), ctrl)
+        })
+        .collect();
+    let chunk = Chunk {
+        spec,
+        max_steps,
+        inputs,
+        systems: &systems,
+        first_row,
+        cancel,
+    };
+    let n_t = spec.t_eval.len();
+    let mut outs: Vec<Option<(&mut [f64], &mut [f64])>> = if n_t == 0 {
+        (0..n).map(|_| Some((&mut [][..], &mut [][..]))).collect()
+    } else {
+        states
+            .chunks_mut(6 * n_t)
+            .zip(u.chunks_mut(n_t))
+            .map(Some)
+            .collect()
+    };
+    let mut results: Vec<Option<RowSummary>> = vec![None; n];
+    let regs = Regs {
+        sys: LoopLanes {
+            k: *k,
+            ctrl,
+            theta: [V::splat(0.0); 3],
+        },
+        w: Watches::new(),
+        ctl: Control::new(),
+        y: [V::splat(0.0); 6],
+        q: [V::splat(0.0); 3],
+        k: [[V::splat(0.0); 6]; 7],
+        g: [[V::splat(0.0); 3]; 7],
+    };
+    // A call of `drive` per method, each with its method known: the compiler builds a loop
+    // for each, with only that method's round in it (one loop holding both rounds ran RK4
+    // 7-10 % slower on the AVX-512 path).
+    match spec.method {
+        MethodSpec::Dopri5 {
+            rtol,
+            atol,
+            min_step,
+        } => {
+            let d = Dopri5 {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            };
+            drive(&chunk, regs, &mut outs, &mut results, Method::Dopri5(&d));
+        }
+        MethodSpec::Rk4 { dt } => {
+            let rk = Rk4 { dt };
+            drive(&chunk, regs, &mut outs, &mut results, Method::Rk4(&rk));
+        }
+    }
+    results
+}
+
+/// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
+/// function of its own, outside the AVX2 build of the chunk runner.
+#[derive(Clone, Copy)]
+pub(super) enum Method<'m> {
+    Dopri5(&'m Dopri5),
+    Rk4(&'m Rk4),
+}
+
+/// Keeps the lanes filled with rows and advances every busy lane by one attempted step until
+/// every row is done.
+#[cfg_attr(not(debug_assertions), inline(always))]
+#[cfg_attr(debug_assertions, inline(never))]
+pub(super) fn drive<'a, V: LaneVector, C: Controller>(
+    chunk: &Chunk<'a, '_, C>,
+    mut regs: Regs<V, C>,
+    outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
+    results: &mut [Option<RowSummary>],
+    method: Method<'_>,
+) {
+    let dopri = match method {
+        Method::Dopri5(d) => Some(d),
+        Method::Rk4(_) => None,
+    };
+    let n = outs.len();
+    let mut next = 0;
+    let mut lanes: Lanes<'a, C> = std::array::from_fn(|_| None);
+    // Lanes that ended in a round, with their outcomes; kept across rounds so that a round
+    // does not build and return this (large) array each time.
+    let mut ended: Ended<'a, C> = std::array::from_fn(|_| None);
+    loop {
+        for (l, slot) in lanes.iter_mut().enumerate().take(V::N) {
+            while slot.is_none() && next < n {
+                let r = next;
+                next += 1;
+                let (s, u) = outs[r].take().expect("each row starts once");
+                match chunk.start(r, s, u, dopri) {
+                    Started::Done(res) => results[r] = res,
+                    Started::Running {
+                        lane,
+                        c,
+                        h,
+                        y0,
+                        f0,
+                        g0,
+                    } => {
+                        regs.ctl.load(l, &c, h, lane.obs.next_sample_time());
+                        set_lane_of(&mut regs.y, l, y0.as_slice());
+                        set_lane_of(&mut regs.k[0], l, f0.as_slice());
+                        set_lane_of(&mut regs.g[0], l, g0.as_slice());
+                        set_lane_of(&mut regs.q, l, &[0.0; 3]);
+                        set_lane_of(&mut regs.sys.theta, l, chunk.systems[r].theta.as_slice());
+                        regs.w.load(l, &lane.obs.watch());
+                        *slot = Some(lane);
+                    }
+                }
+            }
+        }
+        if regs.ctl.busy == 0 {
+            break;
+        }
+        let ending = match method {
+            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes, &mut ended),
+            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes, &mut ended),
+        };
+        regs.ctl.busy &= !ending;
+        // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
+        for l in 0..V::N {
+            if has(ending, l) {
+                let (mut lane, out) = ended[l].take().expect("an ended lane has its outcome");
+                lane.obs.set_watch(&regs.w.lane(l));
+                let r = lane.row;
+                results[r] = Chunk::finish(lane, out);
+            }
+        }
+    }
+}

@@ -1,0 +1,145 @@
+//! What a busy lane keeps outside the registers (its row and observer), what a chunk of rows
+//! shares, and how a row starts and ends.
+
+use crate::batch::spec::{BatchInputs, BatchSpec};
+
+use super::step_control::Control;
+
+use super::loop_lanes::LaneVector;
+use super::registers::{get3, get6};
+use crate::cancel::Cancel;
+use crate::closed_loop::ClosedLoop;
+use crate::controller::Controller;
+use crate::integrate::{Counters, Dopri5, Observer, OdeSystem, Outcome, Quad};
+use crate::observe::{RowSummary, TrajectoryObserver};
+use crate::vector::{Mask, MAX_LANES};
+use crate::{State, Status};
+
+/// What a busy lane keeps outside the registers: its row and the row's observer.
+pub(super) struct Lane<'a, C> {
+    pub(super) row: usize,
+    pub(super) obs: TrajectoryObserver<'a, C>,
+}
+
+/// Everything a chunk of rows shares.
+pub(super) struct Chunk<'a, 'b, C> {
+    pub(super) spec: &'a BatchSpec,
+    pub(super) max_steps: u64,
+    pub(super) inputs: &'a BatchInputs<'b>,
+    pub(super) systems: &'a [ClosedLoop<C>],
+    pub(super) first_row: usize,
+    pub(super) cancel: Option<&'a Cancel<'a>>,
+}
+
+pub(super) enum Started<'a, C> {
+    Running {
+        lane: Lane<'a, C>,
+        c: Counters,
+        /// Dormand–Prince: the initial step.
+        h: f64,
+        y0: State,
+        f0: State,
+        g0: Quad,
+    },
+    Done(Option<RowSummary>),
+}
+
+impl<'a, C: Controller> Chunk<'a, '_, C> {
+    pub(super) fn row_start(&self, r: usize) -> State {
+        let i = self.first_row + r;
+        let x = &self.inputs.x0[3 * i..3 * i + 3];
+        let th = &self.inputs.theta_hat0[3 * i..3 * i + 3];
+        State::from([x[0], x[1], x[2], th[0], th[1], th[2]])
+    }
+
+    pub(super) fn finish(lane: Lane<'a, C>, out: Outcome<6>) -> Option<RowSummary> {
+        if out.cancelled {
+            None
+        } else {
+            Some(lane.obs.finish(&out))
+        }
+    }
+
+    /// Starts row `r`: the observer's look at the initial point, the first evaluation and, for
+    /// Dormand–Prince, the initial step, all as the scalar integrators do them.
+    pub(super) fn start(
+        &self,
+        r: usize,
+        states: &'a mut [f64],
+        u: &'a mut [f64],
+        dopri: Option<&Dopri5>,
+    ) -> Started<'a, C> {
+        let sys = &self.systems[r];
+        let mut obs = TrajectoryObserver::new(
+            sys,
+            self.spec.diverge_above,
+            &self.spec.t_eval,
+            states,
+            u,
+            self.cancel,
+        );
+        let y0 = self.row_start(r);
+        let mut c = Counters::default();
+        let q0 = Quad::zeros();
+        let lane = |obs| Lane { row: r, obs };
+        if let Some(out) = c.flow(obs.start(0.0, &y0), 0.0, y0, q0) {
+            return Started::Done(Self::finish(lane(obs), out));
+        }
+        c.n_rhs += 1;
+        let Ok((f0, g0)) = sys.rhs_quad(0.0, &y0) else {
+            let out = c.outcome(Status::SingularInput, 0.0, y0, q0);
+            return Started::Done(Self::finish(lane(obs), out));
+        };
+        if dopri.is_some() && !f0.iter().all(|v| v.is_finite()) {
+            let out = c.outcome(Status::NonFinite, 0.0, y0, q0);
+            return Started::Done(Self::finish(lane(obs), out));
+        }
+        let h = match dopri {
+            Some(d) => d.initial_step(sys, 0.0, &y0, &f0, self.spec.t_final, &mut c),
+            None => 0.0,
+        };
+        Started::Running {
+            lane: lane(obs),
+            c,
+            h,
+            y0,
+            f0,
+            g0,
+        }
+    }
+}
+
+pub(super) type Lanes<'a, C> = [Option<Lane<'a, C>>; MAX_LANES];
+pub(super) type Ended<'a, C> = [Option<(Lane<'a, C>, Outcome<6>)>; MAX_LANES];
+
+/// Ends the row of lane `l` with `out`: the lane's bit.
+#[inline(always)]
+pub(super) fn end_lane<'a, C>(
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
+    l: usize,
+    out: Outcome<6>,
+) -> Mask {
+    let lane = lanes[l].take().expect("an ending lane is busy");
+    ended[l] = Some((lane, out));
+    1 << l
+}
+
+/// Ends the row of lane `l` with `status` where the lane stands: at its time, with the state
+/// `y` and quadratures `q` of the step's start.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+pub(super) fn end_in_place<'a, V: LaneVector, C: Controller>(
+    ctl: &Control<V>,
+    y: &[V; 6],
+    q: &[V; 3],
+    lanes: &mut Lanes<'a, C>,
+    ended: &mut Ended<'a, C>,
+    l: usize,
+    status: Status,
+) -> Mask {
+    let out = ctl
+        .counters(l)
+        .outcome(status, ctl.time(l), get6(y, l), get3(q, l));
+    end_lane(lanes, ended, l, out)
+}
