@@ -59,7 +59,7 @@ pub struct TrajectoryObserver<'a, C> {
     cancel: Option<&'a Cancel<'a>>,
     /// Steps to the next poll of `cancel`.
     countdown: u32,
-    m: Watch,
+    m: MetricsState,
 }
 
 /// `1/3`, for the Bernstein control points of [`TrajectoryObserver::quiet_metrics`].
@@ -67,7 +67,7 @@ pub(crate) const THIRD: f64 = 1.0 / 3.0;
 
 /// The range of the Bernstein control points of the cubic Hermite interpolant on [0, 1] with
 /// end values `p0`, `p1` and scaled slopes `m0`, `m1`, which contains the cubic; `None` when a
-/// control point is not finite. `Watches::quiet` computes the same, in the same order.
+/// control point is not finite. `LaneMetrics::quiet` computes the same, in the same order.
 #[inline(always)]
 fn hull(p0: f64, p1: f64, m0: f64, m1: f64) -> Option<(f64, f64)> {
     let (b1, b2) = (p0 + m0 * THIRD, p1 - m1 * THIRD);
@@ -87,9 +87,9 @@ fn monotone(p0: f64, p1: f64, m0: f64, m1: f64) -> bool {
 }
 
 /// The metrics' state of a trajectory, which the lane path keeps in vector registers between
-/// the steps that need the observer itself (see [`TrajectoryObserver::watch`]).
+/// the steps that need the observer itself (see [`TrajectoryObserver::metrics_state`]).
 #[derive(Clone, Copy, Debug)]
-pub(crate) struct Watch {
+pub(crate) struct MetricsState {
     pub x1_0: f64,
     /// Half-width of the settling band around 0.
     pub band: f64,
@@ -108,12 +108,12 @@ pub(crate) struct Watch {
 impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     /// The metrics' state, for a caller that updates it itself on steps in which
     /// `quiet_metrics` would succeed (the lane path, for steps ending in an OK state with no
-    /// output time inside) and hands it back with [`Self::set_watch`] before any other call.
-    pub(crate) fn watch(&self) -> Watch {
+    /// output time inside) and hands it back with [`Self::set_metrics_state`] before any other call.
+    pub(crate) fn metrics_state(&self) -> MetricsState {
         self.m
     }
 
-    pub(crate) fn set_watch(&mut self, w: &Watch) {
+    pub(crate) fn set_metrics_state(&mut self, w: &MetricsState) {
         self.m = *w;
     }
 
@@ -143,7 +143,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             u_out,
             cancel,
             countdown: POLL_EVERY,
-            m: Watch {
+            m: MetricsState {
                 x1_0: 0.0,
                 band: 1e-3,
                 last_outside: None,

@@ -4,7 +4,7 @@
 //!
 //! A controller is an immutable set of gains; all its memory (the estimates θ̂) lives in the
 //! state vector. A new controller is a new file implementing [`Controller`], one entry in
-//! [`CONTROLLERS`] and one arm in [`ControllerSpec`] and [`with_controller!`].
+//! [`CONTROLLERS`] and one arm in [`ControllerSpec`] and [`crate::with_controller!`].
 
 mod bs;
 mod ii;

@@ -3,8 +3,8 @@
 use super::step_control::add_where;
 
 use super::loop_lanes::LaneVector;
-use super::observe::{observe, Taken};
-use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, Regs};
+use super::observe::{observe, TakenSteps};
+use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, LaneRegisters};
 use super::rows::{end_in_place, Chunk, Ended, Lanes};
 use crate::controller::Controller;
 use crate::integrate::dopri5::tableau::{A, E};
@@ -14,14 +14,14 @@ use crate::vector::{has, Mask};
 use crate::Status;
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step
-/// (its branches as masks, see [`Control`]); the lanes whose rows ended, with their outcomes
+/// (its branches as masks, see [`StepControl`]); the lanes whose rows ended, with their outcomes
 /// in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
 pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
-    regs: &mut Regs<V, C>,
+    regs: &mut LaneRegisters<V, C>,
     lanes: &mut Lanes<'a, C>,
     ended: &mut Ended<'a, C>,
 ) -> Mask {
@@ -204,7 +204,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
     ctl.last_rejected = (ctl.last_rejected & !attempting) | rejected;
     ctl.t = ctl.t.blend(accepted, t1);
 
-    let step = Taken {
+    let step = TakenSteps {
         t0: t,
         t1,
         y0: y,

@@ -3,12 +3,12 @@
 use crate::batch::chunks::RowChunk;
 use crate::batch::spec::{BatchInputs, BatchSpec, MethodSpec};
 
-use super::metrics::Watches;
-use super::step_control::Control;
+use super::metrics::LaneMetrics;
+use super::step_control::StepControl;
 
 use super::dopri5::dopri5_round;
 use super::loop_lanes::{LaneVector, LoopLanes};
-use super::registers::{set_lane_of, Regs};
+use super::registers::{set_lane_of, LaneRegisters};
 use super::rk4::rk4_round;
 use super::rows::{Chunk, Ended, Lanes, Started};
 use crate::cancel::Cancel;
@@ -68,14 +68,14 @@ pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
             .collect()
     };
     let mut results: Vec<Option<RowSummary>> = vec![None; n];
-    let regs = Regs {
+    let regs = LaneRegisters {
         sys: LoopLanes {
             k: *k,
             ctrl,
             theta: [V::splat(0.0); 3],
         },
-        w: Watches::new(),
-        ctl: Control::new(),
+        w: LaneMetrics::new(),
+        ctl: StepControl::new(),
         y: [V::splat(0.0); 6],
         q: [V::splat(0.0); 3],
         k: [[V::splat(0.0); 6]; 7],
@@ -120,7 +120,7 @@ pub(super) enum Method<'m> {
 #[cfg_attr(debug_assertions, inline(never))]
 pub(super) fn drive<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
-    mut regs: Regs<V, C>,
+    mut regs: LaneRegisters<V, C>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
     results: &mut [Option<RowSummary>],
     method: Method<'_>,
@@ -157,7 +157,7 @@ pub(super) fn drive<'a, V: LaneVector, C: Controller>(
                         set_lane_of(&mut regs.g[0], l, g0.as_slice());
                         set_lane_of(&mut regs.q, l, &[0.0; 3]);
                         set_lane_of(&mut regs.sys.theta, l, chunk.systems[r].theta.as_slice());
-                        regs.w.load(l, &lane.obs.watch());
+                        regs.w.load(l, &lane.obs.metrics_state());
                         *slot = Some(lane);
                     }
                 }
@@ -175,7 +175,7 @@ pub(super) fn drive<'a, V: LaneVector, C: Controller>(
         for l in 0..V::N {
             if has(ending, l) {
                 let (mut lane, out) = ended[l].take().expect("an ended lane has its outcome");
-                lane.obs.set_watch(&regs.w.lane(l));
+                lane.obs.set_metrics_state(&regs.w.lane(l));
                 let r = lane.row;
                 results[r] = Chunk::finish(lane, out);
             }

@@ -5,30 +5,30 @@
 //! `TrajectoryObserver::quiet_metrics` then decides the metrics from the ends alone. Here that
 //! test and its update run for all lanes at once, with the same operations in the same order,
 //! so each lane's metrics stay bit for bit the scalar observer's. Any other call of a lane's
-//! observer goes through [`Watches::with_observer`], which hands the lane's state to the
+//! observer goes through [`LaneMetrics::with_observer`], which hands the lane's state to the
 //! observer for the call and takes it back after; a row's summary gets it through
-//! [`Watches::lane`].
+//! [`LaneMetrics::lane`].
 
 use crate::controller::Controller;
-use crate::observe::{TrajectoryObserver, Watch, THIRD};
+use crate::observe::{MetricsState, TrajectoryObserver, THIRD};
 use crate::vector::{has, Mask, Vector};
 
-pub(super) struct Watches<V> {
+pub(super) struct LaneMetrics<V> {
     x1_0: V,
     band: V,
     overshoot: V,
     u2_peak: V,
     iae: V,
     q0_prev: V,
-    /// The time of `Watch::last_outside` in the lanes of `seen`.
+    /// The time of `MetricsState::last_outside` in the lanes of `seen`.
     last_outside: V,
     seen: Mask,
 }
 
-impl<V: Vector> Watches<V> {
+impl<V: Vector> LaneMetrics<V> {
     pub(super) fn new() -> Self {
         let z = V::splat(0.0);
-        Watches {
+        LaneMetrics {
             x1_0: z,
             band: z,
             overshoot: z,
@@ -42,7 +42,7 @@ impl<V: Vector> Watches<V> {
 
     /// Lane `l` takes the state `w`.
     #[inline(always)]
-    pub(super) fn load(&mut self, l: usize, w: &Watch) {
+    pub(super) fn load(&mut self, l: usize, w: &MetricsState) {
         self.x1_0 = self.x1_0.with_lane(l, w.x1_0);
         self.band = self.band.with_lane(l, w.band);
         self.overshoot = self.overshoot.with_lane(l, w.overshoot);
@@ -61,8 +61,8 @@ impl<V: Vector> Watches<V> {
 
     /// The state of lane `l`.
     #[inline(always)]
-    pub(super) fn lane(&self, l: usize) -> Watch {
-        Watch {
+    pub(super) fn lane(&self, l: usize) -> MetricsState {
+        MetricsState {
             x1_0: self.x1_0.to_array()[l],
             band: self.band.to_array()[l],
             last_outside: has(self.seen, l).then(|| self.last_outside.to_array()[l]),
@@ -81,9 +81,9 @@ impl<V: Vector> Watches<V> {
         obs: &mut TrajectoryObserver<'_, C>,
         f: impl FnOnce(&mut TrajectoryObserver<'_, C>) -> R,
     ) -> R {
-        obs.set_watch(&self.lane(l));
+        obs.set_metrics_state(&self.lane(l));
         let r = f(obs);
-        self.load(l, &obs.watch());
+        self.load(l, &obs.metrics_state());
         r
     }
 

@@ -1,8 +1,8 @@
 //! The observer's part of the steps a round took: the row's own observer where a step needs
 //! it, the vector observer elsewhere.
 
-use super::metrics::Watches;
-use super::step_control::Control;
+use super::metrics::LaneMetrics;
+use super::step_control::StepControl;
 
 use super::loop_lanes::LaneVector;
 use super::registers::{get3, get6};
@@ -14,7 +14,7 @@ use crate::vector::{has, Mask};
 /// The steps a round took, as the registers hold them: start and end times, states, slopes,
 /// quadrature derivatives at both ends, quadratures at the end and, for Dormand–Prince, every
 /// stage (for its interpolant).
-pub(super) struct Taken<'r, V> {
+pub(super) struct TakenSteps<'r, V> {
     pub(super) t0: V,
     pub(super) t1: V,
     pub(super) y0: &'r [V; 6],
@@ -30,19 +30,19 @@ pub(super) struct Taken<'r, V> {
 /// The observer's part of the steps taken in the lanes of `taken` (whose ends are not OK
 /// states in `not_ok`): the observer's own `Observer::step` where a step ends outside the OK
 /// states or has output times inside (the lane's numbers are gathered only then), the vector
-/// observer ([`watch_steps`]) elsewhere. The lanes whose rows ended, with their outcomes in
+/// observer ([`observe_in_registers`]) elsewhere. The lanes whose rows ended, with their outcomes in
 /// `ended`.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn observe<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
-    ctl: &mut Control<V>,
-    w: &mut Watches<V>,
+    ctl: &mut StepControl<V>,
+    w: &mut LaneMetrics<V>,
     lanes: &mut Lanes<'a, C>,
     ended: &mut Ended<'a, C>,
     taken: Mask,
     not_ok: Mask,
-    step: &Taken<'_, V>,
+    step: &TakenSteps<'_, V>,
 ) -> Mask {
     let sampling = taken & ctl.next_sample.le(step.t1);
     let observed = taken & (not_ok | sampling);
@@ -92,25 +92,25 @@ pub(super) fn observe<'a, V: LaneVector, C: Controller>(
             }
         }
     }
-    ending | watch_steps(chunk, w, ctl, taken & !observed, lanes, ended, step)
+    ending | observe_in_registers(chunk, w, ctl, taken & !observed, lanes, ended, step)
 }
 
 /// The observer's part of a step for the lanes in `lanes_mask`, whose steps were taken, end
 /// in an OK state and have no output time inside: what `Observer::step` of
 /// `TrajectoryObserver` does for such steps, for all of them at once. The metrics' quiet test
-/// and update run in vector registers ([`Watches`]); lanes where something might happen
+/// and update run in vector registers ([`LaneMetrics`]); lanes where something might happen
 /// inside the step get the observer's full treatment. The lanes whose rows ended
 /// (cancelled), with their outcomes in `ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn watch_steps<'a, V: LaneVector, C: Controller>(
+pub(super) fn observe_in_registers<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
-    w: &mut Watches<V>,
-    ctl: &Control<V>,
+    w: &mut LaneMetrics<V>,
+    ctl: &StepControl<V>,
     lanes_mask: Mask,
     lanes: &mut Lanes<'a, C>,
     ended: &mut Ended<'a, C>,
-    step: &Taken<'_, V>,
+    step: &TakenSteps<'_, V>,
 ) -> Mask {
     if lanes_mask == 0 {
         return 0;
@@ -130,7 +130,7 @@ pub(super) fn watch_steps<'a, V: LaneVector, C: Controller>(
         );
         for l in 0..V::N {
             if has(loud, l) {
-                let obs = &mut lanes[l].as_mut().expect("a watched lane is busy").obs;
+                let obs = &mut lanes[l].as_mut().expect("an observed lane is busy").obs;
                 let h = t1[l] - t0[l];
                 w.with_observer(l, obs, |obs| {
                     obs.full_metrics(t0[l], t1[l], p0[l], p1[l], h * f0[l], h * f1[l], q1[l])

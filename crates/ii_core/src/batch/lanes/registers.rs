@@ -1,7 +1,7 @@
-//! The lanes' vector state ([`Regs`]) and the helpers that read, write and test lanes.
+//! The lanes' vector state ([`LaneRegisters`]) and the helpers that read, write and test lanes.
 
-use super::metrics::Watches;
-use super::step_control::Control;
+use super::metrics::LaneMetrics;
+use super::step_control::StepControl;
 
 use super::loop_lanes::{LaneVector, LoopLanes};
 use crate::integrate::Quad;
@@ -88,19 +88,19 @@ pub(super) fn checked_lanes<V: Vector>(y: &[V; 6], diverge_above: f64) -> (Mask,
 }
 
 /// The lanes' vector state.
-pub(super) struct Regs<V, C> {
+pub(super) struct LaneRegisters<V, C> {
     pub(super) sys: LoopLanes<V, C>,
     /// The observers' metrics state.
-    pub(super) w: Watches<V>,
+    pub(super) w: LaneMetrics<V>,
     /// Time, steps and counts.
-    pub(super) ctl: Control<V>,
+    pub(super) ctl: StepControl<V>,
     pub(super) y: [V; 6],
     pub(super) q: [V; 3],
     pub(super) k: [[V; 6]; 7],
     pub(super) g: [[V; 3]; 7],
 }
 
-impl<V: LaneVector, C> Regs<V, C> {
+impl<V: LaneVector, C> LaneRegisters<V, C> {
     /// The lanes of `lanes` move to the end of their step: state, first stage of the next
     /// step, quadratures and their derivatives.
     #[inline(always)]

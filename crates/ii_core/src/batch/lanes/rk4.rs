@@ -3,8 +3,8 @@
 use super::step_control::add_where;
 
 use super::loop_lanes::LaneVector;
-use super::observe::{observe, Taken};
-use super::registers::{checked_lanes, get3, get6, step_by, Regs};
+use super::observe::{observe, TakenSteps};
+use super::registers::{checked_lanes, get3, get6, step_by, LaneRegisters};
 use super::rows::{end_in_place, end_lane, Chunk, Ended, Lanes};
 use crate::controller::Controller;
 use crate::integrate::Rk4;
@@ -18,7 +18,7 @@ use crate::Status;
 pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
     chunk: &Chunk<'a, '_, C>,
     rk: &Rk4,
-    regs: &mut Regs<V, C>,
+    regs: &mut LaneRegisters<V, C>,
     lanes: &mut Lanes<'a, C>,
     ended: &mut Ended<'a, C>,
 ) -> Mask {
@@ -118,7 +118,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
     add_where(&mut ctl.i, advanced, 1);
     ctl.t = ctl.t.blend(advanced, t1);
 
-    let step = Taken {
+    let step = TakenSteps {
         t0: t,
         t1,
         y0: y,

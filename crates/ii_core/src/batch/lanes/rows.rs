@@ -3,7 +3,7 @@
 
 use crate::batch::spec::{BatchInputs, BatchSpec};
 
-use super::step_control::Control;
+use super::step_control::StepControl;
 
 use super::loop_lanes::LaneVector;
 use super::registers::{get3, get6};
@@ -130,7 +130,7 @@ pub(super) fn end_lane<'a, C>(
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 pub(super) fn end_in_place<'a, V: LaneVector, C: Controller>(
-    ctl: &Control<V>,
+    ctl: &StepControl<V>,
     y: &[V; 6],
     q: &[V; 3],
     lanes: &mut Lanes<'a, C>,

@@ -17,7 +17,7 @@ pub(super) fn add_where(a: &mut [u64; MAX_LANES], lanes: Mask, by: u64) {
     }
 }
 
-pub(super) struct Control<V> {
+pub(super) struct StepControl<V> {
     /// The lanes with a row in progress.
     pub busy: Mask,
     /// Each lane's time.
@@ -40,10 +40,10 @@ pub(super) struct Control<V> {
     pub i: [u64; MAX_LANES],
 }
 
-impl<V: Vector> Control<V> {
+impl<V: Vector> StepControl<V> {
     pub(super) fn new() -> Self {
         let z = V::splat(0.0);
-        Control {
+        StepControl {
             busy: 0,
             t: z,
             h: z,
