@@ -26,9 +26,10 @@ pub struct RowSummary {
     pub est_error: f64,
 }
 
-/// The status of a closed-loop state on its own (no integration involved).
+/// The status of a closed-loop state on its own (no integration involved), with the
+/// controller's input gain `gain` there.
 #[inline]
-pub fn state_status(s: &State, diverge_above: f64) -> Status {
+pub fn state_status(s: &State, gain: f64, diverge_above: f64) -> Status {
     // One pass without early exits: this runs after every step.
     let (mut finite, mut beyond) = (true, false);
     for i in 0..6 {
@@ -40,7 +41,7 @@ pub fn state_status(s: &State, diverge_above: f64) -> Status {
         Status::NonFinite
     } else if beyond {
         Status::Diverged
-    } else if 1.0 + s[5] * s[2] * s[2] <= SINGULAR_EPS {
+    } else if gain <= SINGULAR_EPS {
         Status::SingularInput
     } else {
         Status::Ok
@@ -153,6 +154,14 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
                 q0_prev: 0.0,
             },
         }
+    }
+
+    /// The controller's input gain at `s`.
+    #[inline(always)]
+    fn gain(&self, s: &State) -> f64 {
+        self.sys
+            .ctrl
+            .input_gain(&[s[0], s[1], s[2], s[3], s[4], s[5]])
     }
 
     /// The next requested output time not yet written, if any.
@@ -377,14 +386,14 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         while self.t_eval.get(self.next_sample) == Some(&t0) {
             self.record(y0);
         }
-        match state_status(&s, self.diverge_above) {
+        match state_status(&s, self.gain(&s), self.diverge_above) {
             Status::Ok => Flow::Continue,
             status => Flow::Stop(status),
         }
     }
 
     fn step(&mut self, step: &StepView<'_, 6>) -> Flow {
-        let status = state_status(step.y1, self.diverge_above);
+        let status = state_status(step.y1, self.gain(step.y1), self.diverge_above);
         self.sample(step, status == Status::Ok);
         // Metrics cover [0, t_reached], the failing step included, like the quadratures.
         self.metrics(

@@ -134,7 +134,7 @@ impl Controller for BsController {
         } = self.gains;
         let r = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
-        let gain = r(1.0) + s[5] * x3 * x3;
+        let gain = self.input_gain(s);
         let st = self.steps(k, s, trig);
         let [da2_dx1, da2_dx2, da2_dth1, da2_dth2] = st.da2;
 

@@ -96,7 +96,7 @@ impl Controller for IiController {
         let c = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
         let (x1sq, x2sq) = (x1 * x1, x2 * x2);
-        let gain = c(1.0) + s[5] * x3 * x3;
+        let gain = self.input_gain(s);
         let est1 = s[3] + c(k1) * x1sq * x1;
         let est2 = s[4] + c(k2) * x2sq * x2;
         let f1 = x2 + x1sq * est1 + c(0.2) * trig.s01;

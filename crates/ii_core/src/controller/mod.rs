@@ -52,6 +52,14 @@ pub trait Controller: Copy + Sync + Send {
     /// multiplies the build time of the lane runners.
     const OUTLINE: bool = false;
 
+    /// The input gain the law divides by, `1 + θ̂3·x3²` unless a controller says otherwise:
+    /// at or below [`SINGULAR_EPS`] a state is singular (the observer's and the lanes' test;
+    /// [`Law::gain`] is the same value).
+    #[inline(always)]
+    fn input_gain<T: Real>(&self, s: &[T; 6]) -> T {
+        T::splat(1.0) + s[5] * s[2] * s[2]
+    }
+
     /// The law and the estimator at `s`, over any [`Real`]: the scalar path and the lanes
     /// run this same code, so a row's result does not depend on which computed it.
     fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T>;

@@ -169,7 +169,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
 
     // The verdicts of `Dopri5::integrate`, in its order.
     let singular = attempting & (sing[1] | sing[2] | sing[3] | sing[4] | sing[5] | sing[6]);
-    let (nonfinite_y1, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let (nonfinite_y1, not_ok) = checked_lanes(&regs.sys.ctrl, &y1, chunk.spec.diverge_above);
     let nonfinite = attempting
         & !singular
         & (!err.abs().le(V::splat(f64::MAX)) | nonfinite_y1 | nonfinite_lanes(&k[6]));

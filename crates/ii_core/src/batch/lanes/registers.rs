@@ -4,6 +4,7 @@ use super::metrics::LaneMetrics;
 use super::step_control::StepControl;
 
 use super::loop_lanes::{LaneVector, LoopLanes};
+use crate::controller::Controller;
 use crate::integrate::Quad;
 use crate::vector::{Mask, Vector};
 use crate::{State, SINGULAR_EPS};
@@ -75,12 +76,16 @@ pub(super) fn nonfinite_lanes<V: Vector>(y: &[V; 6]) -> Mask {
 }
 
 /// The lanes where some of the six values is not finite; and those where the state is not OK
-/// for the observer (`state_status(..) != Ok`: not finite, beyond `diverge_above`, or the input
-/// gain `1 + θ̂3·x3²` not above `SINGULAR_EPS`), computed from the registers without gathering
-/// the states.
+/// for the observer (`state_status(..) != Ok`: not finite, beyond `diverge_above`, or the
+/// controller's input gain not above `SINGULAR_EPS`), computed from the registers without
+/// gathering the states.
 #[inline(always)]
-pub(super) fn checked_lanes<V: Vector>(y: &[V; 6], diverge_above: f64) -> (Mask, Mask) {
-    let gain = V::splat(1.0) + y[5] * y[2] * y[2];
+pub(super) fn checked_lanes<V: Vector, C: Controller>(
+    ctrl: &C,
+    y: &[V; 6],
+    diverge_above: f64,
+) -> (Mask, Mask) {
+    let gain = ctrl.input_gain(y);
     // Not above: at most, or NaN.
     let low_gain = V::ALL & !V::splat(SINGULAR_EPS).lt(gain);
     let not_ok = beyond(y, diverge_above.min(f64::MAX)) | low_gain;

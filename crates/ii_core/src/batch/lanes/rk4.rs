@@ -80,7 +80,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
         *v = v.nan_to_inf();
     }
     let (f1, g1, s1) = sys.rhs(&y1);
-    let (nonfinite, not_ok) = checked_lanes(&y1, chunk.spec.diverge_above);
+    let (nonfinite, not_ok) = checked_lanes(&regs.sys.ctrl, &y1, chunk.spec.diverge_above);
 
     // The verdicts of `Rk4::integrate`, in its order: a singular stage or a non-finite end
     // ends the row at the step's start, a singular gain at its end ends it there.
