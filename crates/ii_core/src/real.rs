@@ -34,6 +34,12 @@ pub trait Real:
     fn le(self, o: Self) -> Self::Cond;
     /// `a` where `c` holds, else `b`.
     fn select(c: Self::Cond, a: Self, b: Self) -> Self;
+    /// `f64::max` (NaN in one operand gives the other).
+    fn max(self, o: Self) -> Self;
+    /// `f64::min` (NaN in one operand gives the other).
+    fn min(self, o: Self) -> Self;
+    /// `f64::sqrt`.
+    fn sqrt(self) -> Self;
 }
 
 impl Real for f64 {
@@ -62,6 +68,18 @@ impl Real for f64 {
     #[inline(always)]
     fn le(self, o: f64) -> bool {
         self <= o
+    }
+    #[inline(always)]
+    fn max(self, o: f64) -> f64 {
+        f64::max(self, o)
+    }
+    #[inline(always)]
+    fn min(self, o: f64) -> f64 {
+        f64::min(self, o)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> f64 {
+        f64::sqrt(self)
     }
     #[inline(always)]
     fn select(c: bool, a: f64, b: f64) -> f64 {

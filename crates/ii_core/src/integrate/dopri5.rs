@@ -128,6 +128,38 @@ pub(crate) fn scale_newton<T: Real>(x: T, mut y: T) -> T {
     c(SAFETY) * y
 }
 
+/// The smallest step the controller may choose at `t`: `min_step`, but never below 16 ulps of
+/// `t` nor the smallest normal double; a step covering the rest of the span to `t_final` is
+/// always allowed. Over any [`Real`]: the scalar integrator and the lanes apply this one rule.
+#[inline(always)]
+pub(crate) fn step_floor<T: Real>(min_step: f64, t: T, t_final: T) -> T {
+    T::splat(min_step)
+        .max(T::splat(16.0 * f64::EPSILON) * t.abs())
+        .max(T::splat(f64::MIN_POSITIVE))
+        .min(t_final - t)
+}
+
+/// The RMS error norm of a step of length `h` from `y` to `y1`, whose embedded error estimate
+/// is `e·h`, each component scaled by `atol + rtol·max(|y|, |y1|)`. Over any [`Real`]: the
+/// scalar integrator and the lanes compute this one norm, in this order.
+#[inline(always)]
+pub(crate) fn error_norm<T: Real, const N: usize>(
+    e: &[T; N],
+    h: T,
+    y: &[T; N],
+    y1: &[T; N],
+    atol: f64,
+    rtol: f64,
+) -> T {
+    let mut acc = T::splat(0.0);
+    for i in 0..N {
+        let sc = T::splat(atol) + T::splat(rtol) * y[i].abs().max(y1[i].abs());
+        let r = (e[i] * h) / sc;
+        acc = acc + r * r;
+    }
+    (acc / T::splat(N as f64)).sqrt()
+}
+
 /// Dormand–Prince 5(4) with error tolerance `rtol`, `atol` and a floor on the step.
 #[derive(Clone, Copy, Debug)]
 pub struct Dopri5 {
@@ -198,15 +230,10 @@ impl Dopri5 {
             + (k[0] * A[6][0] + k[2] * A[6][2] + k[3] * A[6][3] + k[4] * A[6][4] + k[5] * A[6][5])
                 * h;
         (k[6], g[6]) = sys.rhs_quad(t1, &y1).map_err(|_| 6u64)?;
-        let err_vec =
-            (k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6]) * h;
-        let mut acc = 0.0;
-        for i in 0..N {
-            let sc = self.atol + self.rtol * y[i].abs().max(y1[i].abs());
-            let r = err_vec[i] / sc;
-            acc += r * r;
-        }
-        Ok((y1, (acc / N as f64).sqrt(), 6))
+        let e = k[0] * E[0] + k[2] * E[2] + k[3] * E[3] + k[4] * E[4] + k[5] * E[5] + k[6] * E[6];
+        let arr = |v: &SVector<f64, N>| -> [f64; N] { std::array::from_fn(|i| v[i]) };
+        let err = error_norm(&arr(&e), h, &arr(y), &arr(&y1), self.atol, self.rtol);
+        Ok((y1, err, 6))
     }
 
     /// Hairer's starting step: makes the first explicit-Euler step's error about `tol`.
@@ -312,11 +339,7 @@ impl Integrator for Dopri5 {
             // The floor applies to the step the controller chose, not to a last step that is
             // shortened only to land on t_final; a step covering the rest of the span is
             // always allowed.
-            let h_min = self
-                .min_step
-                .max(16.0 * f64::EPSILON * t.abs())
-                .max(f64::MIN_POSITIVE)
-                .min(t_final - t);
+            let h_min = step_floor(self.min_step, t, t_final);
             if h < h_min || !h.is_finite() {
                 let status = match fault {
                     Fault::Singular => Status::SingularInput,

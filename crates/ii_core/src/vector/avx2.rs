@@ -74,6 +74,29 @@ impl Real for Avx4 {
     }
     super::real_lane_items!();
     #[inline(always)]
+    fn max(self, o: Avx4) -> Avx4 {
+        unsafe {
+            // maxpd gives its second operand when either is NaN; f64::max gives the other
+            // operand when one is NaN, so lanes where `o` is NaN take `self`.
+            let m = _mm256_max_pd(self.0, o.0);
+            let o_nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0);
+            Avx4(_mm256_blendv_pd(m, self.0, o_nan))
+        }
+    }
+    #[inline(always)]
+    fn min(self, o: Avx4) -> Avx4 {
+        unsafe {
+            // As for `max`: minpd gives its second operand when either is NaN.
+            let m = _mm256_min_pd(self.0, o.0);
+            let o_nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0);
+            Avx4(_mm256_blendv_pd(m, self.0, o_nan))
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Avx4 {
+        Avx4(unsafe { _mm256_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
     fn lt(self, o: Avx4) -> Mask {
         unsafe { _mm256_movemask_pd(_mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0)) as Mask }
     }
@@ -101,29 +124,6 @@ impl Vector for Avx4 {
     fn with_lane(self, l: usize, v: f64) -> Avx4 {
         // A blend with a broadcast: no round trip through memory.
         self.blend(1 << l, Avx4::splat(v))
-    }
-    #[inline(always)]
-    fn max(self, o: Avx4) -> Avx4 {
-        unsafe {
-            // maxpd gives its second operand when either is NaN; f64::max gives the other
-            // operand when one is NaN, so lanes where `o` is NaN take `self`.
-            let m = _mm256_max_pd(self.0, o.0);
-            let o_nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0);
-            Avx4(_mm256_blendv_pd(m, self.0, o_nan))
-        }
-    }
-    #[inline(always)]
-    fn min(self, o: Avx4) -> Avx4 {
-        unsafe {
-            // As for `max`: minpd gives its second operand when either is NaN.
-            let m = _mm256_min_pd(self.0, o.0);
-            let o_nan = _mm256_cmp_pd::<_CMP_UNORD_Q>(o.0, o.0);
-            Avx4(_mm256_blendv_pd(m, self.0, o_nan))
-        }
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Avx4 {
-        Avx4(unsafe { _mm256_sqrt_pd(self.0) })
     }
     #[inline(always)]
     fn blend(self, take: Mask, a: Avx4) -> Avx4 {

@@ -69,6 +69,29 @@ impl Real for Avx8 {
     }
     super::real_lane_items!();
     #[inline(always)]
+    fn max(self, o: Avx8) -> Avx8 {
+        unsafe {
+            // maxpd gives its second operand when either is NaN; f64::max gives the other
+            // operand when one is NaN, so lanes where `o` is NaN take `self`.
+            let m = _mm512_max_pd(self.0, o.0);
+            let o_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(o.0, o.0);
+            Avx8(_mm512_mask_blend_pd(o_nan, m, self.0))
+        }
+    }
+    #[inline(always)]
+    fn min(self, o: Avx8) -> Avx8 {
+        unsafe {
+            // As for `max`: minpd gives its second operand when either is NaN.
+            let m = _mm512_min_pd(self.0, o.0);
+            let o_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(o.0, o.0);
+            Avx8(_mm512_mask_blend_pd(o_nan, m, self.0))
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Avx8 {
+        Avx8(unsafe { _mm512_sqrt_pd(self.0) })
+    }
+    #[inline(always)]
     fn lt(self, o: Avx8) -> Mask {
         unsafe { _mm512_cmp_pd_mask::<_CMP_LT_OQ>(self.0, o.0) }
     }
@@ -96,29 +119,6 @@ impl Vector for Avx8 {
     fn with_lane(self, l: usize, v: f64) -> Avx8 {
         // A masked move from a broadcast: no round trip through memory.
         Avx8(unsafe { _mm512_mask_mov_pd(self.0, 1 << l, _mm512_set1_pd(v)) })
-    }
-    #[inline(always)]
-    fn max(self, o: Avx8) -> Avx8 {
-        unsafe {
-            // maxpd gives its second operand when either is NaN; f64::max gives the other
-            // operand when one is NaN, so lanes where `o` is NaN take `self`.
-            let m = _mm512_max_pd(self.0, o.0);
-            let o_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(o.0, o.0);
-            Avx8(_mm512_mask_blend_pd(o_nan, m, self.0))
-        }
-    }
-    #[inline(always)]
-    fn min(self, o: Avx8) -> Avx8 {
-        unsafe {
-            // As for `max`: minpd gives its second operand when either is NaN.
-            let m = _mm512_min_pd(self.0, o.0);
-            let o_nan = _mm512_cmp_pd_mask::<_CMP_UNORD_Q>(o.0, o.0);
-            Avx8(_mm512_mask_blend_pd(o_nan, m, self.0))
-        }
-    }
-    #[inline(always)]
-    fn sqrt(self) -> Avx8 {
-        Avx8(unsafe { _mm512_sqrt_pd(self.0) })
     }
     #[inline(always)]
     fn blend(self, take: Mask, a: Avx8) -> Avx8 {

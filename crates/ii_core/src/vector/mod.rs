@@ -51,15 +51,6 @@ pub(crate) trait Vector: Real<Cond = Mask> {
         Self::from_array(a)
     }
 
-    /// `f64::max` lane by lane (NaN in one operand gives the other).
-    fn max(self, o: Self) -> Self;
-
-    /// `f64::min` lane by lane (NaN in one operand gives the other).
-    fn min(self, o: Self) -> Self;
-
-    /// `f64::sqrt` lane by lane.
-    fn sqrt(self) -> Self;
-
     /// Lane `l` of `a` where `take` has bit `l`, else of `self`.
     fn blend(self, take: Mask, a: Self) -> Self;
 

@@ -60,6 +60,30 @@ impl Real for F4 {
     }
     super::real_lane_items!();
     #[inline(always)]
+    fn max(self, o: F4) -> F4 {
+        let mut r = self.0;
+        for i in 0..4 {
+            r[i] = r[i].max(o.0[i]);
+        }
+        F4(r)
+    }
+    #[inline(always)]
+    fn min(self, o: F4) -> F4 {
+        let mut r = self.0;
+        for i in 0..4 {
+            r[i] = r[i].min(o.0[i]);
+        }
+        F4(r)
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F4 {
+        let mut r = self.0;
+        for v in r.iter_mut() {
+            *v = v.sqrt();
+        }
+        F4(r)
+    }
+    #[inline(always)]
     fn lt(self, o: F4) -> Mask {
         let mut m = 0;
         for i in 0..4 {
@@ -88,30 +112,6 @@ impl Vector for F4 {
     #[inline(always)]
     fn to_array(self) -> [f64; 4] {
         self.0
-    }
-    #[inline(always)]
-    fn max(self, o: F4) -> F4 {
-        let mut r = self.0;
-        for i in 0..4 {
-            r[i] = r[i].max(o.0[i]);
-        }
-        F4(r)
-    }
-    #[inline(always)]
-    fn min(self, o: F4) -> F4 {
-        let mut r = self.0;
-        for i in 0..4 {
-            r[i] = r[i].min(o.0[i]);
-        }
-        F4(r)
-    }
-    #[inline(always)]
-    fn sqrt(self) -> F4 {
-        let mut r = self.0;
-        for v in r.iter_mut() {
-            *v = v.sqrt();
-        }
-        F4(r)
     }
     #[inline(always)]
     fn blend(self, take: Mask, a: F4) -> F4 {

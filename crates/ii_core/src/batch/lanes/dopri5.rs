@@ -8,7 +8,9 @@ use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, LaneRegiste
 use super::rows::{end_in_place, Chunk, Ended, Lanes};
 use crate::controller::Controller;
 use crate::integrate::dopri5::tableau::{A, E};
-use crate::integrate::dopri5::{scale_newton, scale_start, FAC_MAX, FAC_MIN};
+use crate::integrate::dopri5::{
+    error_norm, scale_newton, scale_start, step_floor, FAC_MAX, FAC_MIN,
+};
 use crate::integrate::Dopri5;
 use crate::vector::{has, Mask};
 use crate::Status;
@@ -35,10 +37,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
     // attempts are used up, the step is below its floor (or not finite).
     let done = busy & !t.lt(tf);
     let out_of_attempts = busy & !done & ctl.out_of_attempts(chunk.max_steps);
-    let h_min = V::splat(d.min_step)
-        .max(V::splat(16.0 * f64::EPSILON) * t.abs())
-        .max(V::splat(f64::MIN_POSITIVE))
-        .min(tf - t);
+    let h_min = step_floor(d.min_step, t, tf);
     let too_small =
         busy & !done & !out_of_attempts & (h.lt(h_min) | !h.abs().le(V::splat(f64::MAX)));
     let stop = done | out_of_attempts | too_small;
@@ -150,14 +149,8 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
         *v = v.nan_to_inf();
     }
 
-    // The error norm of every lane at once, in the order `Dopri5::attempt` uses.
-    let mut acc = V::splat(0.0);
-    for i in 0..6 {
-        let sc = V::splat(d.atol) + V::splat(d.rtol) * y[i].abs().max(y1[i].abs());
-        let r = (err_vec[i] * hv) / sc;
-        acc = acc + r * r;
-    }
-    let err = (acc / V::splat(6.0)).sqrt();
+    // The error norm of every lane at once, the scalar integrator's own.
+    let err = error_norm(&err_vec, hv, y, &y1, d.atol, d.rtol);
     // The step factors of every lane at once (used only where the error is positive and
     // finite, as in `Dopri5::attempt`).
     let errs = err.to_array();
@@ -192,6 +185,9 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
     ctl.nonfinite = (ctl.nonfinite & !attempting) | nonfinite;
     let fac_max = V::splat(FAC_MAX).blend(ctl.last_rejected, V::splat(1.0));
     let fac_min = V::splat(FAC_MIN);
+    // The step-size rule of `Dopri5::integrate` as blends, a duplicate kept for speed: the
+    // scalar loop branches on the verdict and computes one factor, the lanes need every
+    // verdict's factor at once; tests/lanes.rs keeps the two equal bit for bit.
     // `clamp(FAC_MIN, fac_max)` of a finite factor, and `fac_max` for a zero error.
     let grow = scale
         .max(fac_min)

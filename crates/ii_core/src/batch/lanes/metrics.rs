@@ -91,6 +91,11 @@ impl<V: Vector> LaneMetrics<V> {
     /// ending at `t1`, with x1 `p0`, `p1` and its slope `f0`, `f1` at the ends and ∫x1 `q1` at
     /// the end: the lanes where it succeeded (and updated their state); the others are left
     /// unchanged for the observer's full treatment.
+    ///
+    /// A duplicate kept for speed: the observer keeps one trajectory's metrics state with an
+    /// `Option` and branches, the lanes keep every lane's in registers with masks, so that a
+    /// step in which nothing happens never gathers a lane's numbers; tests/lanes.rs keeps the
+    /// two equal bit for bit.
     #[allow(clippy::too_many_arguments)]
     #[inline(always)]
     pub(super) fn quiet(
