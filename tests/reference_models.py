@@ -10,6 +10,12 @@ Parameter objects are duck-typed: anything with the attributes ``D, M, B, Km, H,
 package's own dataclasses and the small ones below are interchangeable.
 
 State ordering everywhere: ``s = (x1, x2, x3, th1_hat, th2_hat, th3_hat)``.
+
+``"ii_ext"`` (the theta3-adaptive I&I controller, written from its own specification) extends
+the state by the motor voltage: ``s = (x1, x2, x3, th1_hat, th2_hat, th3_hat, x4)`` with
+``x4 = u``; the controller's output is ``v = u'``. Its gains are ``delta, k1, k2, gamma3, kappa,
+c4`` (:class:`IIExtGains`). It is listed in :data:`CONTROLLERS_EXT` but not in
+:data:`CONTROLLERS`, which names the controllers every core-versus-reference test iterates over.
 """
 
 from __future__ import annotations
@@ -22,7 +28,10 @@ from typing import Any, Callable
 import numpy as np
 from scipy.integrate import solve_ivp
 
+#: The controllers of the model specification (the compiled core has all of them).
 CONTROLLERS = ("ii", "ii_paper", "bs")
+#: Every controller this module implements: CONTROLLERS and the theta3-adaptive "ii_ext".
+CONTROLLERS_EXT = CONTROLLERS + ("ii_ext",)
 
 #: The input gain 1 + th3_hat*x3^2 is treated as singular at or below this value.
 SINGULAR_GAIN = 1e-8
@@ -47,6 +56,22 @@ class IIGains:
     delta: float = 1.0
     k1: float = 1.0
     k2: float = 1.0
+
+
+@dataclass(frozen=True)
+class IIExtGains:
+    """ "ii_ext" gains: ``delta, k1, k2`` as for "ii"; ``gamma3`` adapts theta3, ``kappa`` is the
+    nonlinear damping and ``c4`` the decay rate of the input error e4 = x4 - alpha.
+
+    The defaults of ``gamma3, kappa, c4`` are provisional (see benches/ii_ext_gains.py).
+    """
+
+    delta: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+    gamma3: float = 0.01
+    kappa: float = 0.01
+    c4: float = 2.0
 
 
 @dataclass(frozen=True)
@@ -89,6 +114,17 @@ def default_gains(controller: str) -> Any:
         return IIGains()
     if controller == "bs":
         return BSGains()
+    if controller == "ii_ext":
+        return IIExtGains()
+    raise ValueError(f"unknown controller {controller!r}")
+
+
+def state_size(controller: str) -> int:
+    """Length of the closed-loop state of ``controller`` (7 for "ii_ext", else 6)."""
+    if controller == "ii_ext":
+        return 7
+    if controller in CONTROLLERS:
+        return 6
     raise ValueError(f"unknown controller {controller!r}")
 
 
@@ -354,18 +390,267 @@ def lyapunov_bs(s: Sequence[float], theta: Sequence[float], plant: Any = None, g
 
 
 # --------------------------------------------------------------------------------------------
+# I&I with theta3 adapted by dynamic extension ("ii_ext")
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass
+class IIExtTerms:
+    """Intermediate quantities of the "ii_ext" design at one state.
+
+    ``est`` = (vt1, vt2, vt3), the estimates th_hat + beta(x); ``f_hat`` = (f1_hat, f2_hat,
+    f3_hat); ``dalpha`` = (d alpha/d x1, d alpha/d x2, d alpha/d x3, d alpha/d th2_hat,
+    d alpha/d vt3), partials of alpha(x1, x2, x3, th2_hat, vt3) with vt3 held fixed;
+    ``psi`` = (psi1, psi2, psi3); ``v`` = u' (the controller's output); ``theta_hat_dot`` the
+    estimator.
+    """
+
+    est: tuple
+    f_hat: tuple
+    phi: float
+    dphi: float
+    zeta: float
+    gain: float
+    alpha: float
+    dalpha: tuple
+    alpha_dot_known: float
+    psi: tuple
+    e4: float
+    v: float
+    theta_hat_dot: tuple
+
+
+def ii_ext_estimates(s: Sequence[float], plant: Any = None, gains: Any = None) -> np.ndarray:
+    """The estimates vt = th_hat + beta(x) of "ii_ext" (beta3 = gamma3*M0*x3^3*x4/3)."""
+    k = consts(plant)
+    gains = IIExtGains() if gains is None else gains
+    x1, x2, x3, h1, h2, h3, x4 = (float(v) for v in s[:7])
+    return np.array(
+        [
+            h1 + gains.k1 * x1**3,
+            h2 + gains.k2 * x2**3,
+            h3 + gains.gamma3 * k.M0 * x3**3 * x4 / 3.0,
+        ]
+    )
+
+
+def ii_ext_input_gain(s: Sequence[float], plant: Any = None, gains: Any = None) -> float:
+    """The estimated input gain 1 + vt3*x3^2 of "ii_ext"."""
+    return 1.0 + float(ii_ext_estimates(s, plant, gains)[2]) * float(s[2]) ** 2
+
+
+def _ii_ext_alpha_parts(x1, x2, x3, h2, vt3, k: Consts, gains: Any) -> tuple:
+    """alpha(x1, x2, x3, th2_hat, vt3) and its five partial derivatives (vt3 held fixed).
+
+    Derivation (vt2 = h2 + k2 x2^3, q = 2 x2 vt2/D0, K = delta + kappa phi'^2, g = 1 + vt3 x3^2)::
+
+        f2    = D0 x3 + x2^2 vt2 - B0 x2 - N0 sin(x1)
+        phi   = x2^2 vt2/D0,  phi' = (2 x2 vt2 + 3 k2 x2^4)/D0,  phi'' = (2 vt2 + 18 k2 x2^3)/D0
+        zeta  = x3 + phi
+        n     = -K zeta + Km0 x2 + H0 x3 - q f2,   alpha = n/(M0 g)
+        n_x1  = q N0 cos(x1)
+        n_x2  = -2 kappa phi' phi'' zeta - K phi' + Km0 - q_x2 f2 - q (D0 phi' - B0)
+        n_x3  = -K + H0 - q D0
+        n_h2  = -2 kappa phi' (2 x2/D0) zeta - K x2^2/D0 - (2 x2/D0) f2 - q x2^2
+        with q_x2 = (2 vt2 + 6 k2 x2^3)/D0; alpha_x3 = n_x3/(M0 g) - alpha 2 vt3 x3/g and
+        alpha_vt3 = -alpha x3^2/g (the other partials are n_*/(M0 g)).
+    """
+    vt2 = h2 + gains.k2 * x2**3
+    f2 = k.D0 * x3 + x2 * x2 * vt2 - k.B0 * x2 - k.N0 * math.sin(x1)
+    phi = x2 * x2 * vt2 / k.D0
+    dphi = (2.0 * x2 * vt2 + 3.0 * gains.k2 * x2**4) / k.D0
+    ddphi = (2.0 * vt2 + 18.0 * gains.k2 * x2**3) / k.D0
+    zeta = x3 + phi
+    q = 2.0 * x2 * vt2 / k.D0
+    q_x2 = (2.0 * vt2 + 6.0 * gains.k2 * x2**3) / k.D0
+    kk = gains.delta + gains.kappa * dphi * dphi
+    g = 1.0 + vt3 * x3 * x3
+    if not g > SINGULAR_GAIN:
+        raise ValueError(f"singular input gain 1 + vt3*x3^2 = {g!r}")
+    den = k.M0 * g
+    n = -kk * zeta + k.Km0 * x2 + k.H0 * x3 - q * f2
+    n_x1 = q * k.N0 * math.cos(x1)
+    n_x2 = (
+        -2.0 * gains.kappa * dphi * ddphi * zeta
+        - kk * dphi
+        + k.Km0
+        - q_x2 * f2
+        - q * (k.D0 * dphi - k.B0)
+    )
+    n_x3 = -kk + k.H0 - q * k.D0
+    n_h2 = (
+        -2.0 * gains.kappa * dphi * (2.0 * x2 / k.D0) * zeta
+        - kk * x2 * x2 / k.D0
+        - (2.0 * x2 / k.D0) * f2
+        - q * x2 * x2
+    )
+    alpha = n / den
+    dalpha = (
+        n_x1 / den,
+        n_x2 / den,
+        n_x3 / den - alpha * 2.0 * vt3 * x3 / g,
+        n_h2 / den,
+        -alpha * x3 * x3 / g,
+    )
+    return alpha, dalpha, f2, phi, dphi, zeta, g
+
+
+def ii_ext_alpha(
+    x: Sequence[float], th2_hat: float, vt3: float, plant: Any = None, gains: Any = None
+) -> float:
+    """The virtual law alpha(x1, x2, x3, th2_hat, vt3) of "ii_ext" (the target of x4 = u)."""
+    gains = IIExtGains() if gains is None else gains
+    x1, x2, x3 = (float(v) for v in x[:3])
+    return _ii_ext_alpha_parts(x1, x2, x3, float(th2_hat), float(vt3), consts(plant), gains)[0]
+
+
+def ii_ext_terms(s: Sequence[float], plant: Any = None, gains: Any = None) -> IIExtTerms:
+    """All "ii_ext" quantities at the 7-state ``s`` = (x1, x2, x3, th_hat1..3, x4)."""
+    k = consts(plant)
+    gains = IIExtGains() if gains is None else gains
+    x1, x2, x3, h1, h2, h3, x4 = (float(v) for v in s[:7])
+    vt1, vt2, vt3 = (float(v) for v in ii_ext_estimates(s, plant, gains))
+    alpha, da, f2, phi, dphi, zeta, g = _ii_ext_alpha_parts(x1, x2, x3, h2, vt3, k, gains)
+    f1 = x2 + vt1 * x1 * x1 + 0.2 * math.sin(0.1 * x1)
+    f3 = k.M0 * g * x4 - k.Km0 * x2 - k.H0 * x3
+    phi3 = k.M0 * x3 * x3 * x4
+    h1_dot = -3.0 * gains.k1 * x1 * x1 * f1
+    h2_dot = -3.0 * gains.k2 * x2 * x2 * f2
+    alpha_dot_known = da[0] * f1 + da[1] * f2 + da[2] * f3 + da[3] * h2_dot
+    psi = (da[0], da[1], da[2] + gains.gamma3 * phi3 * da[4])
+    e4 = x4 - alpha
+    v = (
+        alpha_dot_known
+        - gains.c4 * e4
+        - k.M0 * g * zeta
+        - gains.kappa * e4 * (psi[0] ** 2 + psi[1] ** 2 + psi[2] ** 2)
+    )
+    # the second term cancels d beta3/d x4 * x4' = (gamma3 M0 x3^3/3) v in vt3'
+    h3_dot = -gains.gamma3 * phi3 * f3 - gains.gamma3 * k.M0 * x3**3 / 3.0 * v
+    return IIExtTerms(
+        est=(vt1, vt2, vt3),
+        f_hat=(f1, f2, f3),
+        phi=phi,
+        dphi=dphi,
+        zeta=zeta,
+        gain=g,
+        alpha=alpha,
+        dalpha=da,
+        alpha_dot_known=alpha_dot_known,
+        psi=psi,
+        e4=e4,
+        v=v,
+        theta_hat_dot=(h1_dot, h2_dot, h3_dot),
+    )
+
+
+def control_ii_ext(s: Sequence[float], plant: Any = None, gains: Any = None) -> float:
+    """The plant input of "ii_ext": u = x4, a state (checked for a singular estimated gain)."""
+    g = ii_ext_input_gain(s, plant, gains)
+    if not g > SINGULAR_GAIN:
+        raise ValueError(f"singular input gain 1 + vt3*x3^2 = {g!r}")
+    return float(s[6])
+
+
+def ii_ext_v(s: Sequence[float], plant: Any = None, gains: Any = None) -> float:
+    """The controller's output v = u' of "ii_ext"."""
+    return ii_ext_terms(s, plant, gains).v
+
+
+def estimator_ii_ext(s: Sequence[float], plant: Any = None, gains: Any = None) -> list:
+    """The "ii_ext" update laws (th1_hat', th2_hat', th3_hat')."""
+    return list(ii_ext_terms(s, plant, gains).theta_hat_dot)
+
+
+def rhs_ii_ext(t: float, s: Sequence[float], theta, plant: Any = None, gains: Any = None):
+    """The 7-state "ii_ext" closed-loop right-hand side (``t`` unused): plant, estimator, v."""
+    tm = ii_ext_terms(s, plant, gains)
+    return np.array(plant_rhs(s[:3], float(s[6]), theta, plant) + list(tm.theta_hat_dot) + [tm.v])
+
+
+def ii_ext_z(s: Sequence[float], theta: Sequence[float], plant: Any = None, gains: Any = None):
+    """The "ii_ext" estimation error z = vt - theta = th_hat + beta(x) - theta."""
+    return ii_ext_estimates(s, plant, gains) - np.asarray(theta, float)[:3]
+
+
+def ii_ext_weights(gains: Any = None) -> tuple:
+    """The weights (p1, p2, p3) of z1^2/2, z2^2/2, z3^2/2 in the "ii_ext" Lyapunov function.
+
+    p1 = 1/(12 kappa k1), p2 = 1/(6 kappa k2), p3 = (1/(2 delta) + 1/(4 kappa))/gamma3: the
+    smallest weights for which completing the squares gives
+    U' <= -(delta/2) zeta^2 - c4 e4^2.
+    """
+    gains = IIExtGains() if gains is None else gains
+    return (
+        1.0 / (12.0 * gains.kappa * gains.k1),
+        1.0 / (6.0 * gains.kappa * gains.k2),
+        (1.0 / (2.0 * gains.delta) + 1.0 / (4.0 * gains.kappa)) / gains.gamma3,
+    )
+
+
+def lyapunov_ii_ext(s: Sequence[float], theta, plant: Any = None, gains: Any = None) -> float:
+    """U = zeta^2/2 + e4^2/2 + sum p_i z_i^2/2 of "ii_ext"."""
+    gains = IIExtGains() if gains is None else gains
+    tm = ii_ext_terms(s, plant, gains)
+    z = ii_ext_z(s, theta, plant, gains)
+    p = ii_ext_weights(gains)
+    return 0.5 * (tm.zeta**2 + tm.e4**2 + sum(pi * zi * zi for pi, zi in zip(p, z)))
+
+
+def ii_ext_initial_input(
+    x0: Sequence[float],
+    theta_hat0: Sequence[float] | None = None,
+    plant: Any = None,
+    gains: Any = None,
+) -> float:
+    """x4(0) = u(0) for which e4(0) = 0.
+
+    x4 = alpha(x0, th2_hat, th3_hat + c x4) with c = gamma3 M0 x3^3/3. Since
+    alpha = n/(M0 (1 + vt3 x3^2)) with n independent of x4, this is the quadratic
+
+        a x4^2 + b x4 - n = 0,   a = M0 c x3^2 = gamma3 M0^2 x3^5/3,   b = M0 (1 + th3_hat x3^2).
+
+    The root that tends to the static law n/b as gamma3 -> 0 is 2n/(b + sign(b) sqrt(b^2 + 4an)),
+    written so that it stays accurate as a -> 0 (x3 = 0 gives a = 0 and x4 = n/b exactly).
+    """
+    k = consts(plant)
+    gains = IIExtGains() if gains is None else gains
+    h = (0.0, 0.0, 0.0) if theta_hat0 is None else tuple(float(v) for v in theta_hat0)
+    x1, x2, x3 = (float(v) for v in x0[:3])
+    b = k.M0 * (1.0 + h[2] * x3 * x3)
+    if not b > SINGULAR_GAIN * k.M0:
+        raise ValueError(f"singular input gain 1 + th3_hat*x3^2 = {b / k.M0!r} at the start")
+    # n = alpha * M0 * g for any vt3: evaluate alpha at vt3 = th3_hat
+    n = _ii_ext_alpha_parts(x1, x2, x3, h[1], h[2], k, gains)[0] * b
+    a = gains.gamma3 * k.M0 * k.M0 * x3**5 / 3.0
+    disc = b * b + 4.0 * a * n
+    if not disc >= 0.0:
+        raise ValueError(
+            "no real initial input makes e4(0) = 0 (the quadratic in x4 has discriminant "
+            f"{disc!r} < 0): the start is outside the reach of this gamma3"
+        )
+    x4 = 2.0 * n / (b + math.sqrt(disc))
+    g = 1.0 + (h[2] + gains.gamma3 * k.M0 * x3**3 * x4 / 3.0) * x3 * x3
+    if not g > SINGULAR_GAIN:
+        raise ValueError(f"singular input gain 1 + vt3*x3^2 = {g!r} at the start")
+    return x4
+
+
+# --------------------------------------------------------------------------------------------
 # Dispatch by controller name
 # --------------------------------------------------------------------------------------------
 
 
 def control(s: Sequence[float], controller: str, plant: Any = None, gains: Any = None) -> float:
-    """Control input u of ``controller`` at state ``s``."""
+    """Control input u of ``controller`` at state ``s`` (for "ii_ext" the state x4)."""
     if controller == "ii":
         return control_ii(s, plant, gains)
     if controller == "ii_paper":
         return control_ii_paper(s, plant, gains)
     if controller == "bs":
         return control_bs(s, plant, gains)
+    if controller == "ii_ext":
+        return control_ii_ext(s, plant, gains)
     raise ValueError(f"unknown controller {controller!r}")
 
 
@@ -377,6 +662,8 @@ def rhs(s: Sequence[float], theta, controller: str, plant: Any = None, gains: An
         return rhs_ii_paper(0.0, s, theta, plant, gains)
     if controller == "bs":
         return rhs_bs(0.0, s, theta, plant, gains)
+    if controller == "ii_ext":
+        return rhs_ii_ext(0.0, s, theta, plant, gains)
     raise ValueError(f"unknown controller {controller!r}")
 
 
@@ -385,6 +672,8 @@ def _rhs_and_u(s, theta, controller: str, plant: Any, gains: Any, mode="projecte
     if controller == "bs":
         bt = bs_terms(s, plant, gains, mode=mode)
         return plant_rhs(s[:3], bt.u, theta, plant) + list(bt.theta_hat_dot), bt.u
+    if controller == "ii_ext":
+        return list(rhs_ii_ext(0.0, s, theta, plant, gains)), float(s[6])
     u = control_ii(s, plant, gains, paper=controller == "ii_paper")
     return plant_rhs(s[:3], u, theta, plant) + estimator_ii(s, plant, gains), u
 
@@ -395,13 +684,23 @@ def lyapunov(s: Sequence[float], theta, controller: str, plant: Any = None, gain
         return lyapunov_ii(s, theta, gains)
     if controller == "bs":
         return lyapunov_bs(s, theta, plant, gains)
+    if controller == "ii_ext":
+        return lyapunov_ii_ext(s, theta, plant, gains)
     raise ValueError(f"unknown controller {controller!r}")
 
 
-def estimation_error(s: Sequence[float], theta, controller: str, gains: Any = None) -> float:
-    """Final estimation error of the specification, section 6."""
+def estimation_error(
+    s: Sequence[float], theta, controller: str, gains: Any = None, plant: Any = None
+) -> float:
+    """Final estimation error of the specification, section 6.
+
+    For "ii_ext" it is |th_hat + beta(x) - theta| with beta3 = gamma3*M0*x3^3*x4/3, which
+    needs the plant (``None``: the paper's).
+    """
     if controller in ("ii", "ii_paper"):
         return float(np.linalg.norm(ii_z(s, theta, gains)))
+    if controller == "ii_ext":
+        return float(np.linalg.norm(ii_ext_z(s, theta, plant, gains)))
     return float(np.linalg.norm(np.asarray(s[3:6], float) - np.asarray(theta, float)))
 
 
@@ -413,7 +712,8 @@ def estimation_error(s: Sequence[float], theta, controller: str, gains: Any = No
 class PiecewiseSolution:
     """Dense output glued from the smooth segments of a reference integration."""
 
-    def __init__(self) -> None:
+    def __init__(self, rows: int = 9) -> None:
+        self.rows = rows  # state and the three integrals
         self.starts: list = []
         self.pieces: list = []
 
@@ -425,7 +725,7 @@ class PiecewiseSolution:
         t = np.asarray(t, float)
         flat = np.atleast_1d(t)
         idx = np.clip(np.searchsorted(self.starts, flat, side="right") - 1, 0, None)
-        out = np.empty((9, flat.size))
+        out = np.empty((self.rows, flat.size))
         for k in np.unique(idx):
             sel = idx == k
             out[:, sel] = self.pieces[k](flat[sel])
@@ -440,6 +740,7 @@ class Reference:
     ``"singular"`` (the input gain reached ``SINGULAR_GAIN``) or ``"solver_failure"`` (SciPy
     could not continue, e.g. the step size underflowed at a finite-time singularity).
     ``integrals`` holds (IAE, ISE, u energy) over ``[0, t_end]``, integrated as extra states.
+    States have :func:`state_size` components (7 for "ii_ext", whose last one is u).
     """
 
     controller: str
@@ -456,13 +757,18 @@ class Reference:
     t_eval: np.ndarray | None = None
     states: np.ndarray | None = field(default=None, repr=False)
 
+    @property
+    def n_state(self) -> int:
+        """Length of the closed-loop state (6, or 7 for "ii_ext")."""
+        return state_size(self.controller)
+
     def state(self, t: Any) -> np.ndarray:
-        """Dense reference state(s) at time(s) ``t`` within ``[0, t_end]``, shape (..., 6)."""
-        return np.moveaxis(self.sol(np.asarray(t, float))[:6], 0, -1)
+        """Dense reference state(s) at time(s) ``t`` within ``[0, t_end]``, shape (..., n)."""
+        return np.moveaxis(self.sol(np.asarray(t, float))[: self.n_state], 0, -1)
 
     def integral(self, t: Any) -> np.ndarray:
         """(IAE, ISE, u energy) over ``[0, t]``, shape (..., 3)."""
-        return np.moveaxis(self.sol(np.asarray(t, float))[6:], 0, -1)
+        return np.moveaxis(self.sol(np.asarray(t, float))[self.n_state :], 0, -1)
 
     def u(self, t: Any) -> np.ndarray:
         """Reference control input at time(s) ``t`` (evaluated from the dense state)."""
@@ -536,29 +842,44 @@ def simulate(
     - for "bs", where th3_hat reaches theta3_min while decreasing (from there th3_hat' = 0,
       the projection) and where the unprojected th3_hat' turns positive again (a sign change
       of u or z3 while clamped).
+
+    For "ii_ext", ``x0`` is (x1, x2, x3), and then x4(0) = u(0) is the value that makes
+    e4(0) = 0 (:func:`ii_ext_initial_input`), or (x1, x2, x3, x4) to set u(0) explicitly; the
+    singular event watches the estimated gain 1 + vt3*x3^2.
     """
-    if controller not in CONTROLLERS:
+    if controller not in CONTROLLERS_EXT:
         raise ValueError(f"unknown controller {controller!r}")
     gains = default_gains(controller) if gains is None else gains
     theta = np.asarray(theta, float)
     th0 = np.zeros(3) if theta_hat0 is None else np.asarray(theta_hat0, float)
-    y = np.concatenate([np.asarray(x0, float), th0, np.zeros(3)])
-    if not input_gain(y[:6]) > SINGULAR_GAIN:
+    x0 = np.asarray(x0, float)
+    n = state_size(controller)
+    if controller == "ii_ext":
+        u0 = x0[3] if x0.size > 3 else ii_ext_initial_input(x0, th0, plant, gains)
+        y = np.concatenate([x0[:3], th0, [u0], np.zeros(3)])
+
+        def gain_of(s: np.ndarray) -> float:
+            return ii_ext_input_gain(s, plant, gains)
+
+    else:
+        y = np.concatenate([x0, th0, np.zeros(3)])
+        gain_of = input_gain
+    if not gain_of(y[:n]) > SINGULAR_GAIN:
         raise ValueError("singular input gain at the initial state")
 
     def diverged(t: float, y: np.ndarray) -> float:
-        return float(np.max(np.abs(y[:6]))) - diverge_above
+        return float(np.max(np.abs(y[:n]))) - diverge_above
 
     diverged.terminal = True
     diverged.direction = 1.0
 
     def singular(t: float, y: np.ndarray) -> float:
-        return input_gain(y[:6]) - SINGULAR_GAIN
+        return gain_of(y[:n]) - SINGULAR_GAIN
 
     singular.terminal = True
     singular.direction = -1.0
 
-    sol = PiecewiseSolution()
+    sol = PiecewiseSolution(n + 3)
     t0, status, message, n_seg = 0.0, "ok", "", 0
     # the projection piece persists across x1 zeros and toggles only at its own switch events
     # (re-deciding it from the state there would see the root's rounding, not the direction)
@@ -567,7 +888,7 @@ def simulate(
         n_seg += 1
         if n_seg > max_segments:
             raise RuntimeError("too many smooth segments (chattering?)")
-        s0 = y[:6]
+        s0 = y[:n]
         # sign of x1 on this segment (x1 = 0 at a restart: the side it moves to)
         sign = math.copysign(
             1.0, s0[0] if s0[0] != 0.0 else rhs(s0, theta, controller, plant, gains)[0]
@@ -576,11 +897,11 @@ def simulate(
             y[5] = gains.theta3_min  # on the boundary exactly
 
         def fun(t: float, y: np.ndarray, sign=sign, mode=mode) -> np.ndarray:
-            s = y[:6]
-            if not input_gain(s) > SINGULAR_GAIN:  # also catches NaN
+            s = y[:n]
+            if not gain_of(s) > SINGULAR_GAIN:  # also catches NaN
                 # only inside a trial stage beyond the singular event: make the solver shrink
                 # the step so that the event locator (not an exception) ends the integration
-                return np.full(9, np.nan)
+                return np.full(n + 3, np.nan)
             ds, u = _rhs_and_u(s, theta, controller, plant, gains, mode)
             return np.array(ds + [sign * s[0], s[0] * s[0], u * u])
 
@@ -632,8 +953,8 @@ def simulate(
         gains=gains,
         status=status,
         t_end=t_end,
-        state_end=y[:6].copy(),
-        integrals=y[6:].copy(),
+        state_end=y[:n].copy(),
+        integrals=y[n:].copy(),
         sol=sol,
         message=message,
         n_segments=n_seg,
@@ -641,7 +962,7 @@ def simulate(
     if t_eval is not None:
         te = np.asarray(t_eval, float)
         ref.t_eval = te
-        states = np.full((te.size, 6), np.nan)
+        states = np.full((te.size, n), np.nan)
         inside = te <= t_end
         if inside.any():
             states[inside] = ref.state(te[inside])
@@ -735,5 +1056,7 @@ def reference_metrics(ref: Reference, n_samples: int = 200_001) -> dict:
         "t_u_peak": t_u_peak,
         "overshoot": overshoot,
         "settling_time": settling,
-        "est_error": estimation_error(ref.state_end, ref.theta, ref.controller, ref.gains),
+        "est_error": estimation_error(
+            ref.state_end, ref.theta, ref.controller, ref.gains, ref.plant
+        ),
     }
