@@ -606,3 +606,20 @@ def test_reference_trajectory_scenario_b() -> None:
     assert abs(z[-1, 2]) < 1e-3  # theta3 learned
     assert abs(ref.state_end[0]) < 0.01
     assert np.allclose(ref.u(te[:5]), ref.states[:5, 6])
+
+
+def test_input_gain_at_least_one_needs_vt3_at_start_nonnegative() -> None:
+    """The specification's section 2 says th3 >= 0 and th3_hat(0) >= 0 give 1 + vt3 x3^2 >= 1.
+
+    vt3 stays between theta3 and vt3(0), and vt3(0) = th3_hat(0) + gamma3 M0 x3(0)^3 x4(0)/3,
+    which is negative for this start with th3_hat(0) = 0 (x3(0) > 0, x4(0) < 0): the premise
+    that holds is vt3(0) >= 0 (true whenever x3(0) = 0, as in the default sweep box).
+    """
+    g = rm.IIExtGains(gamma3=0.01)
+    x0, th0 = (0.0, -0.5, 0.5), (0.0, 0.0, 0.0)
+    x4 = rm.ii_ext_initial_input(x0, th0, None, g)
+    s0 = np.array([*x0, *th0, x4])
+    assert x4 < 0.0
+    assert rm.ii_ext_estimates(s0, None, g)[2] < 0.0
+    assert rm.ii_ext_input_gain(s0, None, g) < 1.0
+    assert abs(rm.ii_ext_terms(s0, None, g).e4) < 1e-12
