@@ -7,8 +7,9 @@ use std::hint::black_box;
 use criterion::{criterion_group, criterion_main, BatchSize, Criterion};
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
+use ii_core::controller::{Controller, CONTROLLERS};
 use ii_core::integrate::OdeSystem;
-use ii_core::{with_controller, ControllerSpec, PlantParams, State, Vec3};
+use ii_core::{with_controller, ControllerSpec, PlantParams, Vec3};
 
 const DOPRI5: MethodSpec = MethodSpec::Dopri5 {
     rtol: 1e-6,
@@ -19,11 +20,12 @@ const RK4: MethodSpec = MethodSpec::Rk4 { dt: 1e-3 };
 
 fn rhs(c: &mut Criterion) {
     let k = PlantParams::default().constants().unwrap();
-    let y = State::from([0.3, -0.2, 0.1, 0.05, 0.1, 0.3]);
     let mut g = c.benchmark_group("rhs");
-    for name in ["ii", "ii_paper", "bs"] {
-        let spec = ControllerSpec::by_name(name).unwrap();
+    for info in CONTROLLERS {
+        let (name, spec) = (info.name, ControllerSpec::by_name(info.name).unwrap());
         with_controller!(spec, |ctrl| {
+            // The controller's own states, if any, as it starts them.
+            let y = ctrl.initial_state(&k, &[0.3, -0.2, 0.1], &[0.05, 0.1, 0.3]);
             let sys = ClosedLoop::new(k, Vec3::new(0.1, 0.2, 0.3), ctrl);
             g.bench_function(name, |b| {
                 b.iter(|| sys.rhs_quad(0.0, black_box(&y)).unwrap())

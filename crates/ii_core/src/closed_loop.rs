@@ -14,19 +14,22 @@ pub struct ClosedLoop<C> {
 
 /// Derivative of the closed-loop state and the input applied there.
 #[derive(Clone, Copy, Debug)]
-pub struct Evaluation {
-    pub ds: State,
+pub struct Evaluation<const N: usize> {
+    pub ds: State<N>,
     pub u: f64,
 }
 
-impl<C: Controller> ClosedLoop<C> {
+impl<C> ClosedLoop<C> {
     pub fn new(k: Constants, theta: Vec3, ctrl: C) -> Self {
         ClosedLoop { k, theta, ctrl }
     }
 
-    /// The 6-state right-hand side and the control at `s`.
+    /// The right-hand side and the control at `s`.
     #[inline(always)]
-    pub fn eval(&self, s: &State) -> Result<Evaluation, Singular> {
+    pub fn eval<const N: usize>(&self, s: &State<N>) -> Result<Evaluation<N>, Singular>
+    where
+        C: Controller<N>,
+    {
         let trig = Trig::new(s[0], C::COSINES);
         let a = self.ctrl.act(&self.k, s, &trig)?;
         let th = &self.theta;
@@ -37,30 +40,33 @@ impl<C: Controller> ClosedLoop<C> {
             trig.s01,
             trig.s1,
         );
-        let th = a.theta_hat_dot;
-        Ok(Evaluation {
-            ds: State::new(dx[0], dx[1], dx[2], th[0], th[1], th[2]),
-            u: a.u,
-        })
+        let mut ds = a.ds;
+        ds[0] = dx[0];
+        ds[1] = dx[1];
+        ds[2] = dx[2];
+        Ok(Evaluation { ds, u: a.u })
     }
 
     /// The control at `s`.
-    pub fn control(&self, s: &State) -> Result<f64, Singular> {
+    pub fn control<const N: usize>(&self, s: &State<N>) -> Result<f64, Singular>
+    where
+        C: Controller<N>,
+    {
         let trig = Trig::new(s[0], C::COSINES);
         Ok(self.ctrl.act(&self.k, s, &trig)?.u)
     }
 }
 
-impl<C: Controller> OdeSystem<6> for ClosedLoop<C> {
+impl<const N: usize, C: Controller<N>> OdeSystem<N> for ClosedLoop<C> {
     #[inline(always)]
-    fn rhs(&self, _t: f64, s: &State) -> Result<State, Singular> {
+    fn rhs(&self, _t: f64, s: &State<N>) -> Result<State<N>, Singular> {
         Ok(self.eval(s)?.ds)
     }
 
     /// The metrics' integrands: `x1` (its magnitude per step gives the IAE, see the observer),
     /// `x1²` and `u²`.
     #[inline(always)]
-    fn rhs_quad(&self, _t: f64, s: &State) -> Result<(State, Quad), Singular> {
+    fn rhs_quad(&self, _t: f64, s: &State<N>) -> Result<(State<N>, Quad), Singular> {
         let e = self.eval(s)?;
         let x1 = s[0];
         Ok((e.ds, Quad::new(x1, x1 * x1, e.u * e.u)))

@@ -1,11 +1,12 @@
 //! Simulation core of ii_manip.
 //!
 //! A one-link manipulator with DC-motor dynamics (the plant), three adaptive controllers
-//! ("ii", "ii_paper" and "bs"), two integrators (classic RK4 and Dormand–Prince 5(4)), the
-//! per-trajectory observer that detects failures and computes metrics, and a parallel batch
-//! runner. Pure Rust: no Python types appear here.
+//! ("ii", "ii_paper" and "bs"), two integrators (classic RK4 and Dormand–Prince
+//! 5(4)), the per-trajectory observer that detects failures and computes metrics, and a
+//! parallel batch runner. Pure Rust: no Python types appear here.
 //!
-//! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`; three quadratures
+//! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`, followed by the controller's own
+//! states, if it has any; three quadratures
 //! `(∫x1, ∫x1², ∫u²)` are integrated with it so that the integral metrics share the
 //! integrator's accuracy.
 
@@ -33,8 +34,9 @@ pub use error::CoreError;
 pub use plant::PlantParams;
 pub use status::Status;
 
-/// Closed-loop state `(x1, x2, x3, θ̂1, θ̂2, θ̂3)`.
-pub type State = nalgebra::SVector<f64, 6>;
+/// Closed-loop state `(x1, x2, x3, θ̂1, θ̂2, θ̂3)`, then the controller's own states, if any
+/// (`N` of them in all; six for the controllers of the paper).
+pub type State<const N: usize = 6> = nalgebra::SVector<f64, N>;
 /// A 3-vector of parameters (θ, θ̂ or a gradient).
 pub type Vec3 = nalgebra::Vector3<f64>;
 

@@ -1,10 +1,13 @@
 //! Single-state building blocks (right-hand side, control, Lyapunov function), computed by the
 //! same code the integrators call, for tests and for users who analyse the laws directly.
+//!
+//! A state is `(x1, x2, x3, θ̂1, θ̂2, θ̂3)` followed by the controller's own states: its length
+//! is the controller's `state_dim` ([`crate::controller::CONTROLLERS`]).
 
 use crate::closed_loop::ClosedLoop;
 use crate::controller::{Controller, ControllerSpec};
 use crate::error::CoreError;
-use crate::plant::PlantParams;
+use crate::plant::{Constants, PlantParams};
 use crate::{with_controller, State, Vec3};
 
 fn checked(arg: &'static str, v: &[f64]) -> Result<(), CoreError> {
@@ -20,35 +23,52 @@ fn checked(arg: &'static str, v: &[f64]) -> Result<(), CoreError> {
 fn singular() -> CoreError {
     CoreError::arg(
         "state",
-        "the input gain 1 + theta_hat3*x3^2 is singular (<= 1e-8) at this state",
+        "the controller's input gain is singular (<= 1e-8) at this state",
     )
 }
 
 fn prepare(
     spec: &ControllerSpec,
     plant: &PlantParams,
-    state: &[f64; 6],
+    state: &[f64],
     theta: &[f64; 3],
-) -> Result<crate::plant::Constants, CoreError> {
+) -> Result<Constants, CoreError> {
+    let info = spec.info();
+    if state.len() != info.state_dim {
+        return Err(CoreError::arg(
+            "state",
+            format!(
+                "controller {:?} has a state of {} values, got {}",
+                info.name,
+                info.state_dim,
+                state.len()
+            ),
+        ));
+    }
     checked("state", state)?;
     checked("theta", theta)?;
     spec.validate()?;
     plant.constants()
 }
 
-/// d/dt of `(x1, x2, x3, θ̂1, θ̂2, θ̂3)` at `state` for true parameters `theta`.
+/// `state` as the controller's state vector (its length checked by [`prepare`]).
+fn state_of<const N: usize, C: Controller<N>>(_c: &C, state: &[f64]) -> State<N> {
+    State::from_column_slice(state)
+}
+
+/// d/dt of the closed-loop state at `state` for true parameters `theta`.
 pub fn rhs(
     spec: &ControllerSpec,
     plant: &PlantParams,
-    state: &[f64; 6],
+    state: &[f64],
     theta: &[f64; 3],
-) -> Result<[f64; 6], CoreError> {
+) -> Result<Vec<f64>, CoreError> {
     let k = prepare(spec, plant, state, theta)?;
-    let s = State::from(*state);
     with_controller!(*spec, |c| {
+        let s = state_of(&c, state);
         let sys = ClosedLoop::new(k, Vec3::from(*theta), c);
         let e = sys.eval(&s).map_err(|_| singular())?;
-        Ok(e.ds.into())
+        Ok(e.ds.as_slice().to_vec())
     })
 }
 
@@ -56,11 +76,11 @@ pub fn rhs(
 pub fn control(
     spec: &ControllerSpec,
     plant: &PlantParams,
-    state: &[f64; 6],
+    state: &[f64],
 ) -> Result<f64, CoreError> {
     let k = prepare(spec, plant, state, &[0.0; 3])?;
-    let s = State::from(*state);
     with_controller!(*spec, |c| {
+        let s = state_of(&c, state);
         let sys = ClosedLoop::new(k, Vec3::zeros(), c);
         sys.control(&s).map_err(|_| singular())
     })
@@ -70,10 +90,30 @@ pub fn control(
 pub fn lyapunov(
     spec: &ControllerSpec,
     plant: &PlantParams,
-    state: &[f64; 6],
+    state: &[f64],
     theta: &[f64; 3],
 ) -> Result<f64, CoreError> {
     let k = prepare(spec, plant, state, theta)?;
-    let s = State::from(*state);
-    with_controller!(*spec, |c| Ok(c.lyapunov(&k, &s, &Vec3::from(*theta))))
+    with_controller!(*spec, |c| {
+        let s = state_of(&c, state);
+        Ok(c.lyapunov(&k, &s, &Vec3::from(*theta)))
+    })
+}
+
+/// The closed loop's initial state for `x0` and `theta_hat0` under the controller: the six
+/// given values, then the controller's own states as it chooses them.
+pub fn initial_state(
+    spec: &ControllerSpec,
+    plant: &PlantParams,
+    x0: &[f64; 3],
+    theta_hat0: &[f64; 3],
+) -> Result<Vec<f64>, CoreError> {
+    checked("x0", x0)?;
+    checked("theta_hat0", theta_hat0)?;
+    spec.validate()?;
+    let k = plant.constants()?;
+    with_controller!(*spec, |c| Ok(c
+        .initial_state(&k, x0, theta_hat0)
+        .as_slice()
+        .to_vec()))
 }

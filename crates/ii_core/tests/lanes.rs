@@ -11,7 +11,8 @@ use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
 use std::sync::Mutex;
 
-use ii_core::{set_lane_path, with_controller, ControllerSpec, LanePath, PlantParams, State};
+use ii_core::controller::Controller;
+use ii_core::{set_lane_path, with_controller, ControllerSpec, LanePath, PlantParams};
 use ii_core::{Status, Vec3};
 
 /// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
@@ -37,18 +38,49 @@ fn rows() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
     v
 }
 
+/// A row's summary with its final state of whatever length.
+struct Row {
+    summary: RowSummary<6>,
+    state_final: Vec<f64>,
+}
+
+impl Row {
+    fn of<const N: usize>(r: RowSummary<N>) -> Row {
+        let mut head = [0.0; 6];
+        head.copy_from_slice(&r.state_final[..6]);
+        Row {
+            summary: RowSummary {
+                state_final: head,
+                status: r.status,
+                t_reached: r.t_reached,
+                n_steps: r.n_steps,
+                n_rejected: r.n_rejected,
+                n_rhs: r.n_rhs,
+                settling_time: r.settling_time,
+                overshoot: r.overshoot,
+                iae: r.iae,
+                ise: r.ise,
+                u_energy: r.u_energy,
+                u_peak: r.u_peak,
+                est_error: r.est_error,
+            },
+            state_final: r.state_final.to_vec(),
+        }
+    }
+}
+
 fn scalar_row<I: Integrator>(
     integ: &I,
     spec: &BatchSpec,
     max_steps: u64,
     row: &([f64; 3], [f64; 3], [f64; 3]),
-) -> (RowSummary, Vec<f64>, Vec<f64>) {
+) -> (Row, Vec<f64>, Vec<f64>) {
     let k = spec.plant.constants().unwrap();
     with_controller!(spec.controller, |c| {
         let sys = ClosedLoop::new(k, Vec3::from(row.0), c);
         let n_t = spec.t_eval.len();
-        let (mut s, mut u) = (vec![f64::NAN; 6 * n_t], vec![f64::NAN; n_t]);
-        let y0 = State::from([row.1[0], row.1[1], row.1[2], row.2[0], row.2[1], row.2[2]]);
+        let y0 = c.initial_state(&k, &row.1, &row.2);
+        let (mut s, mut u) = (vec![f64::NAN; y0.len() * n_t], vec![f64::NAN; n_t]);
         let summary = {
             let mut obs = TrajectoryObserver::new(
                 &sys,
@@ -59,7 +91,7 @@ fn scalar_row<I: Integrator>(
                 None,
             );
             let out = integ.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
-            obs.finish(&out)
+            Row::of(obs.finish(&out))
         };
         (summary, s, u)
     })
@@ -144,9 +176,12 @@ fn check_lanes() {
                     // The endings this set of rows is meant to exercise.
                     if max_steps.is_none() {
                         assert!(batch.status.contains(&0), "{controller:?} {method:?}");
-                        // θ̂3(0) = 0 escapes under the I&I laws on the paper's plant.
-                        let ii = !matches!(controller, ControllerSpec::Bs(_));
-                        if ii && plant == PlantParams::default() {
+                        // θ̂3(0) = 0 escapes under the paper's I&I laws on its plant.
+                        let escapes = matches!(
+                            controller,
+                            ControllerSpec::Ii(_) | ControllerSpec::IiPaper(_)
+                        );
+                        if escapes && plant == PlantParams::default() {
                             assert!(
                                 batch.status.contains(&1),
                                 "{controller:?} {method:?}: no DIVERGED row"
@@ -228,7 +263,7 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
     let budget = spec.max_steps.unwrap_or(method.default_max_steps());
     let n_t = spec.t_eval.len();
     for (i, row) in rows.iter().enumerate() {
-        let (r, s, u) = match method {
+        let (row_out, s, u) = match method {
             MethodSpec::Dopri5 {
                 rtol,
                 atol,
@@ -247,14 +282,16 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
             MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, spec, budget, row),
         };
         let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
+        let (r, dim) = (&row_out.summary, batch.state_dim);
+        assert_eq!(row_out.state_final.len(), dim, "{ctx}");
         assert_eq!(batch.status[i], r.status.code(), "{ctx}");
         assert_eq!(batch.n_steps[i] as u64, r.n_steps, "{ctx}");
         assert_eq!(batch.n_rejected[i] as u64, r.n_rejected, "{ctx}");
         assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
         assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
-        for j in 0..6 {
+        for j in 0..dim {
             assert!(
-                same(batch.state_final[6 * i + j], r.state_final[j]),
+                same(batch.state_final[dim * i + j], row_out.state_final[j]),
                 "{ctx} state {j}"
             );
         }
@@ -269,9 +306,9 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
         ] {
             assert!(same(got, want), "{ctx}: {got} vs {want}");
         }
-        for j in 0..6 * n_t {
+        for j in 0..dim * n_t {
             assert!(
-                same(batch.states[6 * n_t * i + j], s[j]),
+                same(batch.states[dim * n_t * i + j], s[j]),
                 "{ctx} sample {j}"
             );
         }

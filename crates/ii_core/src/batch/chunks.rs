@@ -26,17 +26,17 @@ pub(crate) struct RowChunk<'a> {
 
 /// Splits the rows into chunks, runs `chunk_rows` on each on the worker threads and gathers
 /// the rows' summaries. `chunk_rows` gives one summary per row, `None` when cancelled.
-pub(crate) fn run_chunks<F>(
+pub(crate) fn run_chunks<const N: usize, F>(
     spec: &BatchSpec,
     n: usize,
     chunk: usize,
     chunk_rows: F,
 ) -> Result<BatchOutput, CoreError>
 where
-    F: Fn(RowChunk<'_>) -> Vec<Option<RowSummary>> + Sync,
+    F: Fn(RowChunk<'_>) -> Vec<Option<RowSummary<N>>> + Sync,
 {
     let n_t = spec.t_eval.len();
-    let mut states = vec![f64::NAN; n * n_t * 6];
+    let mut states = vec![f64::NAN; n * n_t * N];
     let mut u = vec![f64::NAN; n * n_t];
     let threads = spec.num_threads.unwrap_or_else(default_threads);
     let tasks: Vec<RowChunk<'_>> = if n_t == 0 {
@@ -50,7 +50,7 @@ where
             .collect()
     } else {
         states
-            .chunks_mut(chunk * n_t * 6)
+            .chunks_mut(chunk * n_t * N)
             .zip(u.chunks_mut(chunk * n_t))
             .enumerate()
             .map(|(c, (states, u))| RowChunk {
@@ -62,7 +62,7 @@ where
             .collect()
     };
     let parts = workers::map_tasks(threads, tasks, chunk_rows);
-    let mut out = BatchOutput::with_capacity(n);
+    let mut out = BatchOutput::with_capacity(n, N);
     for r in parts.iter().flatten() {
         match r {
             Some(r) => out.push(r),
@@ -94,10 +94,13 @@ fn available_memory() -> Option<u64> {
     Some(kib * 1024)
 }
 
-/// Refuses, before allocating anything, outputs that would not fit in memory.
-pub(crate) fn check_output_size(n: usize, n_t: usize) -> Result<(), CoreError> {
-    // states (6), u (1) per sample plus about 15 summary values per row, 8 bytes each.
-    let bytes = (n as u128) * ((n_t as u128) * 7 + 15) * 8;
+/// Refuses, before allocating anything, outputs that would not fit in memory (`state_dim`
+/// values of the state per sample).
+pub(crate) fn check_output_size(n: usize, n_t: usize, state_dim: usize) -> Result<(), CoreError> {
+    // states, u (1) per sample plus about 10 summary values and the final state per row, 8
+    // bytes each.
+    let dim = state_dim as u128;
+    let bytes = (n as u128) * ((n_t as u128) * (dim + 1) + 9 + dim) * 8;
     // Reading the system's figure costs more than a small batch itself; below this size a
     // request is not worth refusing.
     const ALWAYS_FITS: u128 = 64 << 20;

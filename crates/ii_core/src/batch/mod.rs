@@ -30,7 +30,7 @@ pub fn run_batch(
 ) -> Result<BatchOutput, CoreError> {
     let k = spec.validate()?;
     let n = inputs.validate()?;
-    chunks::check_output_size(n, spec.t_eval.len())?;
+    chunks::check_output_size(n, spec.t_eval.len(), spec.controller.info().state_dim)?;
     // The lane path and the scalar path give identical results (tests/lanes.rs), so the
     // choice is only about speed: lanes pay off once four rows can share them.
     if n >= 4 {

@@ -2,9 +2,13 @@
 
 use crate::observe::RowSummary;
 
-/// Column-oriented outputs; `states` is `N × T × 6` and `u` is `N × T`, row-major.
+/// Column-oriented outputs, row-major: `state_final` is `rows × state_dim`, `states`
+/// `rows × T × state_dim` and `u` `rows × T`.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BatchOutput {
+    /// The length of the controller's closed-loop state (six, or more for a controller with
+    /// states of its own).
+    pub state_dim: usize,
     pub status: Vec<i8>,
     pub t_reached: Vec<f64>,
     pub state_final: Vec<f64>,
@@ -23,12 +27,13 @@ pub struct BatchOutput {
 }
 
 impl BatchOutput {
-    pub(crate) fn with_capacity(n: usize) -> Self {
+    pub(crate) fn with_capacity(n: usize, state_dim: usize) -> Self {
         let v = || Vec::with_capacity(n);
         BatchOutput {
+            state_dim,
             status: Vec::with_capacity(n),
             t_reached: v(),
-            state_final: Vec::with_capacity(6 * n),
+            state_final: Vec::with_capacity(state_dim * n),
             n_steps: Vec::with_capacity(n),
             n_rejected: Vec::with_capacity(n),
             n_rhs: Vec::with_capacity(n),
@@ -44,7 +49,8 @@ impl BatchOutput {
         }
     }
 
-    pub(crate) fn push(&mut self, r: &RowSummary) {
+    pub(crate) fn push<const N: usize>(&mut self, r: &RowSummary<N>) {
+        debug_assert_eq!(N, self.state_dim);
         self.status.push(r.status.code());
         self.t_reached.push(r.t_reached);
         self.state_final.extend_from_slice(&r.state_final);

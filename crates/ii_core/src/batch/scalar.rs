@@ -10,7 +10,7 @@ use crate::error::CoreError;
 use crate::integrate::{Dopri5, Integrator, Rk4};
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
-use crate::{State, Vec3};
+use crate::Vec3;
 
 fn row3(v: &[f64], i: usize) -> [f64; 3] {
     [v[3 * i], v[3 * i + 1], v[3 * i + 2]]
@@ -18,7 +18,7 @@ fn row3(v: &[f64], i: usize) -> [f64; 3] {
 
 /// One trajectory: integrate row `i` and write its samples into `states`/`u`.
 #[allow(clippy::too_many_arguments)]
-fn run_row<C: Controller, I: Integrator>(
+fn run_row<const N: usize, C: Controller<N>, I: Integrator>(
     integrator: &I,
     k: &Constants,
     ctrl: C,
@@ -29,12 +29,12 @@ fn run_row<C: Controller, I: Integrator>(
     states: &mut [f64],
     u: &mut [f64],
     cancel: Option<&Cancel<'_>>,
-) -> Option<RowSummary> {
+) -> Option<RowSummary<N>> {
     let theta = Vec3::from(row3(inputs.theta, i));
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
     let sys = ClosedLoop::new(*k, theta, ctrl);
-    let y0 = State::from([x0[0], x0[1], x0[2], th0[0], th0[1], th0[2]]);
+    let y0 = ctrl.initial_state(k, &x0, &th0);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
     let out = integrator.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
@@ -44,7 +44,7 @@ fn run_row<C: Controller, I: Integrator>(
     Some(obs.finish(&out))
 }
 
-fn run_generic<C: Controller, I: Integrator>(
+fn run_generic<const N: usize, C: Controller<N>, I: Integrator>(
     integrator: &I,
     k: &Constants,
     ctrl: C,
@@ -62,7 +62,7 @@ fn run_generic<C: Controller, I: Integrator>(
                     (&mut [][..], &mut [][..])
                 } else {
                     (
-                        &mut c.states[r * n_t * 6..(r + 1) * n_t * 6],
+                        &mut c.states[r * n_t * N..(r + 1) * n_t * N],
                         &mut c.u[r * n_t..(r + 1) * n_t],
                     )
                 };
@@ -84,7 +84,7 @@ fn run_generic<C: Controller, I: Integrator>(
 }
 
 /// Every row on the scalar path, with the integrator `spec` names.
-pub(crate) fn run_scalar<C: Controller>(
+pub(crate) fn run_scalar<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,

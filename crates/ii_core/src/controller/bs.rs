@@ -119,14 +119,14 @@ impl BsController {
     }
 }
 
-impl Controller for BsController {
+impl Controller<6> for BsController {
     const COSINES: bool = true;
     const OUTLINE: bool = true;
 
     /// Step 3 and the update law θ̂' = Γ·τ3, with the projection as a selection (a mask in
     /// the lanes): θ̂3' = 0 where θ̂3 ≤ θ3_min and (Γ·τ3)3 < 0.
     #[inline(always)]
-    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T> {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T, 6> {
         let BsGains {
             c,
             gamma,
@@ -134,7 +134,7 @@ impl Controller for BsController {
         } = self.gains;
         let r = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
-        let gain = self.input_gain(s);
+        let gain = self.input_gain(k, s);
         let st = self.steps(k, s, trig);
         let [da2_dx1, da2_dx2, da2_dth1, da2_dth2] = st.da2;
 
@@ -157,18 +157,22 @@ impl Controller for BsController {
         let tau33 = r(k.m0) * x3 * x3 * u * st.z3;
         let th3_dot = r(gamma[2]) * tau33;
         let hold = s[5].le(r(theta3_min)) & th3_dot.lt(r(0.0));
+        let zero = r(0.0);
         Law {
             u,
-            theta_hat_dot: [
+            ds: [
+                zero,
+                zero,
+                zero,
                 r(gamma[0]) * tau31,
                 r(gamma[1]) * tau32,
-                T::select(hold, r(0.0), th3_dot),
+                T::select(hold, zero, th3_dot),
             ],
             gain,
         }
     }
 
-    fn lyapunov(&self, k: &Constants, s: &State, theta: &Vec3) -> f64 {
+    fn lyapunov(&self, k: &Constants, s: &State<6>, theta: &Vec3) -> f64 {
         let trig = Trig::new(s[0], true);
         let st = self.steps(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], &trig);
         let g = self.gains.gamma;
@@ -180,7 +184,7 @@ impl Controller for BsController {
         v
     }
 
-    fn estimate(&self, s: &State) -> Vec3 {
+    fn estimate(&self, _k: &Constants, s: &State<6>) -> Vec3 {
         Vec3::new(s[3], s[4], s[5])
     }
 }

@@ -77,7 +77,7 @@ impl IiController {
     }
 
     #[inline(always)]
-    fn beta(&self, s: &State) -> Vec3 {
+    fn beta(&self, s: &State<6>) -> Vec3 {
         Vec3::new(
             self.gains.k1 * s[0].powi(3),
             self.gains.k2 * s[1].powi(3),
@@ -86,17 +86,17 @@ impl IiController {
     }
 }
 
-impl Controller for IiController {
+impl Controller<6> for IiController {
     const COSINES: bool = false;
 
     /// θ̂3' = 0: the I&I laws never adapt θ3.
     #[inline(always)]
-    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T> {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T, 6> {
         let IiGains { delta, k1, k2 } = self.gains;
         let c = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);
         let (x1sq, x2sq) = (x1 * x1, x2 * x2);
-        let gain = self.input_gain(s);
+        let gain = self.input_gain(k, s);
         let est1 = s[3] + c(k1) * x1sq * x1;
         let est2 = s[4] + c(k2) * x2sq * x2;
         let f1 = x2 + x1sq * est1 + c(0.2) * trig.s01;
@@ -109,19 +109,22 @@ impl Controller for IiController {
         };
         let u = (c(-delta) * zeta + c(k.km0) * x2 + c(k.h0) * x3 - c(2.0 / k.d0) * dterm * f2)
             / (c(k.m0) * gain);
+        let th1_dot = c(-3.0 * k1) * x1sq * f1;
+        let th2_dot = c(-3.0 * k2) * x2sq * f2;
+        let zero = c(0.0);
         Law {
             u,
-            theta_hat_dot: [c(-3.0 * k1) * x1sq * f1, c(-3.0 * k2) * x2sq * f2, c(0.0)],
+            ds: [zero, zero, zero, th1_dot, th2_dot, zero],
             gain,
         }
     }
 
-    fn lyapunov(&self, _k: &Constants, s: &State, theta: &Vec3) -> f64 {
-        let z = self.estimate(s) - theta;
+    fn lyapunov(&self, k: &Constants, s: &State<6>, theta: &Vec3) -> f64 {
+        let z = self.estimate(k, s) - theta;
         0.5 * z.norm_squared()
     }
 
-    fn estimate(&self, s: &State) -> Vec3 {
+    fn estimate(&self, _k: &Constants, s: &State<6>) -> Vec3 {
         Vec3::new(s[3], s[4], s[5]) + self.beta(s)
     }
 }

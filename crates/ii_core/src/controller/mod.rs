@@ -2,9 +2,11 @@
 //! written once over any [`Real`], so that the same code serves the scalar integrators (`f64`)
 //! and the lanes of the batch path (SIMD vectors).
 //!
-//! A controller is an immutable set of gains; all its memory (the estimates θ̂) lives in the
-//! state vector. A new controller is a new file implementing [`Controller`], one entry in
-//! [`CONTROLLERS`] and one arm in [`ControllerSpec`] and [`crate::with_controller!`].
+//! A controller is an immutable set of gains; all its memory (the estimates θ̂, and states of
+//! its own after them) lives in the state vector, whose length
+//! is part of the controller's type ([`Controller`]'s `N`). A new controller is a new file
+//! implementing [`Controller`], one entry in [`CONTROLLERS`] and one arm in [`ControllerSpec`]
+//! and [`crate::with_controller!`].
 
 mod bs;
 mod ii;
@@ -21,29 +23,34 @@ use crate::{State, Vec3, SINGULAR_EPS};
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub struct Singular;
 
-/// What a controller computes at one state (or at one state per lane).
+/// What a controller computes at one state (or at one state per lane) of its `N`-state
+/// closed loop.
 #[derive(Clone, Copy, Debug)]
-pub struct Law<T> {
-    /// Motor voltage.
+pub struct Law<T, const N: usize> {
+    /// Motor voltage the plant receives.
     pub u: T,
-    /// Time derivative of the estimates θ̂.
-    pub theta_hat_dot: [T; 3],
-    /// The input gain `1 + θ̂3·x3²` that `u` divides by; at or below [`SINGULAR_EPS`] the
-    /// state is singular and `u` means nothing (a NaN gain is not singular: it makes `u` NaN,
-    /// which the integrators report as NONFINITE).
+    /// Time derivatives of the controller's states: θ̂ at indices 3..6, then its own states;
+    /// indices 0..3 (the plant's) are left at zero, the closed loop fills them.
+    pub ds: [T; N],
+    /// The input gain that `u` divides by ([`Controller::input_gain`]); at or below
+    /// [`SINGULAR_EPS`] the state is singular and `u` means nothing (a NaN gain is not
+    /// singular: it makes `u` NaN, which the integrators report as NONFINITE).
     pub gain: T,
 }
 
 /// What a controller computes at one state, once its gain is known not to be singular.
 #[derive(Clone, Copy, Debug)]
-pub struct Action {
+pub struct Action<const N: usize> {
     /// Motor voltage.
     pub u: f64,
-    /// Time derivative of the estimates θ̂.
-    pub theta_hat_dot: Vec3,
+    /// [`Law::ds`]: the controller's state derivatives, zero at the plant's indices.
+    pub ds: State<N>,
 }
 
-pub trait Controller: Copy + Sync + Send {
+/// A controller of a closed loop with `N` states: (x1, x2, x3, θ̂1, θ̂2, θ̂3), then the
+/// controller's own states, if any (`N > 6`). `N` is part of the controller's type, so every
+/// integrator, observer and lane register is sized for it at compile time.
+pub trait Controller<const N: usize>: Copy + Sync + Send {
     /// Whether [`Controller::law`] reads the cosines of [`Trig`] (they cost a second kernel).
     const COSINES: bool;
 
@@ -56,31 +63,43 @@ pub trait Controller: Copy + Sync + Send {
     /// at or below [`SINGULAR_EPS`] a state is singular (the observer's and the lanes' test;
     /// [`Law::gain`] is the same value).
     #[inline(always)]
-    fn input_gain<T: Real>(&self, s: &[T; 6]) -> T {
+    fn input_gain<T: Real>(&self, _k: &Constants, s: &[T; N]) -> T {
         T::splat(1.0) + s[5] * s[2] * s[2]
     }
 
     /// The law and the estimator at `s`, over any [`Real`]: the scalar path and the lanes
     /// run this same code, so a row's result does not depend on which computed it.
-    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T>;
+    fn law<T: Real>(&self, k: &Constants, s: &[T; N], trig: &Trig<T>) -> Law<T, N>;
 
     /// The controller's Lyapunov function at `s` for true parameters `theta`.
-    fn lyapunov(&self, k: &Constants, s: &State, theta: &Vec3) -> f64;
+    fn lyapunov(&self, k: &Constants, s: &State<N>, theta: &Vec3) -> f64;
 
     /// The controller's estimate of θ at `s` (θ̂ + β(x) for I&I, θ̂ for backstepping).
-    fn estimate(&self, s: &State) -> Vec3;
+    fn estimate(&self, k: &Constants, s: &State<N>) -> Vec3;
+
+    /// The closed loop's initial state for the plant's `x0` and the estimates `theta_hat0`:
+    /// those six, then the controller's own states (none unless a controller says otherwise).
+    fn initial_state(&self, _k: &Constants, x0: &[f64; 3], theta_hat0: &[f64; 3]) -> State<N> {
+        let mut s = State::<N>::zeros();
+        s[0] = x0[0];
+        s[1] = x0[1];
+        s[2] = x0[2];
+        s[3] = theta_hat0[0];
+        s[4] = theta_hat0[1];
+        s[5] = theta_hat0[2];
+        s
+    }
 
     /// [`Controller::law`] at one state, or [`Singular`].
     #[inline(always)]
-    fn act(&self, k: &Constants, s: &State, trig: &Trig) -> Result<Action, Singular> {
-        let a = self.law(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], trig);
+    fn act(&self, k: &Constants, s: &State<N>, trig: &Trig) -> Result<Action<N>, Singular> {
+        let a = self.law(k, &(*s).into(), trig);
         if a.gain <= SINGULAR_EPS {
             return Err(Singular);
         }
-        let [t1, t2, t3] = a.theta_hat_dot;
         Ok(Action {
             u: a.u,
-            theta_hat_dot: Vec3::new(t1, t2, t3),
+            ds: State::from(a.ds),
         })
     }
 }
@@ -136,6 +155,15 @@ impl ControllerSpec {
         }
     }
 
+    /// The controller's entry in [`CONTROLLERS`].
+    pub fn info(&self) -> &'static ControllerInfo {
+        match self {
+            ControllerSpec::Ii(_) => &ii::INFO_II,
+            ControllerSpec::IiPaper(_) => &ii::INFO_II_PAPER,
+            ControllerSpec::Bs(_) => &bs::INFO,
+        }
+    }
+
     pub fn validate(&self) -> Result<(), CoreError> {
         match self {
             ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g.validate(),
@@ -168,9 +196,9 @@ macro_rules! with_controller {
 }
 
 impl ControllerSpec {
-    /// The controller `name` with gains given as plain numbers: `(delta, k1, k2)` for the I&I
-    /// laws, `(c1, c2, c3, gamma1, gamma2, gamma3, theta3_min)` for backstepping; `None` for the
-    /// defaults.
+    /// The controller `name` with gains given as plain numbers in the order of its entry in
+    /// [`CONTROLLERS`]: `(delta, k1, k2)` for the I&I laws, `(c1, c2, c3, gamma1, gamma2,
+    /// gamma3, theta3_min)` for backstepping; `None` for the defaults.
     pub fn from_values(name: &str, gains: Option<&[f64]>) -> Result<Self, CoreError> {
         let spec = Self::by_name(name)?;
         let Some(g) = gains else { return Ok(spec) };
@@ -231,5 +259,19 @@ mod tests {
             assert!(ControllerSpec::from_values(info.name, Some(short)).is_err());
         }
         assert!(ControllerSpec::by_name("nope").is_err());
+    }
+
+    fn dim_of<const N: usize, C: Controller<N>>(_c: &C) -> usize {
+        N
+    }
+
+    #[test]
+    fn the_table_gives_each_controller_its_state_length() {
+        for info in CONTROLLERS {
+            let spec = ControllerSpec::by_name(info.name).unwrap();
+            assert_eq!(spec.info(), info);
+            let n = crate::with_controller!(spec, |c| dim_of(&c));
+            assert_eq!(n, info.state_dim, "{}", info.name);
+        }
     }
 }

@@ -15,10 +15,10 @@ use cubic::{hull, monotone, Cubic, CROSSING_TOL, ROOT_TOL};
 
 /// The summary of one trajectory (one row of the batch outputs).
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct RowSummary {
+pub struct RowSummary<const N: usize> {
     pub status: Status,
     pub t_reached: f64,
-    pub state_final: [f64; 6],
+    pub state_final: [f64; N],
     pub n_steps: u64,
     pub n_rejected: u64,
     pub n_rhs: u64,
@@ -34,10 +34,10 @@ pub struct RowSummary {
 /// The status of a closed-loop state on its own (no integration involved), with the
 /// controller's input gain `gain` there.
 #[inline]
-pub fn state_status(s: &State, gain: f64, diverge_above: f64) -> Status {
+pub fn state_status<const N: usize>(s: &State<N>, gain: f64, diverge_above: f64) -> Status {
     // One pass without early exits: this runs after every step.
     let (mut finite, mut beyond) = (true, false);
-    for i in 0..6 {
+    for i in 0..N {
         let a = s[i].abs();
         finite &= a.is_finite();
         beyond |= a > diverge_above;
@@ -53,12 +53,13 @@ pub fn state_status(s: &State, gain: f64, diverge_above: f64) -> Status {
     }
 }
 
-pub struct TrajectoryObserver<'a, C> {
+/// The observer of one trajectory of the `N`-state closed loop of controller `C`.
+pub struct TrajectoryObserver<'a, C, const N: usize> {
     sys: &'a ClosedLoop<C>,
     diverge_above: f64,
     t_eval: &'a [f64],
     next_sample: usize,
-    /// `len(t_eval) × 6` states, row-major; left untouched (NaN) after a failure.
+    /// `len(t_eval) × N` states, row-major; left untouched (NaN) after a failure.
     states_out: &'a mut [f64],
     /// `len(t_eval)` inputs.
     u_out: &'a mut [f64],
@@ -87,7 +88,7 @@ pub(crate) struct MetricsState {
     pub q0_prev: f64,
 }
 
-impl<'a, C: Controller> TrajectoryObserver<'a, C> {
+impl<'a, const N: usize, C: Controller<N>> TrajectoryObserver<'a, C, N> {
     /// The metrics' state, for a caller that updates it itself on steps in which
     /// `quiet_metrics` would succeed (the lane path, for steps ending in an OK state with no
     /// output time inside) and hands it back with [`Self::set_metrics_state`] before any other call.
@@ -139,10 +140,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
 
     /// The controller's input gain at `s`.
     #[inline(always)]
-    fn gain(&self, s: &State) -> f64 {
-        self.sys
-            .ctrl
-            .input_gain(&[s[0], s[1], s[2], s[3], s[4], s[5]])
+    fn gain(&self, s: &State<N>) -> f64 {
+        self.sys.ctrl.input_gain(&self.sys.k, &(*s).into())
     }
 
     /// The next requested output time not yet written, if any.
@@ -150,22 +149,22 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         self.t_eval.get(self.next_sample).copied()
     }
 
-    fn record(&mut self, s: &State) {
+    fn record(&mut self, s: &State<N>) {
         let j = self.next_sample;
         // A sample is a whole state or nothing: an interpolant with a non-finite slope in it
         // (the step on which a row fails) can give partly finite garbage.
         if s.iter().all(|v| v.is_finite()) {
-            self.states_out[6 * j..6 * j + 6].copy_from_slice(s.as_slice());
+            self.states_out[N * j..N * j + N].copy_from_slice(s.as_slice());
             self.u_out[j] = self.sys.control(s).unwrap_or(f64::NAN);
         } else {
-            self.states_out[6 * j..6 * j + 6].fill(f64::NAN);
+            self.states_out[N * j..N * j + N].fill(f64::NAN);
             self.u_out[j] = f64::NAN;
         }
         self.next_sample += 1;
     }
 
     /// Samples every requested time up to `t1` (inclusive or not) from the step's interpolant.
-    fn sample(&mut self, step: &StepView<'_, 6>, inclusive: bool) {
+    fn sample(&mut self, step: &StepView<'_, N>, inclusive: bool) {
         while let Some(&t) = self.t_eval.get(self.next_sample) {
             if t > step.t1 || (!inclusive && t == step.t1) {
                 break;
@@ -316,7 +315,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     }
 
     /// The row summary once the integrator has finished.
-    pub fn finish(self, out: &Outcome<6>) -> RowSummary {
+    pub fn finish(self, out: &Outcome<N>) -> RowSummary<N> {
         let s = out.y;
         let ok = out.status.is_ok();
         let settling_time = if ok && s[0].abs() <= self.m.band {
@@ -330,7 +329,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
             self.m.overshoot.max(0.0) / self.m.x1_0.abs()
         };
         // Scaled so that a huge (but finite) error does not overflow when squared.
-        let e = self.sys.ctrl.estimate(&s) - self.sys.theta;
+        let e = self.sys.ctrl.estimate(&self.sys.k, &s) - self.sys.theta;
         let m = e.amax();
         let est_error = if m == 0.0 || !m.is_finite() {
             m
@@ -340,7 +339,7 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
         RowSummary {
             status: out.status,
             t_reached: out.t,
-            state_final: [s[0], s[1], s[2], s[3], s[4], s[5]],
+            state_final: s.into(),
             n_steps: out.n_steps,
             n_rejected: out.n_rejected,
             n_rhs: out.n_rhs,
@@ -355,8 +354,8 @@ impl<'a, C: Controller> TrajectoryObserver<'a, C> {
     }
 }
 
-impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
-    fn start(&mut self, t0: f64, y0: &State) -> Flow {
+impl<const N: usize, C: Controller<N>> Observer<N> for TrajectoryObserver<'_, C, N> {
+    fn start(&mut self, t0: f64, y0: &State<N>) -> Flow {
         let s = *y0;
         self.m.x1_0 = s[0];
         self.m.band = (0.02 * s[0].abs()).max(1e-3);
@@ -373,7 +372,7 @@ impl<C: Controller> Observer<6> for TrajectoryObserver<'_, C> {
         }
     }
 
-    fn step(&mut self, step: &StepView<'_, 6>) -> Flow {
+    fn step(&mut self, step: &StepView<'_, N>) -> Flow {
         let status = state_status(step.y1, self.gain(step.y1), self.diverge_above);
         self.sample(step, status == Status::Ok);
         // Metrics cover [0, t_reached], the failing step included, like the quadratures.

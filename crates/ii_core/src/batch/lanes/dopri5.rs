@@ -5,7 +5,7 @@ use super::step_control::add_where;
 use super::loop_lanes::LaneVector;
 use super::observe::{observe, TakenSteps};
 use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, LaneRegisters};
-use super::rows::{end_in_place, Chunk, Ended, Lanes};
+use super::rows::{Chunk, LaneRows};
 use crate::controller::Controller;
 use crate::integrate::dopri5::tableau::{A, E};
 use crate::integrate::dopri5::{
@@ -17,15 +17,14 @@ use crate::Status;
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step
 /// (its branches as masks, see [`StepControl`]); the lanes whose rows ended, with their outcomes
-/// in `ended`.
+/// in `rows.ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
+pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
-    regs: &mut LaneRegisters<V, C>,
-    lanes: &mut Lanes<'a, C>,
-    ended: &mut Ended<'a, C>,
+    regs: &mut LaneRegisters<V, C, N>,
+    rows: &mut LaneRows<'a, C, N>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let tf = V::splat(t_final);
@@ -58,7 +57,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
             } else {
                 Status::StepTooSmall
             };
-            ending |= end_in_place(ctl, &regs.y, &regs.q, lanes, ended, l, status);
+            ending |= rows.end_in_place(ctl, &regs.y, &regs.q, l, status);
         }
     }
     let attempting = busy & !stop;
@@ -162,7 +161,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
 
     // The verdicts of `Dopri5::integrate`, in its order.
     let singular = attempting & (sing[1] | sing[2] | sing[3] | sing[4] | sing[5] | sing[6]);
-    let (nonfinite_y1, not_ok) = checked_lanes(&regs.sys.ctrl, &y1, chunk.spec.diverge_above);
+    let (nonfinite_y1, not_ok) = checked_lanes(&regs.sys, &y1, chunk.spec.diverge_above);
     let nonfinite = attempting
         & !singular
         & (!err.abs().le(V::splat(f64::MAX)) | nonfinite_y1 | nonfinite_lanes(&k[6]));
@@ -212,7 +211,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, C: Controller>(
         q1: &q1,
         stages: Some(k),
     };
-    ending |= observe(chunk, ctl, w, lanes, ended, accepted, not_ok, &step);
+    ending |= observe(chunk, ctl, w, rows, accepted, not_ok, &step);
     let (f1, g1) = (k[6], g[6]);
     regs.advance(accepted, &y1, &f1, &q1, &g1);
     ending

@@ -10,7 +10,7 @@ use super::dopri5::dopri5_round;
 use super::loop_lanes::{LaneVector, LoopLanes};
 use super::registers::{set_lane_of, LaneRegisters};
 use super::rk4::rk4_round;
-use super::rows::{Chunk, Ended, Lanes, Started};
+use super::rows::{Chunk, LaneRows, Started};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
@@ -27,7 +27,7 @@ use crate::Vec3;
 
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
+pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -35,7 +35,7 @@ pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<RowSummary>> {
+) -> Vec<Option<RowSummary<N>>> {
     let RowChunk {
         first: first_row,
         len: n,
@@ -62,12 +62,12 @@ pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
         (0..n).map(|_| Some((&mut [][..], &mut [][..]))).collect()
     } else {
         states
-            .chunks_mut(6 * n_t)
+            .chunks_mut(N * n_t)
             .zip(u.chunks_mut(n_t))
             .map(Some)
             .collect()
     };
-    let mut results: Vec<Option<RowSummary>> = vec![None; n];
+    let mut results: Vec<Option<RowSummary<N>>> = vec![None; n];
     let regs = LaneRegisters {
         sys: LoopLanes {
             k: *k,
@@ -76,9 +76,9 @@ pub(super) fn run_chunk_body<V: LaneVector, C: Controller>(
         },
         w: LaneMetrics::new(),
         ctl: StepControl::new(),
-        y: [V::splat(0.0); 6],
+        y: [V::splat(0.0); N],
         q: [V::splat(0.0); 3],
-        k: [[V::splat(0.0); 6]; 7],
+        k: [[V::splat(0.0); N]; 7],
         g: [[V::splat(0.0); 3]; 7],
     };
     // A call of `drive` per method, each with its method known: the compiler builds a loop
@@ -118,11 +118,11 @@ pub(super) enum Method<'m> {
 /// every row is done.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn drive<'a, V: LaneVector, C: Controller>(
+pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     chunk: &Chunk<'a, '_, C>,
-    mut regs: LaneRegisters<V, C>,
+    mut regs: LaneRegisters<V, C, N>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
-    results: &mut [Option<RowSummary>],
+    results: &mut [Option<RowSummary<N>>],
     method: Method<'_>,
 ) {
     let dopri = match method {
@@ -131,12 +131,9 @@ pub(super) fn drive<'a, V: LaneVector, C: Controller>(
     };
     let n = outs.len();
     let mut next = 0;
-    let mut lanes: Lanes<'a, C> = std::array::from_fn(|_| None);
-    // Lanes that ended in a round, with their outcomes; kept across rounds so that a round
-    // does not build and return this (large) array each time.
-    let mut ended: Ended<'a, C> = std::array::from_fn(|_| None);
+    let mut rows: LaneRows<'a, C, N> = LaneRows::new();
     loop {
-        for (l, slot) in lanes.iter_mut().enumerate().take(V::N) {
+        for (l, slot) in rows.busy.iter_mut().enumerate().take(V::N) {
             while slot.is_none() && next < n {
                 let r = next;
                 next += 1;
@@ -167,14 +164,14 @@ pub(super) fn drive<'a, V: LaneVector, C: Controller>(
             break;
         }
         let ending = match method {
-            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut lanes, &mut ended),
-            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut lanes, &mut ended),
+            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut rows),
+            Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut rows),
         };
         regs.ctl.busy &= !ending;
         // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
         for l in 0..V::N {
             if has(ending, l) {
-                let (mut lane, out) = ended[l].take().expect("an ended lane has its outcome");
+                let (mut lane, out) = rows.ended[l].take().expect("an ended lane has its outcome");
                 lane.obs.set_metrics_state(&regs.w.lane(l));
                 let r = lane.row;
                 results[r] = Chunk::finish(lane, out);

@@ -18,18 +18,24 @@ pub(super) struct LoopLanes<V, C> {
 
 /// State and quadrature derivatives of a vector's rows, and the lanes whose input gain is
 /// singular (bit `l` of the mask for lane `l`).
-pub(super) type Rhs<V> = ([V; 6], [V; 3], Mask);
+pub(super) type Rhs<V, const N: usize> = ([V; N], [V; 3], Mask);
 
 /// The lane types, with the way each calls a right-hand side out of line: in a function
 /// compiled for its own instruction set, since a function without the chunk runner's target
 /// features would turn every vector operation into a call.
 pub(super) trait LaneVector: Vector {
-    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Self, C>, s: &[Self; 6]) -> Rhs<Self>;
+    fn rhs_outlined<const N: usize, C: Controller<N>>(
+        sys: &LoopLanes<Self, C>,
+        s: &[Self; N],
+    ) -> Rhs<Self, N>;
 }
 
 impl LaneVector for F4 {
     #[inline(never)]
-    fn rhs_outlined<C: Controller>(sys: &LoopLanes<F4, C>, s: &[F4; 6]) -> Rhs<F4> {
+    fn rhs_outlined<const N: usize, C: Controller<N>>(
+        sys: &LoopLanes<F4, C>,
+        s: &[F4; N],
+    ) -> Rhs<F4, N> {
         sys.rhs_inline(s)
     }
 }
@@ -37,7 +43,10 @@ impl LaneVector for F4 {
 #[cfg(target_arch = "x86_64")]
 impl LaneVector for Avx4 {
     #[inline(always)]
-    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Avx4, C>, s: &[Avx4; 6]) -> Rhs<Avx4> {
+    fn rhs_outlined<const N: usize, C: Controller<N>>(
+        sys: &LoopLanes<Avx4, C>,
+        s: &[Avx4; N],
+    ) -> Rhs<Avx4, N> {
         // SAFETY: an `Avx4` exists only where AVX2 is available (`vector::avx2`).
         unsafe { rhs_avx2(sys, s) }
     }
@@ -46,14 +55,20 @@ impl LaneVector for Avx4 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-pub(super) unsafe fn rhs_avx2<C: Controller>(sys: &LoopLanes<Avx4, C>, s: &[Avx4; 6]) -> Rhs<Avx4> {
+pub(super) unsafe fn rhs_avx2<const N: usize, C: Controller<N>>(
+    sys: &LoopLanes<Avx4, C>,
+    s: &[Avx4; N],
+) -> Rhs<Avx4, N> {
     sys.rhs_inline(s)
 }
 
 #[cfg(target_arch = "x86_64")]
 impl LaneVector for Avx8 {
     #[inline(always)]
-    fn rhs_outlined<C: Controller>(sys: &LoopLanes<Avx8, C>, s: &[Avx8; 6]) -> Rhs<Avx8> {
+    fn rhs_outlined<const N: usize, C: Controller<N>>(
+        sys: &LoopLanes<Avx8, C>,
+        s: &[Avx8; N],
+    ) -> Rhs<Avx8, N> {
         // SAFETY: an `Avx8` exists only where AVX-512F is available (`vector::avx512`).
         unsafe { rhs_avx512(sys, s) }
     }
@@ -62,19 +77,22 @@ impl LaneVector for Avx8 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline(never)]
-pub(super) unsafe fn rhs_avx512<C: Controller>(
+pub(super) unsafe fn rhs_avx512<const N: usize, C: Controller<N>>(
     sys: &LoopLanes<Avx8, C>,
-    s: &[Avx8; 6],
-) -> Rhs<Avx8> {
+    s: &[Avx8; N],
+) -> Rhs<Avx8, N> {
     sys.rhs_inline(s)
 }
 
-impl<V: LaneVector, C: Controller> LoopLanes<V, C> {
+impl<V: LaneVector, C> LoopLanes<V, C> {
     /// The right-hand side of every lane: inlined into the stages, or called out of line for
     /// a controller that asks for it ([`Controller::OUTLINE`]).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
-    pub(super) fn rhs(&self, s: &[V; 6]) -> Rhs<V> {
+    pub(super) fn rhs<const N: usize>(&self, s: &[V; N]) -> Rhs<V, N>
+    where
+        C: Controller<N>,
+    {
         if C::OUTLINE {
             V::rhs_outlined(self, s)
         } else {
@@ -83,7 +101,10 @@ impl<V: LaneVector, C: Controller> LoopLanes<V, C> {
     }
 
     #[inline(always)]
-    pub(super) fn rhs_inline(&self, s: &[V; 6]) -> Rhs<V> {
+    pub(super) fn rhs_inline<const N: usize>(&self, s: &[V; N]) -> Rhs<V, N>
+    where
+        C: Controller<N>,
+    {
         let x1 = s[0];
         let trig = Trig::new(x1, C::COSINES);
         let a = self.ctrl.law(&self.k, s, &trig);
@@ -92,11 +113,10 @@ impl<V: LaneVector, C: Controller> LoopLanes<V, C> {
             .plant_of([s[0], s[1], s[2]], self.theta, a.u, trig.s01, trig.s1);
         // At most SINGULAR_EPS (a NaN gain is not singular, as in `Controller::act`).
         let singular = a.gain.le(V::splat(SINGULAR_EPS));
-        let [th1, th2, th3] = a.theta_hat_dot;
-        (
-            [dx[0], dx[1], dx[2], th1, th2, th3],
-            [x1, x1 * x1, a.u * a.u],
-            singular,
-        )
+        let mut ds = a.ds;
+        ds[0] = dx[0];
+        ds[1] = dx[1];
+        ds[2] = dx[2];
+        (ds, [x1, x1 * x1, a.u * a.u], singular)
     }
 }

@@ -75,11 +75,11 @@ impl<V: Vector> LaneMetrics<V> {
 
     /// `f` on the observer of lane `l`, which holds the lane's state meanwhile.
     #[inline(always)]
-    pub(super) fn with_observer<C: Controller, R>(
+    pub(super) fn with_observer<const N: usize, C: Controller<N>, R>(
         &mut self,
         l: usize,
-        obs: &mut TrajectoryObserver<'_, C>,
-        f: impl FnOnce(&mut TrajectoryObserver<'_, C>) -> R,
+        obs: &mut TrajectoryObserver<'_, C, N>,
+        f: impl FnOnce(&mut TrajectoryObserver<'_, C, N>) -> R,
     ) -> R {
         obs.set_metrics_state(&self.lane(l));
         let r = f(obs);

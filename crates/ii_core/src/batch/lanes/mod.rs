@@ -48,7 +48,7 @@ use crate::vector::avx512::Avx8;
 use crate::vector::{Vector, F4};
 
 /// Rows in chunks, each chunk four or eight rows at a time in SIMD lanes.
-pub(crate) fn run_lanes<C: Controller>(
+pub(crate) fn run_lanes<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -131,7 +131,7 @@ pub(crate) fn width() -> usize {
 /// Runs a chunk of rows [`width`] at a time, writing their samples into the chunk's part of
 /// the outputs. `None` for a row means cancelled.
 #[allow(clippy::too_many_arguments)]
-pub(crate) fn run_chunk<C: Controller>(
+pub(crate) fn run_chunk<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -139,9 +139,11 @@ pub(crate) fn run_chunk<C: Controller>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<RowSummary>> {
+) -> Vec<Option<RowSummary<N>>> {
     match kind() {
-        Kind::Portable => run_chunk_body::<F4, C>(k, ctrl, spec, max_steps, inputs, rows, cancel),
+        Kind::Portable => {
+            run_chunk_body::<F4, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+        }
         // SAFETY: `kind` returns these only when the CPU has the features.
         #[cfg(target_arch = "x86_64")]
         Kind::Avx2 => unsafe { run_chunk_avx2(k, ctrl, spec, max_steps, inputs, rows, cancel) },
@@ -156,7 +158,7 @@ pub(crate) fn run_chunk<C: Controller>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_chunk_avx2<C: Controller>(
+unsafe fn run_chunk_avx2<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -164,8 +166,8 @@ unsafe fn run_chunk_avx2<C: Controller>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<RowSummary>> {
-    run_chunk_body::<Avx4, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+) -> Vec<Option<RowSummary<N>>> {
+    run_chunk_body::<Avx4, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
 /// The chunk runner compiled for AVX-512F, on [`Avx8`] registers; no fused multiply-add, as
@@ -173,7 +175,7 @@ unsafe fn run_chunk_avx2<C: Controller>(
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[allow(clippy::too_many_arguments)]
-unsafe fn run_chunk_avx512<C: Controller>(
+unsafe fn run_chunk_avx512<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -181,6 +183,6 @@ unsafe fn run_chunk_avx512<C: Controller>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<RowSummary>> {
-    run_chunk_body::<Avx8, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
+) -> Vec<Option<RowSummary<N>>> {
+    run_chunk_body::<Avx8, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }

@@ -28,8 +28,9 @@ pub(super) fn set_lane_of<V: Vector, const N: usize>(v: &mut [V; N], l: usize, s
     }
 }
 
+/// The state of lane `l`.
 #[inline(always)]
-pub(super) fn get6<V: Vector>(v: &[V; 6], l: usize) -> State {
+pub(super) fn get_state<V: Vector, const N: usize>(v: &[V; N], l: usize) -> State<N> {
     State::from(lane_of(v, l))
 }
 
@@ -62,62 +63,62 @@ pub(super) fn step_by<V: Vector, const N: usize>(y: &[V; N], d: &[V; N], h: V) -
     out
 }
 
-/// The lanes where some of the six values is not within `limit` in magnitude (NaN never is).
+/// The lanes where some of the values is not within `limit` in magnitude (NaN never is).
 #[inline(always)]
-pub(super) fn beyond<V: Vector>(y: &[V; 6], limit: f64) -> Mask {
+pub(super) fn beyond<V: Vector, const N: usize>(y: &[V; N], limit: f64) -> Mask {
     let limit = V::splat(limit);
     V::ALL & !y.iter().fold(V::ALL, |m, v| m & v.abs().le(limit))
 }
 
-/// Lanes where some of the six values is not finite.
+/// Lanes where some of the values is not finite.
 #[inline(always)]
-pub(super) fn nonfinite_lanes<V: Vector>(y: &[V; 6]) -> Mask {
+pub(super) fn nonfinite_lanes<V: Vector, const N: usize>(y: &[V; N]) -> Mask {
     beyond(y, f64::MAX)
 }
 
-/// The lanes where some of the six values is not finite; and those where the state is not OK
+/// The lanes where some of the state's values is not finite; and those where the state is not OK
 /// for the observer (`state_status(..) != Ok`: not finite, beyond `diverge_above`, or the
 /// controller's input gain not above `SINGULAR_EPS`), computed from the registers without
 /// gathering the states.
 #[inline(always)]
-pub(super) fn checked_lanes<V: Vector, C: Controller>(
-    ctrl: &C,
-    y: &[V; 6],
+pub(super) fn checked_lanes<V: Vector, const N: usize, C: Controller<N>>(
+    sys: &LoopLanes<V, C>,
+    y: &[V; N],
     diverge_above: f64,
 ) -> (Mask, Mask) {
-    let gain = ctrl.input_gain(y);
+    let gain = sys.ctrl.input_gain(&sys.k, y);
     // Not above: at most, or NaN.
     let low_gain = V::ALL & !V::splat(SINGULAR_EPS).lt(gain);
     let not_ok = beyond(y, diverge_above.min(f64::MAX)) | low_gain;
     (nonfinite_lanes(y), not_ok)
 }
 
-/// The lanes' vector state.
-pub(super) struct LaneRegisters<V, C> {
+/// The lanes' vector state, for an `N`-state closed loop.
+pub(super) struct LaneRegisters<V, C, const N: usize> {
     pub(super) sys: LoopLanes<V, C>,
     /// The observers' metrics state.
     pub(super) w: LaneMetrics<V>,
     /// Time, steps and counts.
     pub(super) ctl: StepControl<V>,
-    pub(super) y: [V; 6],
+    pub(super) y: [V; N],
     pub(super) q: [V; 3],
-    pub(super) k: [[V; 6]; 7],
+    pub(super) k: [[V; N]; 7],
     pub(super) g: [[V; 3]; 7],
 }
 
-impl<V: LaneVector, C> LaneRegisters<V, C> {
+impl<V: LaneVector, C, const N: usize> LaneRegisters<V, C, N> {
     /// The lanes of `lanes` move to the end of their step: state, first stage of the next
     /// step, quadratures and their derivatives.
     #[inline(always)]
     pub(super) fn advance(
         &mut self,
         lanes: Mask,
-        y1: &[V; 6],
-        f1: &[V; 6],
+        y1: &[V; N],
+        f1: &[V; N],
         q1: &[V; 3],
         g1: &[V; 3],
     ) {
-        for i in 0..6 {
+        for i in 0..N {
             self.y[i] = self.y[i].blend(lanes, y1[i]);
             self.k[0][i] = self.k[0][i].blend(lanes, f1[i]);
         }

@@ -4,23 +4,22 @@ use super::step_control::add_where;
 
 use super::loop_lanes::LaneVector;
 use super::observe::{observe, TakenSteps};
-use super::registers::{checked_lanes, get3, get6, step_by, LaneRegisters};
-use super::rows::{end_in_place, end_lane, Chunk, Ended, Lanes};
+use super::registers::{checked_lanes, get3, get_state, step_by, LaneRegisters};
+use super::rows::{Chunk, LaneRows};
 use crate::controller::Controller;
 use crate::integrate::Rk4;
 use crate::vector::{has, Mask};
 use crate::Status;
 
 /// One RK4 step in every busy lane, mirroring `Rk4::integrate`; the lanes whose rows ended,
-/// with their outcomes in `ended`.
+/// with their outcomes in `rows.ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
+pub(super) fn rk4_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     chunk: &Chunk<'a, '_, C>,
     rk: &Rk4,
-    regs: &mut LaneRegisters<V, C>,
-    lanes: &mut Lanes<'a, C>,
-    ended: &mut Ended<'a, C>,
+    regs: &mut LaneRegisters<V, C, N>,
+    rows: &mut LaneRows<'a, C, N>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
     let n = rk.n_steps(t_final);
@@ -46,7 +45,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
                 } else {
                     Status::MaxSteps
                 };
-                ending |= end_in_place(ctl, &regs.y, &regs.q, lanes, ended, l, status);
+                ending |= rows.end_in_place(ctl, &regs.y, &regs.q, l, status);
             }
         }
     }
@@ -66,8 +65,8 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
     let (k2, g2, s2) = sys.rhs(&step_by(y, f, half));
     let (k3, g3, s3) = sys.rhs(&step_by(y, &k2, half));
     let (k4, g4, s4) = sys.rhs(&step_by(y, &k3, full));
-    let mut dy = [V::splat(0.0); 6];
-    for i in 0..6 {
+    let mut dy = [V::splat(0.0); N];
+    for i in 0..N {
         dy[i] = f[i] + (k2[i] + k3[i]) * V::splat(2.0) + k4[i];
     }
     let y1 = step_by(y, &dy, sixth);
@@ -80,7 +79,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
         *v = v.nan_to_inf();
     }
     let (f1, g1, s1) = sys.rhs(&y1);
-    let (nonfinite, not_ok) = checked_lanes(&regs.sys.ctrl, &y1, chunk.spec.diverge_above);
+    let (nonfinite, not_ok) = checked_lanes(&regs.sys, &y1, chunk.spec.diverge_above);
 
     // The verdicts of `Rk4::integrate`, in its order: a singular stage or a non-finite end
     // ends the row at the step's start, a singular gain at its end ends it there.
@@ -100,17 +99,17 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
                 let out = ctl.counters(l).outcome(
                     Status::SingularInput,
                     t1.to_array()[l],
-                    get6(&y1, l),
+                    get_state(&y1, l),
                     get3(&q1, l),
                 );
-                end_lane(lanes, ended, l, out)
+                rows.end(l, out)
             } else {
                 let status = if has(nonfinite, l) {
                     Status::NonFinite
                 } else {
                     Status::SingularInput
                 };
-                end_in_place(ctl, y, q, lanes, ended, l, status)
+                rows.end_in_place(ctl, y, q, l, status)
             };
         }
     }
@@ -130,16 +129,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, C: Controller>(
         q1: &q1,
         stages: None,
     };
-    ending |= observe(
-        chunk,
-        ctl,
-        &mut regs.w,
-        lanes,
-        ended,
-        advanced,
-        not_ok,
-        &step,
-    );
+    ending |= observe(chunk, ctl, &mut regs.w, rows, advanced, not_ok, &step);
     regs.advance(advanced, &y1, &f1, &q1, &g1);
     ending
 }

@@ -6,7 +6,7 @@ use crate::batch::spec::{BatchInputs, BatchSpec};
 use super::step_control::StepControl;
 
 use super::loop_lanes::LaneVector;
-use super::registers::{get3, get6};
+use super::registers::{get3, get_state};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
@@ -16,9 +16,9 @@ use crate::vector::{Mask, MAX_LANES};
 use crate::{State, Status};
 
 /// What a busy lane keeps outside the registers: its row and the row's observer.
-pub(super) struct Lane<'a, C> {
+pub(super) struct Lane<'a, C, const N: usize> {
     pub(super) row: usize,
-    pub(super) obs: TrajectoryObserver<'a, C>,
+    pub(super) obs: TrajectoryObserver<'a, C, N>,
 }
 
 /// Everything a chunk of rows shares.
@@ -31,28 +31,39 @@ pub(super) struct Chunk<'a, 'b, C> {
     pub(super) cancel: Option<&'a Cancel<'a>>,
 }
 
-pub(super) enum Started<'a, C> {
+pub(super) enum Started<'a, C, const N: usize> {
     Running {
-        lane: Lane<'a, C>,
+        lane: Lane<'a, C, N>,
         c: Counters,
         /// Dormand–Prince: the initial step.
         h: f64,
-        y0: State,
-        f0: State,
+        y0: State<N>,
+        f0: State<N>,
         g0: Quad,
     },
-    Done(Option<RowSummary>),
+    Done(Option<RowSummary<N>>),
 }
 
-impl<'a, C: Controller> Chunk<'a, '_, C> {
-    pub(super) fn row_start(&self, r: usize) -> State {
+impl<'a, C> Chunk<'a, '_, C> {
+    pub(super) fn row_start<const N: usize>(&self, r: usize) -> State<N>
+    where
+        C: Controller<N>,
+    {
         let i = self.first_row + r;
         let x = &self.inputs.x0[3 * i..3 * i + 3];
         let th = &self.inputs.theta_hat0[3 * i..3 * i + 3];
-        State::from([x[0], x[1], x[2], th[0], th[1], th[2]])
+        let sys = &self.systems[r];
+        sys.ctrl
+            .initial_state(&sys.k, &[x[0], x[1], x[2]], &[th[0], th[1], th[2]])
     }
 
-    pub(super) fn finish(lane: Lane<'a, C>, out: Outcome<6>) -> Option<RowSummary> {
+    pub(super) fn finish<const N: usize>(
+        lane: Lane<'a, C, N>,
+        out: Outcome<N>,
+    ) -> Option<RowSummary<N>>
+    where
+        C: Controller<N>,
+    {
         if out.cancelled {
             None
         } else {
@@ -62,13 +73,16 @@ impl<'a, C: Controller> Chunk<'a, '_, C> {
 
     /// Starts row `r`: the observer's look at the initial point, the first evaluation and, for
     /// Dormand–Prince, the initial step, all as the scalar integrators do them.
-    pub(super) fn start(
+    pub(super) fn start<const N: usize>(
         &self,
         r: usize,
         states: &'a mut [f64],
         u: &'a mut [f64],
         dopri: Option<&Dopri5>,
-    ) -> Started<'a, C> {
+    ) -> Started<'a, C, N>
+    where
+        C: Controller<N>,
+    {
         let sys = &self.systems[r];
         let mut obs = TrajectoryObserver::new(
             sys,
@@ -109,37 +123,50 @@ impl<'a, C: Controller> Chunk<'a, '_, C> {
     }
 }
 
-pub(super) type Lanes<'a, C> = [Option<Lane<'a, C>>; MAX_LANES];
-pub(super) type Ended<'a, C> = [Option<(Lane<'a, C>, Outcome<6>)>; MAX_LANES];
-
-/// Ends the row of lane `l` with `out`: the lane's bit.
-#[inline(always)]
-pub(super) fn end_lane<'a, C>(
-    lanes: &mut Lanes<'a, C>,
-    ended: &mut Ended<'a, C>,
-    l: usize,
-    out: Outcome<6>,
-) -> Mask {
-    let lane = lanes[l].take().expect("an ending lane is busy");
-    ended[l] = Some((lane, out));
-    1 << l
+/// The rows in the lanes, outside the registers: each busy lane's row and observer, and the
+/// lanes whose rows ended in the current round, with their outcomes (kept across rounds so
+/// that a round does not build and return this large array each time).
+pub(super) struct LaneRows<'a, C, const N: usize> {
+    pub(super) busy: [Option<Lane<'a, C, N>>; MAX_LANES],
+    pub(super) ended: [Option<(Lane<'a, C, N>, Outcome<N>)>; MAX_LANES],
 }
 
-/// Ends the row of lane `l` with `status` where the lane stands: at its time, with the state
-/// `y` and quadratures `q` of the step's start.
-#[allow(clippy::too_many_arguments)]
-#[inline(always)]
-pub(super) fn end_in_place<'a, V: LaneVector, C: Controller>(
-    ctl: &StepControl<V>,
-    y: &[V; 6],
-    q: &[V; 3],
-    lanes: &mut Lanes<'a, C>,
-    ended: &mut Ended<'a, C>,
-    l: usize,
-    status: Status,
-) -> Mask {
-    let out = ctl
-        .counters(l)
-        .outcome(status, ctl.time(l), get6(y, l), get3(q, l));
-    end_lane(lanes, ended, l, out)
+impl<'a, C, const N: usize> LaneRows<'a, C, N> {
+    pub(super) fn new() -> Self {
+        LaneRows {
+            busy: std::array::from_fn(|_| None),
+            ended: std::array::from_fn(|_| None),
+        }
+    }
+
+    /// The observer of busy lane `l`.
+    #[inline(always)]
+    pub(super) fn observer(&mut self, l: usize) -> &mut TrajectoryObserver<'a, C, N> {
+        &mut self.busy[l].as_mut().expect("an observed lane is busy").obs
+    }
+
+    /// Ends the row of lane `l` with `out`: the lane's bit.
+    #[inline(always)]
+    pub(super) fn end(&mut self, l: usize, out: Outcome<N>) -> Mask {
+        let lane = self.busy[l].take().expect("an ending lane is busy");
+        self.ended[l] = Some((lane, out));
+        1 << l
+    }
+
+    /// Ends the row of lane `l` with `status` where the lane stands: at its time, with the
+    /// state `y` and quadratures `q` of the step's start.
+    #[inline(always)]
+    pub(super) fn end_in_place<V: LaneVector>(
+        &mut self,
+        ctl: &StepControl<V>,
+        y: &[V; N],
+        q: &[V; 3],
+        l: usize,
+        status: Status,
+    ) -> Mask {
+        let out = ctl
+            .counters(l)
+            .outcome(status, ctl.time(l), get_state(y, l), get3(q, l));
+        self.end(l, out)
+    }
 }
