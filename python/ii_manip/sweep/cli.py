@@ -234,7 +234,7 @@ def run_sweep(args: argparse.Namespace) -> int:
     import ii_manip as im
 
     from .distributions import Uniform
-    from .result import format_summary
+    from .result import format_summary, summary_frame
     from .runner import sweep
 
     if args.resume and args.out is None:
@@ -263,16 +263,17 @@ def run_sweep(args: argparse.Namespace) -> int:
         return _FAILURE_EXIT
     finally:
         close()
-    summary = result.summary()
+    # The records, not the pandas frame: printing them need not import pandas.
+    records = result.summary_records()
     print(
         f"sweep of {result.n_samples:,} samples, seed {args.seed}, controllers "
         f"{' '.join(result.controllers)}, t_final {args.t_final:g} s, {args.method} "
         f"(ii_manip {im.__version__})"
     )
     print()
-    print(format_summary(summary))
+    print(format_summary(records))
     if args.out is not None:
-        summary.to_csv(args.out / "summary.csv")
+        summary_frame(records).to_csv(args.out / "summary.csv")
         fig = result.plot()
         fig.savefig(args.out / "summary.png", dpi=110)
         print()

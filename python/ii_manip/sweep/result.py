@@ -281,9 +281,15 @@ class SweepResult:
         (``settling_time`` is NaN for an OK run that never entered its band), with
         ``<m>_count`` the number of values used. Quantiles are numpy's default (linear).
         """
-        import pandas as pd
+        return summary_frame(self.summary_records())
 
-        rows = []
+    def summary_records(self) -> dict[str, dict[str, Any]]:
+        """The rows of :meth:`summary` as ``{controller: {column: value}}``, without pandas.
+
+        Counts are ``int`` and statistics ``float``, as ``summary().to_dict("index")`` gives
+        them; :func:`format_summary` takes either form.
+        """
+        rows: dict[str, dict[str, Any]] = {}
         for c in self.controllers:
             out = self.outputs[c]
             status = out["status"]
@@ -313,8 +319,8 @@ class SweepResult:
                     q = [math.nan] * len(_QUANTILES)
                 for level, value in zip(("q05", "q50", "q95"), q):
                     row[f"{m}_{level}"] = float(value)
-            rows.append(row)
-        return pd.DataFrame(rows, index=pd.Index(self.controllers, name="controller"))
+            rows[c] = row
+        return rows
 
     def plot(self, *, bins: int = 30, figure=None):
         """Summary figure: metric histograms (successful runs) and success rate per input.
@@ -384,12 +390,23 @@ class SweepResult:
         return fig
 
 
+def summary_frame(records: dict[str, dict[str, Any]]):
+    """The :meth:`SweepResult.summary` frame of :meth:`SweepResult.summary_records`' dict."""
+    import pandas as pd
+
+    return pd.DataFrame(list(records.values()), index=pd.Index(list(records), name="controller"))
+
+
 def format_summary(summary, metrics: Sequence[str] = METRICS) -> str:
-    """Plain-text tables of a :meth:`SweepResult.summary` frame (for the CLI)."""
+    """Plain-text tables of a :meth:`SweepResult.summary` frame (for the CLI).
+
+    ``summary`` may also be the ``{controller: row}`` dict of
+    :meth:`SweepResult.summary_records`, which spares the import of pandas.
+    """
     lines = []
     head = ["controller", "n", "ok", "success", "95% CI", "settled", *STATUS_NAMES[1:]]
     body = []
-    records = summary.to_dict("index")
+    records = summary if isinstance(summary, dict) else summary.to_dict("index")
     for c, row in records.items():
         body.append(
             [
