@@ -169,7 +169,7 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         "--chunk-size",
         type=_positive_int,
         default=None,
-        help="samples per chunk (default: about n/200 in [64, 2000])",
+        help="samples per chunk (default: about n/50 in [256, 2000])",
     )
     parser.add_argument(
         "--out",

@@ -54,12 +54,15 @@ RUNTIME_OPTIONS = ("num_threads",)
 
 
 def default_chunk_size(n: int) -> int:
-    """Chunk size used when none is given: about 200 chunks, each 64..2000 samples.
+    """Chunk size used when none is given: about 50 chunks, each 256..2000 samples.
 
-    Small enough for frequent progress updates and little lost work on a crash, large enough
-    that one ``batch_sim`` call keeps all cores of a machine busy.
+    Large enough that one ``batch_sim`` call keeps every lane of every core busy: the core
+    runs rows eight (or four) at a time, and a small batch leaves lanes idle while its slowest
+    rows finish (backstepping cost 1.4x the CPU time per row in chunks of 500 as in chunks of
+    2000). Small enough for regular progress updates, a bounded loss on a crash (a chunk of
+    2000 is a fraction of a second of work) and enough tasks to spread over Dask workers.
     """
-    return int(min(2000, max(64, -(-n // 200))))
+    return int(min(2000, max(256, -(-n // 50))))
 
 
 def _plain(value: Any) -> Any:

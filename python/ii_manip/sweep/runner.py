@@ -157,7 +157,7 @@ def sweep(
         (θ̂(0) = (0, 0, θ3) of the same sample)
     seed : integer in [0, 2**64); sample ``i`` depends only on ``(seed, i)``
     chunk_size : samples per chunk (one ``batch_sim`` call per controller); default about
-        n/200 clipped to [64, 2000]; on resume, the stored value
+        n/50 clipped to [256, 2000]; on resume, the stored value
     out : directory for the manifest and one Parquet part per finished chunk
     resume : continue the sweep stored in ``out``, skipping its finished chunks; the
         configuration must be identical (otherwise :class:`SweepConfigError`)
