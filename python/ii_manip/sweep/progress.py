@@ -4,70 +4,93 @@ On a terminal, and in Jupyter (where it is a widget), the bar is ``tqdm.auto``'s
 place. Anywhere else (a log file, a pipe) a bar redrawn in place would leave one long line of
 carriage returns, so whole lines are written instead: one at the start, one at most every
 ``log_interval`` seconds, and one at the end.
+
+tqdm is imported when the first bar is shown (``tqdm.auto``, which brings asyncio and the
+notebook check, only for a bar in place), so that ``progress=False`` and log output do not pay
+for it at start-up.
 """
 
 from __future__ import annotations
 
 import sys
 import time
+from functools import cache
 from typing import Any, TextIO
-
-from tqdm import std as _std
-from tqdm.auto import tqdm as _auto_tqdm
 
 __all__ = ["ProgressBar"]
 
 
-class _InPlace(_auto_tqdm):
-    """``tqdm.auto``'s bar, without the monitor thread.
+@cache
+def _in_place_class() -> type:
+    from tqdm.auto import tqdm as auto_tqdm
 
-    The monitor only matters for bars that skip updates (``miniters`` > 1); these bars draw
-    every update that is due, so it would be one more thread per sweep for nothing.
-    """
+    class _InPlace(auto_tqdm):
+        """``tqdm.auto``'s bar, without the monitor thread.
 
-    monitor_interval = 0
+        The monitor only matters for bars that skip updates (``miniters`` > 1); these bars
+        draw every update that is due, so it would be one more thread per sweep for nothing.
+        """
+
+        monitor_interval = 0
+
+    return _InPlace
 
 
-class _LogLines(_std.tqdm):
-    """A tqdm bar that writes each display as a whole line and never a carriage return."""
+@cache
+def _log_lines_class() -> type:
+    from tqdm import std
 
-    monitor_interval = 0
-    _LINE = (
-        "{desc} [{bar:24}] {count} {unit} {percentage:5.1f}%  {rate_text}/s  "
-        "elapsed {elapsed}  ETA {remaining}"
-    )
+    class _LogLines(std.tqdm):
+        """A tqdm bar that writes each display as a whole line and never a carriage return."""
 
-    def __init__(self, *args: Any, **kwargs: Any) -> None:
-        self._shown: int | None = None
-        super().__init__(*args, bar_format=self._LINE, ascii="-#", leave=False, **kwargs)
+        monitor_interval = 0
+        _LINE = (
+            "{desc} [{bar:24}] {count} {unit} {percentage:5.1f}%  {rate_text}/s  "
+            "elapsed {elapsed}  ETA {remaining}"
+        )
 
-    @property
-    def format_dict(self) -> dict[str, Any]:
-        d = super().format_dict
-        # Never cut to a terminal's width (tqdm reads COLUMNS where it finds no terminal).
-        d["ncols"] = None
-        d["count"] = f"{self.n:,}/{self.total:,}"
-        fresh = self.n - d["initial"]
-        elapsed = d["elapsed"]
-        d["rate_text"] = f"{fresh / elapsed:,.0f}" if elapsed > 0 else "0"
-        return d
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            self._shown: int | None = None
+            super().__init__(*args, bar_format=self._LINE, ascii="-#", leave=False, **kwargs)
 
-    def display(self, msg: str | None = None, pos: int | None = None) -> bool:
-        if msg == "":  # tqdm clearing the bar: there is nothing on the line to clear
-            return False
-        self.fp.write((self.__str__() if msg is None else msg) + "\n")
-        self.fp.flush()
-        self._shown = self.n
-        return True
+        @property
+        def format_dict(self) -> dict[str, Any]:
+            d = super().format_dict
+            # Never cut to a terminal's width (tqdm reads COLUMNS where it finds no terminal).
+            d["ncols"] = None
+            d["count"] = f"{self.n:,}/{self.total:,}"
+            fresh = self.n - d["initial"]
+            elapsed = d["elapsed"]
+            d["rate_text"] = f"{fresh / elapsed:,.0f}" if elapsed > 0 else "0"
+            return d
 
-    def clear(self, nolock: bool = False) -> None:
-        """Lines once written stay (tqdm.write would otherwise send a carriage return)."""
+        def display(self, msg: str | None = None, pos: int | None = None) -> bool:
+            if msg == "":  # tqdm clearing the bar: there is nothing on the line to clear
+                return False
+            self.fp.write((self.__str__() if msg is None else msg) + "\n")
+            self.fp.flush()
+            self._shown = self.n
+            return True
 
-    def close(self) -> None:
-        # The last line must show the final count; tqdm's own close would redraw in place.
-        if not self.disable and self._shown != self.n:
-            self.refresh()
-        super().close()
+        def clear(self, nolock: bool = False) -> None:
+            """Lines once written stay (tqdm.write would otherwise send a carriage return)."""
+
+        def close(self) -> None:
+            # The last line must show the final count; tqdm's own close would redraw in place.
+            if not self.disable and self._shown != self.n:
+                self.refresh()
+            super().close()
+
+    return _LogLines
+
+
+def __getattr__(name: str) -> Any:
+    # The bar classes, built (and tqdm imported) on first use.
+    if name == "_InPlace":
+        return _in_place_class()
+    if name == "_LogLines":
+        return _log_lines_class()
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 def _isatty(stream: Any) -> bool:
@@ -130,11 +153,11 @@ class ProgressBar:
     ) -> None:
         self.enabled = enabled
         self.stream = stream if stream is not None else sys.stderr
-        self._bar: _std.tqdm | None = None
+        self._bar: Any = None
         if not enabled:
             return
         in_place = _isatty(self.stream) or (stream is None and _in_notebook())
-        self._bar = (_InPlace if in_place else _LogLines)(
+        self._bar = (_in_place_class() if in_place else _log_lines_class())(
             total=int(total),
             initial=int(initial),
             desc=label,
