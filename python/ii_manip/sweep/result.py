@@ -140,8 +140,11 @@ class SweepResult:
         """Copy one chunk's long-format columns into rows ``offset:offset + k``."""
         codes = columns["controller"]
         for ci, c in enumerate(self.config["controllers"]):
-            rows = np.flatnonzero(codes == ci)
+            rows: Any = np.flatnonzero(codes == ci)
             k = len(rows)
+            if k and rows[-1] - rows[0] == k - 1:
+                # One run of rows (as run_chunk and the parts lay them out): views, no gathers.
+                rows = slice(int(rows[0]), int(rows[0]) + k)
             sl = slice(offset, offset + k)
             samples = columns["sample"][rows]
             if ci == 0:

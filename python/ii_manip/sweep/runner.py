@@ -106,24 +106,35 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     idx = np.arange(task.start, task.stop, dtype=np.int64)
     theta, x0, th_hat = sample_inputs(config["seed"], idx, theta_d, x0_d, th_hat_d)
     controllers = config["controllers"]
-    k = len(idx)
-    cols: dict[str, np.ndarray] = {
-        "controller": np.repeat(np.arange(len(controllers), dtype=np.int8), k),
-        "sample": np.tile(idx, len(controllers)),
-    }
+    m, k = len(controllers), len(idx)
+
+    def column(dtype: Any) -> tuple[np.ndarray, np.ndarray]:
+        # A long column and its (controller, sample) view: block c holds controller c's rows.
+        col = np.empty(m * k, dtype=dtype)
+        return col, col.reshape(m, k)
+
+    cols: dict[str, np.ndarray] = {}
+    cols["controller"], blocks = column(np.int8)
+    blocks[:] = np.arange(m, dtype=np.int8)[:, None]
+    cols["sample"], blocks = column(np.int64)
+    blocks[:] = idx
     for name, arr in (("theta", theta), ("x0", x0), ("theta_hat0", th_hat)):
         for j, col in enumerate(INPUT_COLUMNS[name]):
-            cols[col] = np.tile(arr[:, j], len(controllers))
+            cols[col], blocks = column(np.float64)
+            blocks[:] = arr[:, j]
     results = [
         im.batch_sim(theta, x0, th_hat, num_threads=task.num_threads, **batch_kwargs(config, c))
         for c in controllers
     ]
     for name, dtype in OUTPUT_FIELDS.items():
-        cols[name] = np.concatenate([np.asarray(getattr(r, name), dtype=dtype) for r in results])
+        cols[name], blocks = column(dtype)
+        for c, r in enumerate(results):
+            blocks[c] = np.asarray(getattr(r, name), dtype=dtype)
+    finals = [np.asarray(r.state_final, dtype=np.float64) for r in results]
     for j, col in enumerate(FINAL_COLUMNS):
-        cols[col] = np.concatenate(
-            [np.asarray(r.state_final, dtype=np.float64)[:, j] for r in results]
-        )
+        cols[col], blocks = column(np.float64)
+        for c, state in enumerate(finals):
+            blocks[c] = state[:, j]
     return cols
 
 
