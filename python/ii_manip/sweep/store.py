@@ -153,7 +153,10 @@ def write_part(
     table = _arrow_table(columns, config["controllers"], meta)
     final = part_path(directory, chunk)
     tmp = final.with_name(f".{final.name}.{uuid.uuid4().hex}.tmp")
-    pq.write_table(table, tmp)
+    # Dictionary encoding only where values repeat by design: pyarrow's default tries it on
+    # every column first, which for float columns of distinct values halves the write speed
+    # and saves nothing.
+    pq.write_table(table, tmp, use_dictionary=["controller"])
     os.replace(tmp, final)
     return final
 
