@@ -1,7 +1,7 @@
 # Developer commands for ii_manip. `make help` lists them.
 PYTHON ?= python3
 
-.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures clean
+.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures dist check-dist clean
 
 help:
 	@echo "make dev          editable install (rebuilds the Rust extension)"
@@ -12,6 +12,8 @@ help:
 	@echo "make fmt          rustfmt and ruff format"
 	@echo "make bench        Criterion benches and the peer comparison"
 	@echo "make figures      regenerate the figures under docs/"
+	@echo "make dist         the abi3 wheel and the sdist, into dist/ (needs maturin)"
+	@echo "make check-dist   list the sdist and check both artifacts (scripts/check_dist.py)"
 
 dev:
 	$(PYTHON) -m pip install --no-build-isolation -e '.[test]'
@@ -45,6 +47,20 @@ bench-peers:
 
 figures:
 	bash scripts/make_figures.sh
+
+# One wheel for every CPython >= 3.9 (abi3), checked by maturin against the manylinux_2_34
+# policy (glibc 2.34 symbols at most, no libraries outside it), and the sdist.
+MATURIN ?= $(PYTHON) -m maturin
+MANYLINUX ?= manylinux_2_34
+
+dist:
+	rm -rf dist
+	$(MATURIN) build --release --locked --compatibility $(MANYLINUX) --auditwheel check --out dist
+	$(MATURIN) sdist --out dist
+	$(PYTHON) scripts/check_dist.py dist
+
+check-dist:
+	$(PYTHON) scripts/check_dist.py dist
 
 clean:
 	cargo clean
