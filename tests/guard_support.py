@@ -16,12 +16,15 @@ from typing import Any
 
 import ii_manip as im
 import numpy as np
+from ii_manip.controllers import REGISTRY
 
 #: Every parameter changed: D0 = 0.8, B0 = 0.56, N0 = 5.6, M0 = 12.5, Km0 = 75, H0 = 11.25.
 PLANT = im.PlantParams(D=1.25, M=0.08, B=0.7, Km=6.0, H=0.9, N=7.0)
 II_GAINS = im.IIGains(delta=1.5, k1=0.7, k2=1.3)
 #: theta3_min > 0 keeps the input gain 1 + th3_hat*x3^2 >= 1 while th3_hat(0) >= theta3_min.
 BS_GAINS = im.BSGains(c=(1.5, 1.2, 2.0), gamma=(0.8, 1.5, 2.5), theta3_min=0.05)
+#: Every gain off its default; gamma3 larger than the default to make theta3 learnt quickly.
+EXT_GAINS = im.IIExtGains(delta=1.5, k1=0.7, k2=1.3, gamma3=0.3, kappa=0.004, c4=3.0)
 #: Far below the default 1e4: several rows cross it without blowing up.
 DIVERGE_ABOVE = 5.0
 
@@ -58,7 +61,8 @@ EQUILIBRIUM_ROW = 6
 
 def gains_for(controller: str) -> Any:
     """The non-default gains of ``controller``."""
-    return BS_GAINS if controller == "bs" else II_GAINS
+    by_class = {im.IIGains: II_GAINS, im.BSGains: BS_GAINS, im.IIExtGains: EXT_GAINS}
+    return by_class[REGISTRY[controller].gains]
 
 
 def batch_inputs(controller: str) -> tuple[np.ndarray, np.ndarray, np.ndarray]:

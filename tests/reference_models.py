@@ -63,15 +63,15 @@ class IIExtGains:
     """ "ii_ext" gains: ``delta, k1, k2`` as for "ii"; ``gamma3`` adapts theta3, ``kappa`` is the
     nonlinear damping and ``c4`` the decay rate of the input error e4 = x4 - alpha.
 
-    The defaults of ``gamma3, kappa, c4`` are provisional (see benches/ii_ext_gains.py).
+    The defaults are the package's, chosen by measurement (``benches/ii_ext_tuning.py``).
     """
 
     delta: float = 1.0
     k1: float = 1.0
     k2: float = 1.0
-    gamma3: float = 0.01
-    kappa: float = 0.01
-    c4: float = 2.0
+    gamma3: float = 0.1
+    kappa: float = 0.001
+    c4: float = 5.0
 
 
 @dataclass(frozen=True)

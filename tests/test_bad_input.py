@@ -15,6 +15,7 @@ from typing import Any, Callable
 import ii_manip as im
 import numpy as np
 import pytest
+from states import full_state
 
 N = 6
 BAD_ROW = 4  # a row index that appears nowhere else in the messages (shapes are (6, 3))
@@ -428,21 +429,22 @@ def test_simulate_and_pointwise_functions_accept_array_likes():
     got = single(theta=THETA[0].astype(np.float32).astype(float), x0=np.array([1, 0, 0]))
     assert_identical(got, single(theta=THETA[0].astype(np.float32), x0=np.array([1.0, 0.0, 0.0])))
 
-    rev = STATE[::-1].copy()[::-1]
-    assert rev.strides[0] < 0
     for controller in im.CONTROLLERS:
-        rhs = im.closed_loop_rhs(STATE, THETA[0], controller=controller)
+        state = full_state(STATE, controller)
+        rev = state[::-1].copy()[::-1]
+        assert rev.strides[0] < 0
+        rhs = im.closed_loop_rhs(state, THETA[0], controller=controller)
         assert np.array_equal(
             im.closed_loop_rhs(rev, THETA[0].tolist(), controller=controller), rhs
         )
         assert np.array_equal(
-            im.closed_loop_rhs(STATE.tolist(), THETA[0], controller=controller), rhs
+            im.closed_loop_rhs(state.tolist(), THETA[0], controller=controller), rhs
         )
-        u = im.control(STATE, controller=controller)
-        assert im.control(_readonly(STATE), controller=controller) == u
-        assert im.control(tuple(STATE), controller=controller) == u
-        v = im.lyapunov(STATE, THETA[0], controller=controller)
-        assert im.lyapunov(STATE.tolist(), tuple(THETA[0]), controller=controller) == v
+        u = im.control(state, controller=controller)
+        assert im.control(_readonly(state), controller=controller) == u
+        assert im.control(tuple(state), controller=controller) == u
+        v = im.lyapunov(state, THETA[0], controller=controller)
+        assert im.lyapunov(state.tolist(), tuple(THETA[0]), controller=controller) == v
     state_int = np.array([1, 0, 0, 0, 0, 0])
     assert np.array_equal(
         im.closed_loop_rhs(state_int, [0, 0, 0]),

@@ -14,6 +14,7 @@ from typing import Any
 import ii_manip as im
 import numpy as np
 import pytest
+from states import full_state
 
 THETA = np.array([0.1, 0.2, 0.3])
 # Scenario B of the model specification (theta3 unknown) diverges in under a second under both
@@ -314,12 +315,15 @@ def test_est_error_is_taken_at_t_reached(controller, method):
 @pytest.mark.parametrize("method", im.METHODS)
 @pytest.mark.parametrize("controller", im.CONTROLLERS)
 def test_singular_initial_row_fails_alone(controller, method):
-    """A row starting at 1 + th3_hat x3^2 = 0 is SINGULAR_INPUT at t = 0; the others run on."""
+    """A row starting at 1 + th3_hat x3^2 < 0 is SINGULAR_INPUT at t = 0; the others run on.
+
+    ("ii_ext"'s gain 1 + vartheta3 x3^2 is then negative too, whatever x4(0) it chooses.)
+    """
     theta, x0, th0 = mixed_batch()
-    x0[DIVERGING_ROW], th0[DIVERGING_ROW] = [0.0, 0.0, 1.0], [0.0, 0.0, -1.0]
+    x0[DIVERGING_ROW], th0[DIVERGING_ROW] = [0.0, 0.0, 1.0], [0.0, 0.0, -2.0]
     opts: dict[str, Any] = {"controller": controller, "method": method, "t_final": 1.0}
     res = im.batch_sim(theta, x0, th0, t_eval=[0.0, 0.5, 1.0], **opts)
-    s0 = np.concatenate([x0[DIVERGING_ROW], th0[DIVERGING_ROW]])
+    s0 = full_state(np.concatenate([x0[DIVERGING_ROW], th0[DIVERGING_ROW]]), controller)
     assert res.status[DIVERGING_ROW] == im.Status.SINGULAR_INPUT
     assert res.t_reached[DIVERGING_ROW] == 0.0 and res.n_steps[DIVERGING_ROW] == 0
     assert np.array_equal(res.state_final[DIVERGING_ROW], s0)

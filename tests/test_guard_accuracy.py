@@ -33,6 +33,7 @@ from guard_support import (
     gains_for,
     nondefault_options,
 )
+from states import full_state
 
 T_FINAL = 5.0
 GRID = np.linspace(0.0, T_FINAL, 101)
@@ -115,6 +116,12 @@ def touches_bound(controller: str, i: int) -> bool:
 
 
 CONTROLLER_IDS = list(im.CONTROLLERS)
+#: The controllers compared here with the reference on every row of the non-default batch.
+#: "ii_ext" is left out: from the rows with large x2(0) or x3(0) its loop is stiff enough that
+#: the pure-Python reference takes minutes a row; test_ii_ext.py compares a non-default
+#: >= 4-row batch of it with the reference, and its step counts with the independent
+#: Dormand-Prince below.
+REF_IDS = [c for c in CONTROLLER_IDS if c != "ii_ext"]
 
 
 # ------------------------------------------------------------------------------------------
@@ -122,7 +129,7 @@ CONTROLLER_IDS = list(im.CONTROLLERS)
 # ------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("controller", CONTROLLER_IDS)
+@pytest.mark.parametrize("controller", REF_IDS)
 def test_nondefault_batch_matches_reference(controller: str) -> None:
     res = tight(controller)
     kinds = {i: outcome(reference(controller, i)) for i in REF_ROWS}
@@ -173,7 +180,8 @@ def test_equilibrium_row_stays_put(controller: str, method: str) -> None:
     """From x(0) = 0 every derivative is exactly zero: the state and u stay zero."""
     res = core(controller, method, 1e-6, 1e-9)
     i = EQUILIBRIUM_ROW
-    s0 = np.concatenate([batch_inputs(controller)[k][i] for k in (1, 2)])
+    six = np.concatenate([batch_inputs(controller)[k][i] for k in (1, 2)])
+    s0 = full_state(six, controller, plant=PLANT, gains=gains_for(controller))
     assert res.status[i] == im.Status.OK and res.t_reached[i] == T_FINAL
     assert np.all(res.states[i] == s0) and np.all(res.state_final[i] == s0)
     assert np.all(res.u[i] == 0.0)
@@ -187,7 +195,7 @@ def rk4_followed(controller: str, res: im.BatchResult, i: int) -> bool:
     return ok and not touches_bound(controller, i)
 
 
-@pytest.mark.parametrize("controller", CONTROLLER_IDS)
+@pytest.mark.parametrize("controller", REF_IDS)
 def test_nondefault_batch_rk4_matches_reference(controller: str) -> None:
     """RK4 at dt = 1e-3 on the lanes, on the rows it can follow (backstepping is too stiff
     for it from some of these initial states; test_reference_scipy shows that the failure is
@@ -248,7 +256,7 @@ def _law(controller: str, states: np.ndarray) -> np.ndarray:
 
 
 @pytest.mark.parametrize("method", im.METHODS)
-@pytest.mark.parametrize("controller", CONTROLLER_IDS)
+@pytest.mark.parametrize("controller", REF_IDS)
 def test_sampled_u_matches_reference_law(controller: str, method: str) -> None:
     if method == "dopri5":
         res = tight(controller)
@@ -410,7 +418,7 @@ ERR_FACTOR = 1.5
 DEFAULT_RTOL, DEFAULT_ATOL = 1e-6, 1e-9
 
 
-@pytest.mark.parametrize("controller", CONTROLLER_IDS)
+@pytest.mark.parametrize("controller", REF_IDS)
 def test_step_control_matches_independent_dopri5(controller: str) -> None:
     res = core(controller, "dopri5", DEFAULT_RTOL, DEFAULT_ATOL)
     theta, x0, th0 = batch_inputs(controller)

@@ -170,11 +170,14 @@ def test_consecutive_batches_keep_their_own_constants(controller: str) -> None:
     get their own constants (a path that kept the previous call's would fail)."""
     theta, x0, th0 = pool(controller, 40)
     opts: dict[str, Any] = {**nondefault_options(controller, "dopri5"), "t_final": 2.0}
+    other_gains = {
+        im.BSGains: im.BSGains(c=(2.0, 0.8, 1.2), gamma=(1.2, 0.7, 1.8), theta3_min=0.02),
+        im.IIGains: im.IIGains(delta=0.8, k1=1.4, k2=0.6),
+        im.IIExtGains: im.IIExtGains(delta=0.8, k1=1.4, k2=0.6, gamma3=0.05, kappa=0.01, c4=2.0),
+    }
     other = {
         "plant": im.PlantParams(D=0.9, M=0.04, B=1.3, Km=11.0, H=0.4, N=12.0),
-        "gains": im.BSGains(c=(2.0, 0.8, 1.2), gamma=(1.2, 0.7, 1.8), theta3_min=0.02)
-        if controller == "bs"
-        else im.IIGains(delta=0.8, k1=1.4, k2=0.6),
+        "gains": other_gains[im.controllers.REGISTRY[controller].gains],
     }
     a1 = im.batch_sim(theta, x0, th0, **opts)
     b1 = im.batch_sim(theta, x0, th0, **{**opts, **other})

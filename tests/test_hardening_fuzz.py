@@ -44,6 +44,7 @@ import numpy as np
 import pytest
 from hypothesis import HealthCheck, event, given, settings
 from hypothesis import strategies as st
+from ii_manip.controllers import REGISTRY
 from ii_manip.simulate import default_grid
 
 # --------------------------------------------------------------------------------------------
@@ -316,7 +317,8 @@ class Pool:
 WRONG_TYPES = ("1", None, True, [1.0], 1j, b"1", object())
 POOLS = {
     "controller": Pool(
-        ("ii", "ii_paper", "bs", np.str_("bs")), ("pid", "", "II", 1, b"ii", ["ii"], None)
+        ("ii", "ii_paper", "bs", "ii_ext", np.str_("bs")),
+        ("pid", "", "II", 1, b"ii", ["ii"], None),
     ),
     "method": Pool(("dopri5", "rk4"), ("euler", "RK4", "", 1, b"rk4", None, ("rk4",))),
     "t_final": Pool(
@@ -382,6 +384,14 @@ BS_GAINS = (
     im.BSGains((1e308,) * 3, (1e308,) * 3, 1e308),
     im.BSGains(theta3_min=-1.0),
 )
+EXT_GAINS = (
+    im.IIExtGains(),
+    im.IIExtGains(2.0, 0.5, 3.0, 0.3, 0.01, 1.0),
+    im.IIExtGains(1e308, 1e308, 1e308, 1e308, 1e308, 1e308),
+    im.IIExtGains(TINY, TINY, TINY, TINY, TINY, TINY),
+)
+#: Each controller's gains pool.
+GAINS_OF = {"ii": II_GAINS, "ii_paper": II_GAINS, "bs": BS_GAINS, "ii_ext": EXT_GAINS}
 
 
 def plant_arg(draw, corrupt: bool) -> Arg:
@@ -395,7 +405,7 @@ def gains_arg(draw, controller: Arg, corrupt: bool) -> Arg:
     first, but a gains error would be correct too)."""
     name = controller.value if controller.kind == GOOD else None
     if corrupt and name is not None:
-        wrong = II_GAINS if name == "bs" else BS_GAINS
+        wrong = tuple(g for pool in GAINS_OF.values() if pool is not GAINS_OF[name] for g in pool)
         pool = (*wrong, {"delta": 1.0}, (1.0, 1.0, 1.0), 1.0, "ii")
         return Arg(draw(st.sampled_from(pool)), BAD)
     if corrupt:
@@ -403,12 +413,12 @@ def gains_arg(draw, controller: Arg, corrupt: bool) -> Arg:
     if draw(st.booleans()):
         return Arg(None)
     if name is None:
-        return Arg(draw(st.sampled_from(II_GAINS + BS_GAINS)), MAYBE)
-    return Arg(draw(st.sampled_from(BS_GAINS if name == "bs" else II_GAINS)))
+        return Arg(draw(st.sampled_from(II_GAINS + BS_GAINS + EXT_GAINS)), MAYBE)
+    return Arg(draw(st.sampled_from(GAINS_OF[str(name)])))
 
 
 def _gains_max(value: Any) -> float:
-    if isinstance(value, (im.IIGains, im.BSGains)):
+    if isinstance(value, (im.IIGains, im.BSGains, im.IIExtGains)):
         return max(abs(v) for v in value.as_tuple())
     return 0.0
 
@@ -631,7 +641,10 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         assert fields[name].dtype == np.int64 and fields[name].shape == (n,), name
         assert np.all(fields[name] >= 0), (name, fields[name])
     sf = fields["state_final"]
-    assert sf.dtype == np.float64 and sf.shape == (n, 6)
+    dim = REGISTRY[e.controller].state_dim
+    # A sweep keeps the six states every controller has; batch_sim and simulate all of them.
+    full = sf.shape == (n, dim)
+    assert sf.dtype == np.float64 and (full or sf.shape == (n, 6)), sf.shape
     assert np.all(np.isfinite(sf)), "state_final must be the last finite accepted point"
     t_reached = fields["t_reached"]
     assert np.all(np.isfinite(t_reached))
@@ -653,14 +666,18 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
     start = steps == 0
     assert np.all(t_reached[start] == 0.0)
     assert np.array_equal(sf[start, :3], e.x0[start])
-    assert np.array_equal(sf[start, 3:], e.theta_hat0[start])
-    # The status agrees with the final state.
+    assert np.array_equal(sf[start, 3:6], e.theta_hat0[start])
+    # The status agrees with the final state (all of it: the controller's own states count).
     mag = np.max(np.abs(sf), axis=1)
-    assert np.all(mag[status == 1] > e.diverge_above), "DIVERGED inside diverge_above"
+    if full:
+        assert np.all(mag[status == 1] > e.diverge_above), "DIVERGED inside diverge_above"
     assert np.all(mag[ok] <= e.diverge_above)
-    with np.errstate(all="ignore"):
-        gain = 1.0 + sf[:, 5] * sf[:, 2] * sf[:, 2]
-    assert np.all(gain[ok] > 1e-8)
+    if dim == 6:
+        # (A controller with states of its own may have another input gain: "ii_ext"'s is
+        # 1 + vartheta3*x3^2, tested in test_ii_ext.py.)
+        with np.errstate(all="ignore"):
+            gain = 1.0 + sf[:, 5] * sf[:, 2] * sf[:, 2]
+        assert np.all(gain[ok] > 1e-8)
     if e.controller in ("ii", "ii_paper"):
         # theta_hat3' = 0 under I&I, so 1 + theta_hat3*x3^2 >= 1 at every state and stage
         # unless theta_hat3(0) < 0 (a NaN there is non-finite, not singular).
@@ -694,7 +711,8 @@ def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e:
     tt = e.t_eval
     T = tt.shape[0]
     assert t.dtype == np.float64 and np.array_equal(t, tt)
-    assert states.dtype == np.float64 and states.shape == (e.n, T, 6)
+    dim = REGISTRY[e.controller].state_dim
+    assert states.dtype == np.float64 and states.shape == (e.n, T, dim)
     assert u.dtype == np.float64 and u.shape == (e.n, T)
     for i in range(e.n):
         s = states[i]
@@ -714,7 +732,7 @@ def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e:
                 assert np.array_equal(s[-1], fields["state_final"][i])
         if T and tt[0] == 0.0:
             # The initial state is data even when the run cannot leave it.
-            assert np.array_equal(s[0, :3], e.x0[i]) and np.array_equal(s[0, 3:], e.theta_hat0[i])
+            assert np.array_equal(s[0, :3], e.x0[i]) and np.array_equal(s[0, 3:6], e.theta_hat0[i])
         if e.moderate:
             assert np.all(np.isfinite(s[~row_nan]))
             gain = 1.0 + s[:, 5] * s[:, 2] ** 2
@@ -808,7 +826,7 @@ def test_fuzz_simulate(case: BatchCase) -> None:
         assert tr.t[0] == 0.0 and tr.t[-1] == e.t_final
     fields = {
         "status": np.array([int(tr.status)], dtype=np.int8),
-        "state_final": tr.state_final.reshape(1, 6),
+        "state_final": tr.state_final.reshape(1, -1),
         **{f: np.array([getattr(tr, f)], dtype=np.float64) for f in FLOAT_FIELDS},
         **{f: np.array([getattr(tr, f)], dtype=np.int64) for f in INT_FIELDS},
     }
@@ -825,17 +843,25 @@ def pointwise_case(draw) -> tuple[str, Call]:
     fn = draw(st.sampled_from(["closed_loop_rhs", "control", "lyapunov"]))
     call = Call(aliases={"plant": (), "gains": ()})
     a = call.args
-    arrays = {"state": 6} if fn == "control" else {"state": 6, "theta": 3}
-    bad = draw(corruptions([*arrays, "controller", "plant", "gains"]))
-    for name, size in arrays.items():
-        wrong = [(size - 1,), (1, size), (), (0,), (size, 1), (size + 3,)]
-        a[name] = draw(array_arg((size,), lambda s, k=size: s == (k,), wrong, name in bad))
+    names = ["state"] if fn == "control" else ["state", "theta"]
+    bad = draw(corruptions([*names, "controller", "plant", "gains"]))
     if "controller" in bad or draw(st.booleans()):
         a["controller"] = POOLS["controller"].arg(draw, "controller" in bad)
+    ctrl = a.get("controller", Arg("ii"))
+    dim = REGISTRY[str(ctrl.value)].state_dim if ctrl.kind == GOOD else 6
+    for name, size in {"state": dim, "theta": 3}.items():
+        if name not in names:
+            continue
+        wrong = [(size - 1,), (1, size), (), (0,), (size, 1), (size + 3,)]
+        a[name] = draw(array_arg((size,), lambda s, k=size: s == (k,), wrong, name in bad))
     a["plant"] = plant_arg(draw, "plant" in bad)
     a["gains"] = gains_arg(draw, a.get("controller", Arg("ii")), "gains" in bad)
     s = a["state"].f64
-    if fn != "lyapunov" and a["state"].kind == GOOD:
+    if fn != "lyapunov" and a["state"].kind == GOOD and dim != 6:
+        # "ii_ext"'s input gain 1 + vartheta3*x3^2 depends on the plant and the gains: a
+        # refusal naming the state may be correct at any state.
+        a["state"].kind = MAYBE
+    elif fn != "lyapunov" and a["state"].kind == GOOD:
         with np.errstate(all="ignore"):
             gains = (1.0 + s[5] * s[2] * s[2], 1.0 + s[5] * (s[2] * s[2]))
         if not all(g > 1e-6 for g in gains):
@@ -855,8 +881,10 @@ def test_fuzz_pointwise(case: tuple[str, Call]) -> None:
     if out is None:
         return
     if fn == "closed_loop_rhs":
-        assert isinstance(out, np.ndarray) and out.dtype == np.float64 and out.shape == (6,)
-        if str(vals.get("controller", "ii")) != "bs":
+        ctrl = str(vals.get("controller", "ii"))
+        dim = REGISTRY[ctrl].state_dim
+        assert isinstance(out, np.ndarray) and out.dtype == np.float64 and out.shape == (dim,)
+        if ctrl in ("ii", "ii_paper"):
             assert out[5] == 0.0, "theta_hat3' must be 0 under I&I"
     else:
         assert type(out) is float

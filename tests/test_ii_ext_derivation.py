@@ -623,3 +623,50 @@ def test_input_gain_at_least_one_needs_vt3_at_start_nonnegative() -> None:
     assert rm.ii_ext_estimates(s0, None, g)[2] < 0.0
     assert rm.ii_ext_input_gain(s0, None, g) < 1.0
     assert abs(rm.ii_ext_terms(s0, None, g).e4) < 1e-12
+
+
+# --------------------------------------------------------------------------------------------
+# the compiled core against the exact derivation
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def im() -> Any:
+    """The installed package (these tests skip without it)."""
+    return pytest.importorskip("ii_manip")
+
+
+def _core_params(im: Any, plant: Any, gains: Any) -> tuple:
+    p = im.PlantParams(D=plant.D, M=plant.M, B=plant.B, Km=plant.Km, H=plant.H, N=plant.N)
+    g = im.IIExtGains(
+        delta=gains.delta,
+        k1=gains.k1,
+        k2=gains.k2,
+        gamma3=gains.gamma3,
+        kappa=gains.kappa,
+        c4=gains.c4,
+    )
+    return p, g
+
+
+def test_core_rhs_control_and_lyapunov_match_sympy(im: Any) -> None:
+    """The core's 7-state right-hand side (plant, estimator and v), u = x4 and U, at random
+    states, plants and gains, against the exact derivation."""
+    for s, theta, plant, gains in ref_cases(40, seed=311):
+        p, g = _core_params(im, plant, gains)
+        kw = {"controller": "ii_ext", "plant": p, "gains": g}
+        check(im.closed_loop_rhs(s, theta, **kw), "chk_rhs", s, theta, plant, gains)
+        check(im.lyapunov(s, theta, **kw), "chk_U", s, theta, plant, gains)
+        assert im.control(s, **kw) == s[6]
+
+
+def test_core_initial_input_matches_the_reference(im: Any) -> None:
+    for s, _theta, plant, gains in ref_cases(25, seed=312):
+        p, g = _core_params(im, plant, gains)
+        try:
+            want = rm.ii_ext_initial_input(s[:3], s[3:6], plant, gains)
+        except ValueError:
+            continue  # singular gain or no real root: see test_ii_ext.py
+        got = im.initial_state(s[:3], s[3:6], controller="ii_ext", plant=p, gains=g)
+        assert np.array_equal(got[:6], np.asarray(s[:6], float))
+        assert got[6] == pytest.approx(want, rel=1e-12, abs=1e-13)

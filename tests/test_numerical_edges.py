@@ -22,6 +22,7 @@ import ii_manip as im
 import numpy as np
 import pytest
 from ii_manip import Status
+from states import full_state, state_dim
 
 THETA = np.array([0.1, 0.2, 0.3])
 X0 = np.array([0.5, 0.0, 0.0])
@@ -66,11 +67,11 @@ def assert_rows_equal(a: dict, b: dict) -> None:
 @pytest.mark.parametrize("controller", im.CONTROLLERS)
 def test_rk4_t_final_below_dt_takes_one_step_landing_on_t_final(controller):
     h = 3e-4  # < dt = 1e-3
-    y0 = np.array([0.5, 0.1, -0.2, 0.0, 0.0, 0.3])
+    y0 = full_state([0.5, 0.1, -0.2, 0.0, 0.0, 0.3], controller)
     res = im.batch_sim(
         THETA,
         y0[:3],
-        y0[3:],
+        y0[3:6],
         controller=controller,
         method="rk4",
         dt=1e-3,
@@ -119,8 +120,9 @@ def test_single_point_t_eval(controller, method):
     # Exactly t_final: the sample is the final state, bit for bit.
     assert np.array_equal(at_end.states[0, 0], at_end.state_final[0])
     # 0: the initial state, and u there is the control at the initial state.
-    assert np.array_equal(at_zero.states[0, 0], np.r_[X0, TH_A])
-    assert at_zero.u[0, 0] == im.control(np.r_[X0, TH_A], controller=controller)
+    s0 = full_state(np.r_[X0, TH_A], controller)
+    assert np.array_equal(at_zero.states[0, 0], s0)
+    assert at_zero.u[0, 0] == im.control(s0, controller=controller)
     # The output grid does not change the integration: same steps, same end, same sample.
     for r in (at_zero, inside, dense):
         assert np.array_equal(r.state_final, at_end.state_final)
@@ -157,8 +159,12 @@ def test_state_exactly_at_diverge_above_is_ok(controller, method, sign):
     assert np.all(np.isfinite(res.states))
 
 
+#: The controllers whose whole initial state is given (no states of their own).
+SIX = [c for c in im.CONTROLLERS if state_dim(c) == 6]
+
+
 @pytest.mark.parametrize("method", METHODS)
-@pytest.mark.parametrize("controller", im.CONTROLLERS)
+@pytest.mark.parametrize("controller", SIX)
 @pytest.mark.parametrize("component", range(6))
 def test_state_just_beyond_diverge_above_fails_at_t0(controller, method, component):
     limit = 2.0
@@ -189,6 +195,20 @@ def test_state_just_beyond_diverge_above_fails_at_t0(controller, method, compone
     assert np.isfinite(res.est_error[0]) and res.overshoot[0] == 0.0
 
 
+@pytest.mark.parametrize("method", METHODS)
+def test_an_own_state_beyond_diverge_above_fails_at_t0(method):
+    """ "ii_ext"'s input x4(0), chosen by the controller, is a state like the others."""
+    x0 = [0.5, 0.3, 0.1]
+    x4 = im.initial_state(x0, TH_B, controller="ii_ext")[6]
+    assert abs(x4) > 1.0
+    kw = dict(controller="ii_ext", method=method, t_final=1.0)
+    at = im.batch_sim(THETA, x0, TH_B, diverge_above=abs(x4), **kw)
+    assert not (at.status[0] == Status.DIVERGED and at.n_steps[0] == 0)
+    beyond = im.batch_sim(THETA, x0, TH_B, diverge_above=np.nextafter(abs(x4), 0.0), **kw)
+    assert beyond.status[0] == Status.DIVERGED and beyond.n_steps[0] == 0
+    assert beyond.state_final[0, 6] == x4
+
+
 # --------------------------------------------------------------------------------------------
 # Singular input gain, with healthy rows in the same batch
 
@@ -197,17 +217,22 @@ SINGULAR_CASES = {
     "ii": ([0.5, 0.0, 0.0], [0.0, 0.0, -0.05]),
     "ii_paper": ([0.5, 0.0, 0.0], [0.0, 0.0, -0.05]),
     "bs": ([1.0, 0.5, 0.0], [0.0, 0.0, -0.05]),
+    # None: "ii_ext"'s estimate vartheta3 moves monotonically from vartheta3(0) towards
+    # theta3 > 0, so from starts like these no run reaches the singular gain (none of 4000
+    # random starts with th3_hat(0) in [-0.6, 0] did); only a start can be singular.
+    "ii_ext": None,
 }
 
 
 @pytest.mark.parametrize("method", METHODS)
 @pytest.mark.parametrize("controller", im.CONTROLLERS)
 def test_singular_input_gain_is_a_status_and_leaves_other_rows_intact(controller, method):
-    x_run, th_run = SINGULAR_CASES[controller]
+    case = SINGULAR_CASES[controller]
+    x_run, th_run = case if case is not None else ([0.5, 0.0, 1.0], [0.0, 0.0, -2.0])
     theta = np.tile(THETA, (4, 1))
     x0 = np.array([X0, [0.5, 0.0, 1.0], x_run, [-0.3, 0.2, 0.0]])
-    # Row 1: 1 + (-1) * 1**2 = 0 at t = 0. Row 2: the gain reaches 0 during the run.
-    th0 = np.array([TH_A, [0.0, 0.0, -1.0], th_run, TH_A])
+    # Row 1: 1 + (-2) * 1**2 < 0 at t = 0. Row 2: the gain reaches 0 during the run.
+    th0 = np.array([TH_A, [0.0, 0.0, -2.0], th_run, TH_A])
     t_eval = np.linspace(0.0, 20.0, 201)
     kw = dict(controller=controller, method=method, t_final=20.0, t_eval=t_eval, diverge_above=1e6)
     if controller == "bs" and method == "rk4":
@@ -219,9 +244,11 @@ def test_singular_input_gain_is_a_status_and_leaves_other_rows_intact(controller
     assert res.status.tolist()[1:3] == [Status.SINGULAR_INPUT] * 2
     # At the start: nothing integrated, the initial state recorded, no control exists there.
     assert res.t_reached[1] == 0.0 and res.n_steps[1] == 0
-    assert np.array_equal(res.states[1, 0], np.r_[x0[1], th0[1]])
+    assert np.array_equal(res.states[1, 0], full_state(np.r_[x0[1], th0[1]], controller))
     assert np.isnan(res.u[1, 0])
     assert np.all(np.isnan(res.states[1, 1:]))
+    if case is None:
+        return
     # During the run: a finite last point before the singular surface.
     assert 0.0 < res.t_reached[2] < 20.0
     assert np.all(np.isfinite(res.state_final[2]))
@@ -292,7 +319,9 @@ def test_max_steps_one(controller):
     assert r.status[0] == Status.MAX_STEPS
     assert r.n_steps[0] == 1 and r.t_reached[0] == 0.01
     np.testing.assert_allclose(
-        r.state_final[0], rk4_step(np.r_[X0, TH_A], 0.01, controller), rtol=1e-13
+        r.state_final[0],
+        rk4_step(full_state(np.r_[X0, TH_A], controller), 0.01, controller),
+        rtol=1e-13,
     )
     # One step that covers the whole span is enough.
     whole = im.batch_sim(

@@ -68,7 +68,7 @@ class Scenario:
     def gain_params(self) -> Any:
         if self.gains is None:
             return None
-        cls = im.BSGains if self.controller == "bs" else im.IIGains
+        cls = im.controllers.REGISTRY[self.controller].gains
         return cls(**dict(self.gains))
 
     @property
@@ -173,7 +173,32 @@ BS_SCENARIOS = [
     ),
 ]
 
-SCENARIOS = _ii_scenarios("ii") + _ii_scenarios("ii_paper") + BS_SCENARIOS
+#: The theta3-adaptive I&I law: x4(0) = u(0) is chosen by the controller (e4(0) = 0), by the
+#: core and the reference each on its own.
+EXT_SCENARIOS = [
+    Scenario("A", "ii_ext", PAPER, (0.5, 0.0, 0.0), (0.0, 0.0, 0.3)),
+    # where "ii" and "ii_paper" escape
+    Scenario("B", "ii_ext", PAPER, (0.5, 0.0, 0.0), (0.0, 0.0, 0.0)),
+    Scenario(
+        "C-gains",
+        "ii_ext",
+        (0.3, 0.1, 0.25),
+        (-0.8, 0.2, 0.0),
+        (0.0, 0.0, 0.0),
+        gains={"delta": 2.0, "k1": 0.5, "k2": 2.0, "gamma3": 0.05, "kappa": 0.003, "c4": 3.0},
+    ),
+    Scenario(
+        "D-plant",
+        "ii_ext",
+        (0.05, 0.1, 0.2),
+        (1.0, -0.5, 0.2),
+        (0.2, -0.1, 0.1),
+        plant=VARIED_PLANT,
+    ),
+    Scenario("E-negative", "ii_ext", (0.2, 0.3, 0.1), (-0.5, 0.5, 0.0), (0.1, 0.0, 0.4), 15.0),
+]
+
+SCENARIOS = _ii_scenarios("ii") + _ii_scenarios("ii_paper") + BS_SCENARIOS + EXT_SCENARIOS
 OK_SCENARIOS = [s for s in SCENARIOS if s.expect == "ok"]
 FAILING = [s for s in SCENARIOS if s.expect != "ok"]
 
@@ -248,7 +273,7 @@ def failure_kind(ref: rm.Reference) -> str:
 def test_reference_outcome_is_the_intended_one(sc: Scenario) -> None:
     ref = reference(sc)
     assert failure_kind(ref) == sc.expect, ref.message
-    if sc.name == "B" and sc.controller != "bs":
+    if sc.name == "B" and sc.controller in ("ii", "ii_paper"):
         assert ref.t_end < 1.0  # "diverges in under a second" (specification, section 2)
 
 

@@ -61,10 +61,12 @@ def test_gains_class_fields_are_in_the_cores_order(controller):
 def test_gains_class_defaults_are_the_cores(controller):
     # gains=None makes the core use its own defaults; the class's must give the same law.
     default = REGISTRY[controller].gains()
+    # The controller's own states, if any, after the six.
+    state = np.r_[STATE, 2.5][: REGISTRY[controller].state_dim]
     for fn, args in (
-        (im.control, (STATE,)),
-        (im.closed_loop_rhs, (STATE, THETA)),
-        (im.lyapunov, (STATE, THETA)),
+        (im.control, (state,)),
+        (im.closed_loop_rhs, (state, THETA)),
+        (im.lyapunov, (state, THETA)),
     ):
         ours = fn(*args, controller=controller, gains=default)
         core = fn(*args, controller=controller, gains=None)
@@ -75,23 +77,25 @@ def test_gains_class_defaults_are_the_cores(controller):
 def test_gains_of_another_class_are_refused(controller):
     others = {e.gains for e in REGISTRY.values()} - {REGISTRY[controller].gains}
     assert others, "every controller takes the same gains class"
+    state = np.r_[STATE, 2.5][: REGISTRY[controller].state_dim]
     for other in others:
         with pytest.raises(TypeError, match=r"^gains: controller .* takes "):
-            im.control(STATE, controller=controller, gains=other())
+            im.control(state, controller=controller, gains=other())
 
 
 @pytest.mark.parametrize("controller", im.CONTROLLERS)
 def test_state_dim_is_the_length_of_the_closed_loop_state(controller):
     dim = _ii_core.CONTROLLER_STATE_DIM[controller]
     assert REGISTRY[controller].state_dim == dim
-    assert im.closed_loop_rhs(STATE, THETA, controller=controller).shape == (dim,)
+    state = np.r_[STATE, 2.5][:dim]
+    assert im.closed_loop_rhs(state, THETA, controller=controller).shape == (dim,)
     res = im.batch_sim(THETA, STATE[:3], controller=controller, t_final=0.1, t_eval=[0.0, 0.1])
     assert res.state_final.shape == (1, dim) and res.states.shape == (1, 2, dim)
 
 
 def test_a_registry_out_of_step_with_the_core_is_refused_at_import():
     entries = controllers._ENTRIES
-    with pytest.raises(ImportError, match=r"missing here: \['bs'\]"):
+    with pytest.raises(ImportError, match=rf"missing here: \['{entries[-1].name}'\]"):
         controllers._registry(entries[:-1])
     extra = dataclasses.replace(entries[0], name="pid")
     with pytest.raises(ImportError, match=r"unknown to the core: \['pid'\]"):
@@ -117,7 +121,7 @@ def test_sweep_configuration_rebuilds_each_controllers_gains(controller):
 
 
 def test_sweep_refuses_a_gains_object_of_no_controller():
-    with pytest.raises(TypeError, match=r"^gains must be IIGains, BSGains, a dict"):
+    with pytest.raises(TypeError, match=r"^gains must be IIGains, BSGains, IIExtGains, a dict"):
         im.sweep(2, gains=im.PlantParams(), progress=False)
 
 
@@ -138,11 +142,17 @@ def test_cli_method_choices_are_the_list():
 @pytest.mark.parametrize("controller", im.CONTROLLERS)
 def test_reports_use_each_controllers_gains_class(controller):
     assert type(default_gains(controller)) is REGISTRY[controller].gains
-    estimate = parameter_estimates(STATE, controller)
+    state = np.r_[STATE, 2.5][: REGISTRY[controller].state_dim]
+    estimate = parameter_estimates(state, controller)
     g = default_gains(controller)
     if isinstance(g, im.IIGains):
         # I&I: theta_hat + beta(x), beta = (k1 x1^3, k2 x2^3, 0).
         beta = [g.k1 * STATE[0] ** 3, g.k2 * STATE[1] ** 3, 0.0]
+        np.testing.assert_allclose(estimate - STATE[3:], beta, rtol=1e-12)
+    elif isinstance(g, im.IIExtGains):
+        # beta3 = gamma3 M0 x3^3 x4 / 3 with x4 = u the seventh state.
+        m0 = im.PlantParams().M0
+        beta = [g.k1 * STATE[0] ** 3, g.k2 * STATE[1] ** 3, g.gamma3 * m0 * STATE[2] ** 3 * 2.5 / 3]
         np.testing.assert_allclose(estimate - STATE[3:], beta, rtol=1e-12)
     else:
         np.testing.assert_array_equal(estimate, STATE[3:])

@@ -26,8 +26,10 @@ import numpy as np
 import pytest
 from ii_manip import reproduce
 from ii_manip.cli import main
+from ii_manip.controllers import REGISTRY
 from ii_manip.scenarios import SCENARIO_A, SCENARIO_B, SCENARIOS
 from matplotlib import image as mpimg
+from states import full_state
 
 FILES = (
     "fig2_states.png",
@@ -152,7 +154,7 @@ def test_metrics_json_has_every_field_for_every_scenario_and_controller(metrics)
             assert set(rec) == set(RECORD_FIELDS), (scenario.key, controller)
             assert rec["status"] == im.Status(rec["status_code"]).name
             assert (rec["escape_time"] is None) == (rec["status"] == "OK")
-            assert len(rec["state_final"]) == 6
+            assert len(rec["state_final"]) == REGISTRY[controller].state_dim
             assert len(rec["estimate_final"]) == 3
             for name in ("n_steps", "n_rejected", "n_rhs"):
                 assert isinstance(rec[name], int) and rec[name] >= 0
@@ -164,11 +166,8 @@ def test_metrics_json_has_every_field_for_every_scenario_and_controller(metrics)
 
 
 def _gains_from_json(controller: str, data: dict):
-    if controller == "bs":
-        return im.BSGains(
-            c=tuple(data["c"]), gamma=tuple(data["gamma"]), theta3_min=data["theta3_min"]
-        )
-    return im.IIGains(**data)
+    # The gains classes turn the JSON lists of their tuple fields back into tuples.
+    return REGISTRY[controller].gains(**data)
 
 
 def _none_for_nan(value: float):
@@ -388,8 +387,9 @@ def test_plant_constants_have_the_signs_of_eq_2_1():
     assert p.N0 == pytest.approx(11.0 / 2.0)
     assert p.D0 == pytest.approx(1.0 + (1.0 - 2.0) / 2.0)
     theta = np.array([0.1, 0.2, 0.3])
-    state = np.array([0.4, -0.7, 1.3, 0.05, -0.02, 0.3])
+    six = np.array([0.4, -0.7, 0.3, 0.05, -0.02, 0.3])
     for controller in im.CONTROLLERS:
+        state = full_state(six, controller, plant=p)
         rhs = im.closed_loop_rhs(state, theta, controller=controller, plant=p)
         x1, x2, x3 = state[:3]
         # eq. (2.1), written with the physical parameters, not with D0, B0, N0

@@ -7,7 +7,7 @@ import numpy as np
 import numpy.typing as npt
 
 # The names of CONTROLLERS and METHODS (tests/test_stub.py checks them against the module).
-_Controller = Literal["ii", "ii_paper", "bs"]
+_Controller = Literal["ii", "ii_paper", "bs", "ii_ext"]
 _Method = Literal["dopri5", "rk4"]
 
 SINGULAR_EPS: float
@@ -61,4 +61,12 @@ def lyapunov(
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
 ) -> float: ...
+def initial_state(
+    x0: Sequence[float],
+    theta_hat0: Sequence[float],
+    *,
+    controller: _Controller,
+    gains: Sequence[float] | None,
+    plant: tuple[float, float, float, float, float, float],
+) -> npt.NDArray[np.float64]: ...
 def _panic_in_worker() -> None: ...

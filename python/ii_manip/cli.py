@@ -3,7 +3,7 @@
 Commands
 --------
 demo
-    Metrics of reference scenario A under the three controllers, as a table.
+    Metrics of reference scenario A under every controller, as a table.
 simulate
     One trajectory from the command line; metrics printed, optional plot and CSV.
 reproduce
@@ -107,10 +107,11 @@ def add_demo_parser(subparsers: argparse._SubParsersAction) -> argparse.Argument
 
     parser = subparsers.add_parser(
         "demo",
-        help="print the metrics of a reference scenario under ii, ii_paper and bs",
+        help="print the metrics of a reference scenario under every controller",
         description=(
-            "Simulate a reference scenario (default A: theta3 known) under the three "
-            "controllers at tight tolerance and print their metrics as a table."
+            "Simulate a reference scenario (default A: theta3 known) under every "
+            f"controller ({', '.join(im.CONTROLLERS)}) at tight tolerance and print their "
+            "metrics as a table."
         ),
     )
     parser.add_argument(

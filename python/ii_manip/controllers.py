@@ -23,7 +23,7 @@ from types import MappingProxyType
 from typing import Any
 
 from . import _ii_core
-from .params import BSGains, IIGains
+from .params import BSGains, IIExtGains, IIGains
 
 __all__ = ["ControllerInfo", "REGISTRY", "flat_gain_names"]
 
@@ -80,6 +80,12 @@ _ENTRIES = (
         gains=BSGains,
         label="adaptive backstepping (bs)",
         style={"color": "tab:green", "linestyle": "-", **_LINE},
+    ),
+    ControllerInfo(
+        name="ii_ext",
+        gains=IIExtGains,
+        label="I&I adapting theta3 (ii_ext)",
+        style={"color": "tab:purple", "linestyle": "--", **_LINE},
     ),
 )
 

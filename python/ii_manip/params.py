@@ -9,7 +9,7 @@ from typing import Union
 
 import numpy as np
 
-__all__ = ["PlantParams", "IIGains", "BSGains", "Gains"]
+__all__ = ["PlantParams", "IIGains", "BSGains", "IIExtGains", "Gains"]
 
 
 def _check(name: str, value: object, positive: bool) -> float:
@@ -145,4 +145,40 @@ class BSGains:
         return (*self.c, *self.gamma, self.theta3_min)
 
 
-Gains = Union[IIGains, BSGains]
+@dataclass(frozen=True)
+class IIExtGains:
+    """Gains of the I&I controller that also adapts theta3 ("ii_ext").
+
+    The motor voltage is a state of this controller (``x4 = u``); it adapts theta3 through
+    ``beta3 = gamma3 * M0 * x3**3 * x4 / 3`` and steers ``x4`` to the I&I input ``alpha``.
+
+    Parameters
+    ----------
+    delta : float
+        Rate of the off-manifold coordinate ``zeta`` (as in "ii").
+    k1, k2 : float
+        Gains of the adjustment functions ``beta1 = k1 * x1**3``, ``beta2 = k2 * x2**3``.
+    gamma3 : float
+        Adaptation gain of theta3. Larger learns theta3 faster and makes the loop stiffer.
+    kappa : float
+        Nonlinear damping of the estimation errors' effect on ``zeta`` and ``e4 = x4 - alpha``.
+    c4 : float
+        Rate of the input error ``e4``.
+    """
+
+    delta: float = 1.0
+    k1: float = 1.0
+    k2: float = 1.0
+    gamma3: float = 0.1
+    kappa: float = 0.001
+    c4: float = 5.0
+
+    def __post_init__(self) -> None:
+        for name in ("delta", "k1", "k2", "gamma3", "kappa", "c4"):
+            object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
+
+    def as_tuple(self) -> tuple[float, ...]:
+        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4)
+
+
+Gains = Union[IIGains, BSGains, IIExtGains]

@@ -70,7 +70,7 @@ class Series:
         Legend text.
     t : ndarray, shape (T,)
         Sample times [s].
-    states : ndarray, shape (T, 6)
+    states : ndarray, shape (T, 6) or (T, 7)
         (x1, x2, x3, th1_hat, th2_hat, th3_hat) at the samples; NaN after a failure.
     estimates : ndarray, shape (T, 3)
         The controller's estimate of theta at the samples (th_hat + beta(x) for I&I).
@@ -81,7 +81,7 @@ class Series:
     escape_time : float or None
         Time [s] at which the run failed (state beyond the divergence bound, ...), None if it
         reached t_final.
-    final_state : ndarray, shape (6,) or None
+    final_state : ndarray, shape (6,) or (7,), or None
         State at `escape_time`, drawn as a marker so that the escape is visible even though the
         regular samples stop before it.
     final_estimates : ndarray, shape (3,) or None

@@ -1,7 +1,10 @@
-"""The closed-loop right-hand side, the control and the Lyapunov functions at one state.
+"""The closed-loop right-hand side, the control, the Lyapunov functions and the initial state at
+one state.
 
 These call the same Rust code the integrators use, so tests and analyses of the laws see
-exactly what is simulated.
+exactly what is simulated. A state is ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``
+followed by the controller's own states: "ii_ext" appends ``x4 = u``, so its states have 7
+values (``CONTROLLER_STATE_DIM``).
 """
 
 from __future__ import annotations
@@ -11,9 +14,10 @@ from typing import Any
 import numpy as np
 
 from . import _ii_core, _validate
+from .controllers import REGISTRY
 from .params import Gains, PlantParams
 
-__all__ = ["closed_loop_rhs", "control", "lyapunov"]
+__all__ = ["closed_loop_rhs", "control", "initial_state", "lyapunov"]
 
 
 def _common(controller: Any, gains: Any, plant: Any) -> dict:
@@ -23,6 +27,12 @@ def _common(controller: Any, gains: Any, plant: Any) -> dict:
         "gains": _validate.gains(ctrl, gains),
         "plant": _validate.plant(plant),
     }
+
+
+def _state(state: Any, controller: Any) -> np.ndarray:
+    """``state`` checked against the length of ``controller``'s state."""
+    dim = REGISTRY[_validate.controller(controller)].state_dim
+    return _validate.vector("state", state, dim)
 
 
 def closed_loop_rhs(
@@ -37,8 +47,8 @@ def closed_loop_rhs(
 
     Parameters
     ----------
-    state : array_like, shape (6,)
-        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``.
+    state : array_like, shape (6,) or (7,)
+        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``, then ``x4 = u`` for "ii_ext".
     theta : array_like, shape (3,)
         True plant parameters.
     controller, plant, gains
@@ -47,12 +57,14 @@ def closed_loop_rhs(
 
     Returns
     -------
-    ndarray, shape (6,)
+    ndarray, shape like ``state``
 
     Raises
     ------
     ValueError
-        For non-finite inputs, or where ``1 + theta_hat3 * x3**2 <= 1e-8`` (no finite control).
+        For non-finite inputs, a state of the wrong length, or where the controller's input gain
+        is singular (``1 + theta_hat3 * x3**2 <= 1e-8``; for "ii_ext" the same with its estimate
+        of theta3): no finite control exists there.
 
     Examples
     --------
@@ -64,7 +76,7 @@ def closed_loop_rhs(
     >>> bool(np.all(ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3]) == 0.0))
     True
     """
-    s = _validate.vector("state", state, 6)
+    s = _state(state, controller)
     th = _validate.vector("theta", theta, 3)
     return _ii_core.closed_loop_rhs(s, th, **_common(controller, gains, plant))
 
@@ -76,7 +88,8 @@ def control(
     plant: PlantParams | None = None,
     gains: Gains | None = None,
 ) -> float:
-    """The control input ``u`` at ``state`` (shape (6,)).
+    """The control input ``u`` at ``state`` (shape (6,), or (7,) for "ii_ext", whose ``u`` is
+    the state's last value).
 
     Examples
     --------
@@ -84,7 +97,7 @@ def control(
     >>> ii_manip.control([0.0] * 6)
     0.0
     """
-    s = _validate.vector("state", state, 6)
+    s = _state(state, controller)
     return _ii_core.control(s, **_common(controller, gains, plant))
 
 
@@ -100,7 +113,10 @@ def lyapunov(
 
     For "ii" and "ii_paper": ``V = |z|**2 / 2`` with ``z = theta_hat - theta + beta(x)``,
     ``beta = (k1*x1**3, k2*x2**3, 0)``. For "bs": ``V_bs = (z1**2 + z2**2 + z3**2)/2 +
-    sum((theta_i - theta_hat_i)**2 / gamma_i)/2`` in the backstepping error coordinates.
+    sum((theta_i - theta_hat_i)**2 / gamma_i)/2`` in the backstepping error coordinates. For
+    "ii_ext": ``U = zeta**2/2 + e4**2/2 + sum(p_i * z_i**2)/2`` with ``z = theta_hat + beta(x) -
+    theta``, ``p1 = 1/(12*kappa*k1)``, ``p2 = 1/(6*kappa*k2)``,
+    ``p3 = (1/(2*delta) + 1/(4*kappa))/gamma3``.
 
     Examples
     --------
@@ -108,6 +124,34 @@ def lyapunov(
     >>> ii_manip.lyapunov([0.0, 0.0, 0.0, 0.1, 0.2, 0.3], [0.1, 0.2, 0.3])
     0.0
     """
-    s = _validate.vector("state", state, 6)
+    s = _state(state, controller)
     th = _validate.vector("theta", theta, 3)
     return _ii_core.lyapunov(s, th, **_common(controller, gains, plant))
+
+
+def initial_state(
+    x0: Any,
+    theta_hat0: Any,
+    *,
+    controller: str = "ii",
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
+) -> np.ndarray:
+    """The closed-loop state a run starts from, as :func:`ii_manip.batch_sim` builds it.
+
+    ``(x0, theta_hat0)``, then the controller's own states: for "ii_ext" the input ``x4(0)``
+    that makes its input error ``e4 = x4 - alpha`` zero; where no real input does, the static
+    law (alpha with theta_hat3(0) for vartheta3), from which ``e4`` is steered to zero.
+
+    Examples
+    --------
+    >>> import ii_manip
+    >>> ii_manip.initial_state([0.5, 0.0, 0.0], [0.0, 0.0, 0.3]).shape
+    (6,)
+    >>> s = ii_manip.initial_state([0.5, 0.0, 0.0], [0.0, 0.0, 0.0], controller="ii_ext")
+    >>> s.shape, bool(s[6] == ii_manip.control(s, controller="ii_ext"))
+    ((7,), True)
+    """
+    x = _validate.vector("x0", x0, 3)
+    th = _validate.vector("theta_hat0", theta_hat0, 3)
+    return _ii_core.initial_state(x, th, **_common(controller, gains, plant))

@@ -31,7 +31,7 @@ import numpy as np
 import ii_manip as im
 from ii_manip.controllers import REGISTRY
 from ii_manip.params import Gains
-from ii_manip.scenarios import SCENARIOS, Scenario
+from ii_manip.scenarios import SCENARIOS, Scenario, get_scenario
 
 #: Metric fields of a result, in the order the tables show them (model specification, sec. 6).
 METRIC_FIELDS = im.METRICS
@@ -141,19 +141,26 @@ def run_scenario(
     }
 
 
-def parameter_estimates(states: np.ndarray, controller: str) -> np.ndarray:
-    """The controller's estimate of theta from closed-loop states (..., 6).
+def parameter_estimates(
+    states: np.ndarray, controller: str, plant: im.PlantParams | None = None
+) -> np.ndarray:
+    """The controller's estimate of theta from closed-loop states (..., 6) or (..., 7).
 
-    For I&I (the controllers that take :class:`~ii_manip.IIGains`) the estimate is
-    th_hat + beta(x) with beta = (k1*x1^3, k2*x2^3, 0); for backstepping it is th_hat itself.
+    For the I&I laws of the paper (the controllers that take :class:`~ii_manip.IIGains`) the
+    estimate is th_hat + beta(x) with beta = (k1*x1^3, k2*x2^3, 0); for "ii_ext" beta3 is
+    gamma3*M0*x3^3*x4/3 of the plant (the paper's by default); for backstepping it is th_hat.
+    The controllers' default gains.
     """
     states = np.asarray(states, dtype=float)
     est = states[..., 3:6].copy()
     entry = REGISTRY.get(controller)
-    if entry is not None and issubclass(entry.gains, im.IIGains):
+    if entry is not None and issubclass(entry.gains, (im.IIGains, im.IIExtGains)):
         gains = entry.gains()
         est[..., 0] += gains.k1 * states[..., 0] ** 3
         est[..., 1] += gains.k2 * states[..., 1] ** 3
+        if isinstance(gains, im.IIExtGains):
+            m0 = (plant or im.PlantParams()).M0
+            est[..., 2] += gains.gamma3 * m0 * states[..., 2] ** 3 * states[..., 6] / 3.0
     return est
 
 
@@ -398,7 +405,48 @@ def evaluate_claims(
             "partly if both regulate the same scenarios.",
         )
     )
+    claims.extend(_beyond_the_paper(metrics))
     return claims
+
+
+#: The scenario in which theta3 is unknown to the controllers (the paper's I&I laws escape).
+THETA3_UNKNOWN = "B"
+
+
+def _beyond_the_paper(metrics: Mapping[str, Mapping[str, Mapping[str, Any]]]) -> list[Claim]:
+    """Claims of this project, not of the paper: judged like the paper's."""
+    runs = metrics.get(THETA3_UNKNOWN, {})
+    if "ii_ext" not in runs:
+        return []
+    ext = runs["ii_ext"]
+    ok = _regulates(ext)
+    learnt = ext.get("estimate_final")
+    theta3 = get_scenario(THETA3_UNKNOWN).theta[2]
+    close = (
+        learnt is not None
+        and learnt[2] is not None
+        and theta3 is not None
+        and abs(learnt[2] - theta3) <= 0.01 * max(abs(theta3), 1e-3)
+    )
+    others = ", ".join(
+        f"{c} {'regulates' if _regulates(runs[c]) else _settling_desc(runs[c])}"
+        for c in II_CONTROLLERS
+        if c in runs
+    )
+    estimate = "none" if not learnt or learnt[2] is None else f"{learnt[2]:.4f}"
+    return [
+        Claim(
+            key="ii_ext_regulates_theta3_unknown",
+            paper="(beyond the paper) An I&I law that adapts theta3 regulates scenario "
+            f"{THETA3_UNKNOWN}, where theta3 is unknown.",
+            shows=f"scenario {THETA3_UNKNOWN}: ii_ext {_settling_phrase('ii_ext', ext)}, its "
+            f"estimate of theta3 ends at {estimate} (true {_fmt_num(theta3)}); {others}.",
+            verdict=HOLDS if ok and close else (PARTLY if ok else FAILS),
+            rule="holds if ii_ext regulates the scenario and its final estimate of theta3 is "
+            "within 1 % of the true value; partly if it regulates without learning theta3; "
+            "does not hold if it does not regulate.",
+        )
+    ]
 
 
 # ----------------------------------------------------------------------------------------------
@@ -547,6 +595,7 @@ def _settings_lines(metrics: Mapping[str, Any]) -> list[str]:
 
     ii_g = recorded(im.IIGains)
     bs_g = recorded(im.BSGains)
+    ext_g = recorded(im.IIExtGains)
     lines = [
         f"- Plant (paper, section 4): D = {p.D:g}, M = {p.M:g}, B = {p.B:g}, Km = {p.Km:g}, "
         f"H = {p.H:g}, N = {p.N:g}, hence D0 = {p.D0:g}, B0 = {p.B0:g}, N0 = {p.N0:g}, "
@@ -562,6 +611,12 @@ def _settings_lines(metrics: Mapping[str, Any]) -> list[str]:
             f"- Backstepping gains (the paper gives none; our choice): c = {tuple(bs_g['c'])}, "
             f"Gamma = diag{tuple(bs_g['gamma'])}, theta3_min = {bs_g['theta3_min']:g}."
         )
+    if ext_g:
+        lines.append(
+            "- Gains of the theta3-adaptive I&I law (beyond the paper; chosen by measurement): "
+            + ", ".join(f"{k} = {v:g}" for k, v in ext_g.items())
+            + "."
+        )
     lines.append(
         f"- Integrator: {st['method']}, rtol = {st['rtol']:g}, atol = {st['atol']:g}, at most "
         f"{st['max_steps']} steps; a run fails (and its escape time is recorded) when a state "
@@ -575,6 +630,34 @@ def _settings_lines(metrics: Mapping[str, Any]) -> list[str]:
         "(estimate = theta_hat + beta(x) for I&I, theta_hat for backstepping)."
     )
     return lines
+
+
+def _ii_ext_lines(metrics: Mapping[str, Any]) -> list[str]:
+    if not any("ii_ext" in sc["runs"] for sc in metrics["scenarios"].values()):
+        return []
+    return [
+        "## Beyond the paper: an I&I law that adapts theta3 (`ii_ext`)",
+        "",
+        "The paper's I&I law never adapts theta3: its regressor M0 x3^2 u contains the input, "
+        "so no adjustment function beta3(x) can follow it, and with theta_hat3(0) != theta3 the "
+        "law cancels the motor terms with the wrong gain. `ii_ext` makes the input a state, "
+        "x4 = u, with the controller's output v = u'. Then theta3's regressor "
+        "phi3 = M0 x3^2 x4 is a function of the state, and with beta3 = gamma3 M0 x3^3 x4 / 3 "
+        "and the estimator th3_hat' = -gamma3 phi3 f3_hat - (gamma3 M0 x3^3 / 3) v the "
+        "estimation error z3 = th3_hat + beta3 - theta3 obeys z3' = -gamma3 phi3^2 z3 whatever "
+        "v is, as z1 and z2 do under the paper's design. The desired input alpha is the re-"
+        "derived I&I law with the estimate vartheta3 for theta_hat3 and a nonlinear damping "
+        "term; one backstepping step steers e4 = x4 - alpha to zero.",
+        "",
+        "What is guaranteed (proved symbolically in the test suite and checked on the "
+        "simulator at random states): U = zeta^2/2 + e4^2/2 + sum(p_i z_i^2)/2 has "
+        "U' <= -(delta/2) zeta^2 - c4 e4^2 at every state, so every |z_i| is non-increasing, "
+        "zeta and e4 tend to zero, and the estimate of theta3 stays between theta3 and its "
+        "initial value (the input gain 1 + vartheta3 x3^2 stays >= 1 when theta3 >= 0 and "
+        "vartheta3(0) >= 0). What is not: x1 has no control of its own "
+        "(x1' = x2 + theta1 x1^2 + ...), so, as in the paper, its guarantee is local.",
+        "",
+    ]
 
 
 def _pendulum_lines(metrics: Mapping[str, Any]) -> list[str]:
@@ -619,8 +702,10 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "",
         "Controllers: `ii_paper` is the I&I law exactly as printed in the paper, `ii` the "
         "re-derived I&I law (the printed one drops a term), `bs` adaptive backstepping with "
-        "tuning functions, which the paper compares against but does not write down. The "
-        "differences between the paper and this simulator are listed in `docs/errata.md`.",
+        "tuning functions, which the paper compares against but does not write down; "
+        "`ii_ext`, beyond the paper, an I&I law that also adapts theta3 (see its section "
+        "below). The differences between the paper and this simulator are listed in "
+        "`docs/errata.md`.",
         "",
         "## Settings",
         "",
@@ -653,6 +738,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         *[f"- {c['paper']} {c['rule'][0].upper()}{c['rule'][1:]}" for c in metrics["claims"]],
         "",
         *_pendulum_lines(metrics),
+        *_ii_ext_lines(metrics),
         "## Figures",
         "",
         f"![Scenario A: states]({FIGURE_FILES['states']})",

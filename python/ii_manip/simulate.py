@@ -27,8 +27,9 @@ class BatchResult:
         :class:`Status` code of each trajectory (0 = OK).
     t_reached : ndarray, shape (N,)
         Time of the last accepted point (``t_final`` for OK rows).
-    state_final : ndarray, shape (N, 6)
-        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)`` at ``t_reached``.
+    state_final : ndarray, shape (N, 6), or (N, 7) for "ii_ext"
+        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)`` at ``t_reached``, then the
+        controller's own states: ``x4 = u`` for "ii_ext".
     n_steps, n_rejected, n_rhs : ndarray, shape (N,), int64
         Accepted steps, rejected steps and right-hand-side evaluations.
     settling_time, overshoot, iae, ise, u_energy, u_peak, est_error : ndarray, shape (N,)
@@ -36,7 +37,7 @@ class BatchResult:
         failed row the integrals and peaks cover ``[0, t_reached]``.
     t : ndarray, shape (T,) or None
         The requested output times (``t_eval``).
-    states : ndarray, shape (N, T, 6) or None
+    states : ndarray, shape (N, T, 6) (or (N, T, 7) for "ii_ext") or None
         States at ``t``; NaN after a failure.
     u : ndarray, shape (N, T) or None
         Control at ``t``; NaN after a failure.
@@ -112,7 +113,7 @@ class Trajectory:
     @property
     def theta_hat(self) -> np.ndarray:
         """Estimator states at ``t``, shape (T, 3)."""
-        return self.states[:, 3:]
+        return self.states[:, 3:6]
 
     def metrics(self) -> dict:
         """The metrics by name."""

@@ -127,6 +127,20 @@ impl<T: Real, const N: usize> Div<f64> for Dual<T, N> {
     }
 }
 
+impl<T: Real, const N: usize> Div for Dual<T, N> {
+    type Output = Self;
+    /// The quotient rule: (a/b)' = (a' − (a/b)·b')/b.
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        let q = self.v / o.v;
+        let mut d = self.d;
+        for (i, di) in d.iter_mut().enumerate() {
+            *di = (self.d[i] - q * o.d[i]) / o.v;
+        }
+        Dual { v: q, d }
+    }
+}
+
 impl<T: Real, const N: usize> Neg for Dual<T, N> {
     type Output = Self;
     #[inline(always)]
@@ -155,5 +169,11 @@ mod tests {
         assert_eq!(x.cos_from(s, c), x.cos());
         assert!((g.d[0] + 3.0 * x0.sin()).abs() < 1e-15);
         assert!((g.d[1] + 1.5).abs() < 1e-15);
+        // h(x, y) = x / (1 + x·y²)
+        let h = x / (Dual::constant(1.0) + x * y * y);
+        let den = 1.0 + x0 * y0 * y0;
+        assert!((h.v - x0 / den).abs() < 1e-15);
+        assert!((h.d[0] - 1.0 / (den * den)).abs() < 1e-15);
+        assert!((h.d[1] + 2.0 * x0 * x0 * y0 / (den * den)).abs() < 1e-15);
     }
 }

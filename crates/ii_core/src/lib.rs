@@ -1,12 +1,12 @@
 //! Simulation core of ii_manip.
 //!
-//! A one-link manipulator with DC-motor dynamics (the plant), three adaptive controllers
-//! ("ii", "ii_paper" and "bs"), two integrators (classic RK4 and Dormand–Prince
+//! A one-link manipulator with DC-motor dynamics (the plant), four adaptive controllers
+//! ("ii", "ii_paper", "bs" and "ii_ext"), two integrators (classic RK4 and Dormand–Prince
 //! 5(4)), the per-trajectory observer that detects failures and computes metrics, and a
 //! parallel batch runner. Pure Rust: no Python types appear here.
 //!
 //! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`, followed by the controller's own
-//! states, if it has any; three quadratures
+//! states ("ii_ext": the input x4 = u); three quadratures
 //! `(∫x1, ∫x1², ∫u²)` are integrated with it so that the integral metrics share the
 //! integrator's accuracy.
 
@@ -29,7 +29,7 @@ mod workers;
 
 pub use batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 pub use cancel::Cancel;
-pub use controller::{BsGains, ControllerSpec, IiGains};
+pub use controller::{BsGains, ControllerSpec, IiExtGains, IiGains};
 pub use error::CoreError;
 pub use plant::PlantParams;
 pub use status::Status;

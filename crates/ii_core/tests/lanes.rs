@@ -6,7 +6,7 @@
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
-use ii_core::controller::{BsGains, IiGains, CONTROLLERS};
+use ii_core::controller::{BsGains, IiExtGains, IiGains, CONTROLLERS};
 use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
 use std::sync::Mutex;
@@ -114,6 +114,14 @@ fn controllers() -> Vec<ControllerSpec> {
         c: [1.3, 0.8, 2.1],
         gamma: [0.7, 1.6, 0.4],
         theta3_min: 0.05,
+    }));
+    v.push(ControllerSpec::IiExt(IiExtGains {
+        delta: 1.7,
+        k1: 0.6,
+        k2: 1.4,
+        gamma3: 0.05,
+        kappa: 0.03,
+        c4: 2.5,
     }));
     v
 }

@@ -179,7 +179,8 @@ fn batch_sim<'py>(
     let n_t = spec.t_eval.len();
     let out = py.detach(|| run_interruptible(&spec, &inputs))?;
 
-    let state_final = Array::from_shape_vec((n, 6), out.state_final).expect("shape");
+    let dim = out.state_dim;
+    let state_final = Array::from_shape_vec((n, dim), out.state_final).expect("shape");
     let mut values = vec![
         ("status", out.status.into_pyarray(py).into_any()),
         ("t_reached", out.t_reached.into_pyarray(py).into_any()),
@@ -199,7 +200,7 @@ fn batch_sim<'py>(
         ("est_error", out.est_error.into_pyarray(py).into_any()),
     ];
     if t_eval.is_some() {
-        let states = Array::from_shape_vec((n, n_t, 6), out.states).expect("shape");
+        let states = Array::from_shape_vec((n, n_t, dim), out.states).expect("shape");
         let u = Array::from_shape_vec((n, n_t), out.u).expect("shape");
         values.push(("states", states.into_pyarray(py).into_any()));
         values.push(("u", u.into_pyarray(py).into_any()));
@@ -225,7 +226,7 @@ fn batch_sim<'py>(
 #[pyo3(signature = (state, theta, *, controller, gains, plant))]
 fn closed_loop_rhs<'py>(
     py: Python<'py>,
-    state: [f64; 6],
+    state: Vec<f64>,
     theta: [f64; 3],
     controller: &str,
     gains: Option<Vec<f64>>,
@@ -239,7 +240,7 @@ fn closed_loop_rhs<'py>(
 #[pyfunction]
 #[pyo3(signature = (state, *, controller, gains, plant))]
 fn control(
-    state: [f64; 6],
+    state: Vec<f64>,
     controller: &str,
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
@@ -251,7 +252,7 @@ fn control(
 #[pyfunction]
 #[pyo3(signature = (state, theta, *, controller, gains, plant))]
 fn lyapunov(
-    state: [f64; 6],
+    state: Vec<f64>,
     theta: [f64; 3],
     controller: &str,
     gains: Option<Vec<f64>>,
@@ -259,6 +260,21 @@ fn lyapunov(
 ) -> PyResult<f64> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
     guarded(|| pointwise::lyapunov(&spec, &plant_params(plant), &state, &theta))
+}
+
+#[pyfunction]
+#[pyo3(signature = (x0, theta_hat0, *, controller, gains, plant))]
+fn initial_state<'py>(
+    py: Python<'py>,
+    x0: [f64; 3],
+    theta_hat0: [f64; 3],
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let s = guarded(|| pointwise::initial_state(&spec, &plant_params(plant), &x0, &theta_hat0))?;
+    Ok(PyArray1::from_slice(py, &s))
 }
 
 /// Test hook: a panic inside a worker thread must surface as RuntimeError, not abort.
@@ -294,6 +310,7 @@ fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(closed_loop_rhs, m)?)?;
     m.add_function(wrap_pyfunction!(control, m)?)?;
     m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
+    m.add_function(wrap_pyfunction!(initial_state, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_worker, m)?)?;
     m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
     add_registries(m)

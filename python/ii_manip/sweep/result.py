@@ -30,7 +30,8 @@ __all__ = [
 
 #: Per-trajectory metrics of batch_sim (the model specification, section 6).
 METRICS = ("settling_time", "overshoot", "iae", "ise", "u_energy", "u_peak", "est_error")
-#: Scalar outputs of batch_sim kept per row, with their dtypes (state_final is split in six).
+#: Scalar outputs of batch_sim kept per row, with their dtypes (state_final is split in the six
+#: states every controller has; a controller's own states, such as "ii_ext"'s x4 = u, are not kept).
 OUTPUT_FIELDS: dict[str, Any] = {
     "status": np.int8,
     "t_reached": np.float64,
@@ -98,7 +99,7 @@ class SweepResult:
         Inputs of each sample (shared by all controllers).
     outputs : dict
         ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
-        and ``"state_final"`` of shape (m, 6).
+        and ``"state_final"`` of shape (m, 6): the six states every controller has.
     """
 
     def __init__(

@@ -3,16 +3,18 @@
 //! and the lanes of the batch path (SIMD vectors).
 //!
 //! A controller is an immutable set of gains; all its memory (the estimates θ̂, and states of
-//! its own after them) lives in the state vector, whose length
+//! its own after them, such as "ii_ext"'s input x4 = u) lives in the state vector, whose length
 //! is part of the controller's type ([`Controller`]'s `N`). A new controller is a new file
 //! implementing [`Controller`], one entry in [`CONTROLLERS`] and one arm in [`ControllerSpec`]
 //! and [`crate::with_controller!`].
 
 mod bs;
 mod ii;
+mod ii_ext;
 
 pub use bs::{BsController, BsGains};
 pub use ii::{IiController, IiGains, IiLaw};
+pub use ii_ext::{IiExtController, IiExtGains};
 
 use crate::error::CoreError;
 use crate::plant::{Constants, Trig};
@@ -119,7 +121,8 @@ pub struct ControllerInfo {
 }
 
 /// Every controller, in the order the bindings list them.
-pub const CONTROLLERS: &[ControllerInfo] = &[ii::INFO_II, ii::INFO_II_PAPER, bs::INFO];
+pub const CONTROLLERS: &[ControllerInfo] =
+    &[ii::INFO_II, ii::INFO_II_PAPER, bs::INFO, ii_ext::INFO];
 
 /// Which controller to run, with its gains: the user's choice, matched once per batch.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -130,6 +133,8 @@ pub enum ControllerSpec {
     IiPaper(IiGains),
     /// Adaptive backstepping with tuning functions ("bs").
     Bs(BsGains),
+    /// I&I that also adapts θ3, with the input as a state ("ii_ext").
+    IiExt(IiExtGains),
 }
 
 impl ControllerSpec {
@@ -139,6 +144,7 @@ impl ControllerSpec {
             "ii" => Ok(ControllerSpec::Ii(IiGains::default())),
             "ii_paper" => Ok(ControllerSpec::IiPaper(IiGains::default())),
             "bs" => Ok(ControllerSpec::Bs(BsGains::default())),
+            "ii_ext" => Ok(ControllerSpec::IiExt(IiExtGains::default())),
             other => {
                 let names: Vec<String> = CONTROLLERS
                     .iter()
@@ -161,6 +167,7 @@ impl ControllerSpec {
             ControllerSpec::Ii(_) => &ii::INFO_II,
             ControllerSpec::IiPaper(_) => &ii::INFO_II_PAPER,
             ControllerSpec::Bs(_) => &bs::INFO,
+            ControllerSpec::IiExt(_) => &ii_ext::INFO,
         }
     }
 
@@ -168,6 +175,7 @@ impl ControllerSpec {
         match self {
             ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g.validate(),
             ControllerSpec::Bs(g) => g.validate(),
+            ControllerSpec::IiExt(g) => g.validate(),
         }
     }
 }
@@ -191,6 +199,10 @@ macro_rules! with_controller {
                 let $c = $crate::controller::BsController::new(g);
                 $body
             }
+            $crate::ControllerSpec::IiExt(g) => {
+                let $c = $crate::controller::IiExtController::new(g);
+                $body
+            }
         }
     };
 }
@@ -198,7 +210,8 @@ macro_rules! with_controller {
 impl ControllerSpec {
     /// The controller `name` with gains given as plain numbers in the order of its entry in
     /// [`CONTROLLERS`]: `(delta, k1, k2)` for the I&I laws, `(c1, c2, c3, gamma1, gamma2,
-    /// gamma3, theta3_min)` for backstepping; `None` for the defaults.
+    /// gamma3, theta3_min)` for backstepping, `(delta, k1, k2, gamma3, kappa, c4)` for
+    /// "ii_ext"; `None` for the defaults.
     pub fn from_values(name: &str, gains: Option<&[f64]>) -> Result<Self, CoreError> {
         let spec = Self::by_name(name)?;
         let Some(g) = gains else { return Ok(spec) };
@@ -225,6 +238,10 @@ impl ControllerSpec {
                 } else {
                     ControllerSpec::IiPaper(ii)
                 }
+            }
+            ControllerSpec::IiExt(_) => {
+                expect(ii_ext::INFO.gains.len())?;
+                ControllerSpec::IiExt(IiExtGains::from_values(g))
             }
             ControllerSpec::Bs(_) => {
                 expect(7)?;

@@ -1,0 +1,296 @@
+//! I&I that also adapts θ3, by dynamic extension ("ii_ext").
+//!
+//! θ3's regressor in ẋ3 = M0·(1 + θ3·x3²)·u − Km0·x2 − H0·x3 is M0·x3²·u: it contains the input,
+//! so no adjustment function of the state can follow it and the I&I laws of the paper leave θ3
+//! alone. Making the input a state, x4 = u, with the controller's output v = u̇, turns the
+//! regressor into a function of the state, φ3 = M0·x3²·x4, and the I&I construction goes
+//! through for θ3 as for θ1, θ2:
+//!
+//! - adjustment functions β1 = k1·x1³, β2 = k2·x2³, β3 = γ3·M0·x3³·x4/3; estimates ϑ = θ̂ + β;
+//! - estimator θ̂1' = −3k1·x1²·f̂1, θ̂2' = −3k2·x2²·f̂2, θ̂3' = −γ3·φ3·f̂3 − (γ3·M0·x3³/3)·v, where
+//!   f̂ is the plant's right-hand side with ϑ in place of θ; then z = ϑ − θ obeys
+//!   z1' = −3k1·x1⁴·z1, z2' = −3k2·x2⁴·z2, z3' = −γ3·φ3²·z3 whatever v is;
+//! - the "ii" law with ϑ3 for θ̂3 and nonlinear damping κ·φ'²·ζ is the desired input α, and one
+//!   backstepping step drives e4 = x4 − α to zero:
+//!   v = α̇_known − c4·e4 − M0·(1 + ϑ3·x3²)·ζ − κ·e4·(ψ1² + ψ2² + ψ3²).
+//!
+//! The Lyapunov function U = ζ²/2 + e4²/2 + Σ pi·zi²/2 has U' ≤ −(δ/2)·ζ² − c4·e4² everywhere;
+//! as in the paper, x1 has no control of its own and its guarantee stays local.
+
+use super::{Controller, ControllerInfo, Law};
+use crate::dual::Dual;
+use crate::error::{positive, CoreError};
+use crate::plant::{Constants, Trig};
+use crate::real::Real;
+use crate::{State, Vec3};
+
+/// Gains of the θ3-adaptive I&I controller.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct IiExtGains {
+    /// Convergence rate of the off-manifold coordinate ζ (as in "ii").
+    pub delta: f64,
+    /// Gain of β1 = k1·x1³.
+    pub k1: f64,
+    /// Gain of β2 = k2·x2³.
+    pub k2: f64,
+    /// Adaptation gain of θ3: β3 = γ3·M0·x3³·x4/3.
+    pub gamma3: f64,
+    /// Nonlinear damping of the estimation errors' effect on ζ and e4.
+    pub kappa: f64,
+    /// Rate of the input error e4 = x4 − α.
+    pub c4: f64,
+}
+
+const GAIN_NAMES: &[&str] = &["delta", "k1", "k2", "gamma3", "kappa", "c4"];
+/// δ = k1 = k2 = 1 as for "ii"; γ3, κ and c4 chosen by measurement on the default sweep box
+/// (`benches/ii_ext_tuning.py`, the README's "ii_ext" section): larger γ3 learns θ3 better and
+/// makes the loop stiffer, κ ≥ 0.01 costs steps for nothing, c4 = 5 is cheaper than 2.
+const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0];
+
+impl Default for IiExtGains {
+    fn default() -> Self {
+        let g = GAIN_DEFAULTS;
+        IiExtGains {
+            delta: g[0],
+            k1: g[1],
+            k2: g[2],
+            gamma3: g[3],
+            kappa: g[4],
+            c4: g[5],
+        }
+    }
+}
+
+impl IiExtGains {
+    pub fn validate(&self) -> Result<(), CoreError> {
+        positive("gains.delta", self.delta)?;
+        positive("gains.k1", self.k1)?;
+        positive("gains.k2", self.k2)?;
+        positive("gains.gamma3", self.gamma3)?;
+        positive("gains.kappa", self.kappa)?;
+        positive("gains.c4", self.c4)
+    }
+
+    /// The gains from plain numbers in the order of [`INFO`]'s names.
+    pub(super) fn from_values(g: &[f64]) -> Self {
+        IiExtGains {
+            delta: g[0],
+            k1: g[1],
+            k2: g[2],
+            gamma3: g[3],
+            kappa: g[4],
+            c4: g[5],
+        }
+    }
+}
+
+/// The closed-loop state: the six of "ii", then x4 = u.
+pub const STATE_DIM: usize = 7;
+
+/// The entry in [`super::CONTROLLERS`].
+pub(super) const INFO: ControllerInfo = ControllerInfo {
+    name: "ii_ext",
+    gains: GAIN_NAMES,
+    defaults: GAIN_DEFAULTS,
+    state_dim: STATE_DIM,
+};
+
+#[derive(Clone, Copy, Debug)]
+pub struct IiExtController {
+    gains: IiExtGains,
+}
+
+/// The desired input α and what the law needs of it, at one state.
+struct Desired<T> {
+    /// ∂α/∂(x1, x2, x3, θ̂2, ϑ3).
+    d: [T; 5],
+    /// α's value.
+    alpha: T,
+    /// ζ = x3 + x2²·ϑ2/D0.
+    zeta: T,
+    /// f̂2 = D0·x3 + ϑ2·x2² − B0·x2 − N0·sin x1.
+    f2: T,
+}
+
+impl IiExtController {
+    pub fn new(gains: IiExtGains) -> Self {
+        IiExtController { gains }
+    }
+
+    /// α(x1, x2, x3, θ̂2, ϑ3) in dual numbers seeded on its five arguments; `sin_x1` and
+    /// `cos_x1` are those of x1.
+    #[inline(always)]
+    fn desired<T: Real>(
+        &self,
+        k: &Constants,
+        x: [T; 3],
+        th2: T,
+        est3: T,
+        sin_x1: T,
+        cos_x1: T,
+    ) -> Desired<T> {
+        type D5<T> = Dual<T, 5>;
+        let IiExtGains {
+            delta, k2, kappa, ..
+        } = self.gains;
+        let x1 = D5::variable(x[0], 0);
+        let x2 = D5::variable(x[1], 1);
+        let x3 = D5::variable(x[2], 2);
+        let th2 = D5::variable(th2, 3);
+        let est3 = D5::variable(est3, 4);
+        let one = D5::constant(T::splat(1.0));
+
+        let x2sq = x2 * x2;
+        let est2 = th2 + x2sq * x2 * k2;
+        let f2 = x3 * k.d0 + est2 * x2sq - x2 * k.b0 - x1.sin_from(sin_x1, cos_x1) * k.n0;
+        let zeta = x3 + x2sq * est2 / k.d0;
+        // φ' = ∂(x2²·ϑ2/D0)/∂x2.
+        let dphi = (x2 * est2 * 2.0 + x2sq * x2sq * (3.0 * k2)) / k.d0;
+        let num = -(zeta * delta) - dphi * dphi * zeta * kappa + x2 * k.km0 + x3 * k.h0
+            - x2 * est2 * f2 * (2.0 / k.d0);
+        let alpha = num / ((one + est3 * x3 * x3) * k.m0);
+        Desired {
+            d: alpha.d,
+            alpha: alpha.v,
+            zeta: zeta.v,
+            f2: f2.v,
+        }
+    }
+
+    /// ϑ3 = θ̂3 + γ3·M0·x3³·x4/3, x4 first and the gain last: where x4 = 0 it is θ̂3 whatever
+    /// x3 and γ3 are (an overflowing x3³ or γ3·M0 would otherwise make ∞·0 = NaN).
+    #[inline(always)]
+    fn est3<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM]) -> T {
+        let x3 = s[2];
+        s[5] + s[6] * x3 * x3 * x3 * T::splat(k.m0 / 3.0) * T::splat(self.gains.gamma3)
+    }
+
+    /// ζ and e4 at a state, in f64.
+    fn errors(&self, k: &Constants, s: &State<STATE_DIM>) -> (f64, f64) {
+        let s: [f64; STATE_DIM] = (*s).into();
+        let (sin_x1, cos_x1) = crate::real::sin_cos(s[0]);
+        let a = self.desired(
+            k,
+            [s[0], s[1], s[2]],
+            s[4],
+            self.est3(k, &s),
+            sin_x1,
+            cos_x1,
+        );
+        (a.zeta, s[6] - a.alpha)
+    }
+}
+
+impl Controller<STATE_DIM> for IiExtController {
+    const COSINES: bool = true;
+    const OUTLINE: bool = true;
+
+    /// `1 + ϑ3·x3²`, which α divides by.
+    #[inline(always)]
+    fn input_gain<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM]) -> T {
+        T::splat(1.0) + self.est3(k, s) * s[2] * s[2]
+    }
+
+    /// The plant receives u = x4; the law is v = x4' and the estimator.
+    #[inline(always)]
+    fn law<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM], trig: &Trig<T>) -> Law<T, 7> {
+        let IiExtGains {
+            k1,
+            k2,
+            gamma3,
+            kappa,
+            c4,
+            ..
+        } = self.gains;
+        let c = T::splat;
+        let (x1, x2, x3, x4) = (s[0], s[1], s[2], s[6]);
+        let est1 = s[3] + c(k1) * x1 * x1 * x1;
+        let est3 = self.est3(k, s);
+        let gain = c(1.0) + est3 * x3 * x3;
+        let a = self.desired(k, [x1, x2, x3], s[4], est3, trig.s1, trig.c1);
+        let [a_x1, a_x2, a_x3, a_th2, a_est3] = a.d;
+
+        let f1 = x2 + est1 * x1 * x1 + c(0.2) * trig.s01;
+        let f2 = a.f2;
+        let phi3 = c(k.m0) * x3 * x3 * x4;
+        let f3 = c(k.m0) * gain * x4 - c(k.km0) * x2 - c(k.h0) * x3;
+        let th1_dot = c(-3.0 * k1) * x1 * x1 * f1;
+        let th2_dot = c(-3.0 * k2) * x2 * x2 * f2;
+
+        let e4 = x4 - a.alpha;
+        let psi3 = a_x3 + c(gamma3) * phi3 * a_est3;
+        let damping = a_x1 * a_x1 + a_x2 * a_x2 + psi3 * psi3;
+        let v = a_x1 * f1 + a_x2 * f2 + a_x3 * f3 + a_th2 * th2_dot
+            - c(c4) * e4
+            - c(k.m0) * gain * a.zeta
+            - c(kappa) * e4 * damping;
+        // The second term cancels ∂β3/∂x4 · x4' in ϑ3'.
+        let th3_dot = c(-gamma3) * phi3 * f3 - c(gamma3 * k.m0 / 3.0) * x3 * x3 * x3 * v;
+        let zero = c(0.0);
+        Law {
+            u: x4,
+            ds: [zero, zero, zero, th1_dot, th2_dot, th3_dot, v],
+            gain,
+        }
+    }
+
+    /// U = ζ²/2 + e4²/2 + p1·z1²/2 + p2·z2²/2 + p3·z3²/2 with p1 = 1/(12κk1),
+    /// p2 = 1/(6κk2), p3 = (1/(2δ) + 1/(4κ))/γ3.
+    fn lyapunov(&self, k: &Constants, s: &State<STATE_DIM>, theta: &Vec3) -> f64 {
+        let IiExtGains {
+            delta,
+            k1,
+            k2,
+            gamma3,
+            kappa,
+            ..
+        } = self.gains;
+        let (zeta, e4) = self.errors(k, s);
+        let z = self.estimate(k, s) - theta;
+        let p = [
+            1.0 / (12.0 * kappa * k1),
+            1.0 / (6.0 * kappa * k2),
+            (0.5 / delta + 0.25 / kappa) / gamma3,
+        ];
+        0.5 * (zeta * zeta + e4 * e4 + p[0] * z[0] * z[0] + p[1] * z[1] * z[1] + p[2] * z[2] * z[2])
+    }
+
+    /// ϑ = θ̂ + β(x).
+    fn estimate(&self, k: &Constants, s: &State<STATE_DIM>) -> Vec3 {
+        let g = &self.gains;
+        Vec3::new(
+            s[3] + g.k1 * s[0].powi(3),
+            s[4] + g.k2 * s[1].powi(3),
+            self.est3(k, &(*s).into()),
+        )
+    }
+
+    /// x4(0) such that e4(0) = 0: α depends on x4 only through ϑ3, so
+    /// x4·M0·(1 + θ̂3·x3² + γ3·M0·x3⁵·x4/3) = n(x, θ̂2) is a quadratic in x4 (linear when
+    /// x3 = 0); the root that tends to the static law n/(M0·(1 + θ̂3·x3²)) as γ3 → 0. Where
+    /// it has no real root (or no finite one), x4(0) is that static law (e4(0) ≠ 0 then, and
+    /// e4 is steered to zero like any other error), or 0 where the static law is not finite
+    /// either (1 + θ̂3·x3² = 0, a singular start, or gains so large that α overflows): the
+    /// initial state is always finite, as the rows' final states promise.
+    fn initial_state(&self, k: &Constants, x0: &[f64; 3], theta_hat0: &[f64; 3]) -> State<7> {
+        let [x1, x2, x3] = *x0;
+        let (sin_x1, cos_x1) = crate::real::sin_cos(x1);
+        // n = α·M0·(1 + ϑ3·x3²), from α at ϑ3 = 0 (where the divisor is M0).
+        let n = self
+            .desired(k, *x0, theta_hat0[1], 0.0, sin_x1, cos_x1)
+            .alpha
+            * k.m0;
+        let a = self.gains.gamma3 * k.m0 * k.m0 * x3.powi(5) / 3.0;
+        let b = k.m0 * (1.0 + theta_hat0[2] * x3 * x3);
+        let disc = b * b + 4.0 * a * n;
+        let root = 2.0 * n / (b + b.signum() * disc.sqrt());
+        let x4 = if disc >= 0.0 && root.is_finite() {
+            root
+        } else if (n / b).is_finite() {
+            n / b
+        } else {
+            0.0
+        };
+        State::<7>::from([x1, x2, x3, theta_hat0[0], theta_hat0[1], theta_hat0[2], x4])
+    }
+}
