@@ -13,3 +13,6 @@ for name in fig2_states.png fig3_estimates.png; do
     cp "$out/$name" "$repo/docs/$name"
     echo "updated docs/$name"
 done
+# The README's region-of-attraction map: theta3 unknown to every controller.
+"${PYTHON:-python3}" -m ii_manip roa --controllers ii bs ii_ext --grid 121 --no-progress \
+    --out "$repo/docs/roa_theta3_unknown.png"
