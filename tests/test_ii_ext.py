@@ -363,3 +363,46 @@ def test_without_a_real_initial_input_the_start_is_the_static_law():
     assert s[6] != pytest.approx(alpha)  # e4(0) != 0: there is no root
     res = im.batch_sim([0.1, 0.2, 0.3], x0, th0, controller=EXT, gains=g, t_final=1.0)
     assert np.all(np.isfinite(res.state_final))
+
+
+@settings(max_examples=25, deadline=None)
+@given(
+    theta=st.tuples(st.floats(0.0, 0.4), st.floats(0.0, 0.4), st.floats(0.0, 0.5)),
+    x0=st.tuples(st.floats(-0.9, 0.9), st.floats(-0.5, 0.5), st.floats(-0.3, 0.3)),
+    th0=st.tuples(st.floats(-0.3, 0.3), st.floats(-0.3, 0.3), st.floats(0.0, 0.6)),
+    g=st.builds(
+        im.IIExtGains,
+        delta=st.floats(0.5, 2.0),
+        k1=st.floats(0.5, 2.0),
+        k2=st.floats(0.5, 2.0),
+        gamma3=st.floats(0.01, 0.3),
+        kappa=st.floats(1e-3, 0.01),
+        c4=st.floats(1.0, 5.0),
+    ),
+)
+def test_invariants_along_random_trajectories(theta, x0, th0, g):
+    """The invariants above for random theta, x0, theta_hat(0) and gains (vartheta3(0) >= 0),
+    on whatever part of the run exists (a run may leave the bound or its step budget: the
+    guarantee on x1 is local)."""
+    p = im.PlantParams()
+    s0 = im.initial_state(x0, th0, controller=EXT, gains=g, plant=p)
+    est0 = estimates(s0, g, p)
+    if est0[2] < 0.0:
+        return
+    t, res = _run(theta, x0, th0, g=g, t_final=5.0)
+    s = res.states[0]
+    s = s[np.all(np.isfinite(s), axis=1)]
+    assert len(s) >= 1
+    est = estimates(s, g, p)
+    z = est - np.array(theta)
+    # vartheta_i = theta_hat_i + beta_i is a sum of integrated terms that cancel as z_i -> 0:
+    # the global integration error (rtol 1e-10) moves it by a small multiple of 1e-10 times
+    # the size of those terms, which bounds how far a sampled |z_i| may seem to grow.
+    beta = est - s[:, 3:6]
+    tol = 1e-8 * np.max(np.abs(s[:, 3:6]) + np.abs(beta), axis=0) + 1e-12
+    for i in range(3):
+        a = np.abs(z[:, i])
+        assert np.all(np.diff(a) <= 1e-8 * a[0] + tol[i]), i
+    lo, hi = sorted((theta[2], est0[2]))
+    assert np.all(est[:, 2] >= lo - tol[2]) and np.all(est[:, 2] <= hi + tol[2])
+    assert np.all(1.0 + est[:, 2] * s[:, 2] ** 2 >= 1.0 - tol[2] * s[:, 2] ** 2)
