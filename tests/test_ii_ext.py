@@ -282,6 +282,7 @@ EXT_ROWS = (
     ((0.25, 0.05, 0.15), (0.3, 0.1, -0.1), (0.0, 0.2, 0.0)),
 )
 EXT_T = 8.0
+# (The reference reads parameters by attribute: the package's PlantParams and IIExtGains serve.)
 EXT_GRID = np.linspace(0.0, EXT_T, 801)
 
 
@@ -306,8 +307,6 @@ def test_nondefault_batch_matches_the_reference():
     import reference_models as rm
 
     res = _ext_batch(1e-10, 1e-12)
-    rgains = rm.IIExtGains(**{f: getattr(EXT_GAINS, f) for f in EXT_GAINS.__dataclass_fields__})
-    rplant = rm.Plant(**{f: getattr(EXT_PLANT, f) for f in ("D", "M", "B", "Km", "H", "N")})
     for i, (theta, x0, th0) in enumerate(EXT_ROWS):
         ref = rm.simulate(
             EXT,
@@ -316,8 +315,8 @@ def test_nondefault_batch_matches_the_reference():
             th0,
             t_final=EXT_T,
             t_eval=EXT_GRID,
-            plant=rplant,
-            gains=rgains,
+            plant=EXT_PLANT,
+            gains=EXT_GAINS,
             rtol=1e-12,
             atol=1e-14,
         )
@@ -336,13 +335,11 @@ def test_step_control_matches_an_independent_dormand_prince():
     from test_guard_accuracy import independent_dopri5
 
     res = _ext_batch(1e-6, 1e-9)
-    rgains = rm.IIExtGains(**{f: getattr(EXT_GAINS, f) for f in EXT_GAINS.__dataclass_fields__})
-    rplant = rm.Plant(**{f: getattr(EXT_PLANT, f) for f in ("D", "M", "B", "Km", "H", "N")})
     for i, (theta, _x0, _th0) in enumerate(EXT_ROWS):
         y0 = res.states[i, 0]
 
         def f(s, theta=theta):
-            return rm.rhs(s, theta, EXT, rplant, rgains)
+            return rm.rhs(s, theta, EXT, EXT_PLANT, EXT_GAINS)
 
         ind = independent_dopri5(f, y0, EXT_T, EXT_GRID, 1e-6, 1e-9)
         got = (int(res.n_steps[i]), int(res.n_rejected[i]), int(res.n_rhs[i]))

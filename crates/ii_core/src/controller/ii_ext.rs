@@ -49,15 +49,7 @@ const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0];
 
 impl Default for IiExtGains {
     fn default() -> Self {
-        let g = GAIN_DEFAULTS;
-        IiExtGains {
-            delta: g[0],
-            k1: g[1],
-            k2: g[2],
-            gamma3: g[3],
-            kappa: g[4],
-            c4: g[5],
-        }
+        Self::from_values(GAIN_DEFAULTS)
     }
 }
 
@@ -165,6 +157,12 @@ impl IiExtController {
         s[5] + s[6] * x3 * x3 * x3 * T::splat(k.m0 / 3.0) * T::splat(self.gains.gamma3)
     }
 
+    /// The input gain `1 + ϑ3·x3²` from ϑ3.
+    #[inline(always)]
+    fn gain_of<T: Real>(est3: T, x3: T) -> T {
+        T::splat(1.0) + est3 * x3 * x3
+    }
+
     /// ζ and e4 at a state, in f64.
     fn errors(&self, k: &Constants, s: &State<STATE_DIM>) -> (f64, f64) {
         let s: [f64; STATE_DIM] = (*s).into();
@@ -188,7 +186,7 @@ impl Controller<STATE_DIM> for IiExtController {
     /// `1 + ϑ3·x3²`, which α divides by.
     #[inline(always)]
     fn input_gain<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM]) -> T {
-        T::splat(1.0) + self.est3(k, s) * s[2] * s[2]
+        Self::gain_of(self.est3(k, s), s[2])
     }
 
     /// The plant receives u = x4; the law is v = x4' and the estimator.
@@ -206,7 +204,7 @@ impl Controller<STATE_DIM> for IiExtController {
         let (x1, x2, x3, x4) = (s[0], s[1], s[2], s[6]);
         let est1 = s[3] + c(k1) * x1 * x1 * x1;
         let est3 = self.est3(k, s);
-        let gain = c(1.0) + est3 * x3 * x3;
+        let gain = Self::gain_of(est3, x3);
         let a = self.desired(k, [x1, x2, x3], s[4], est3, trig.s1, trig.c1);
         let [a_x1, a_x2, a_x3, a_th2, a_est3] = a.d;
 
