@@ -4,6 +4,11 @@ Everything that can change a result row is in the configuration (and so in the m
 the tasks sent to workers): sample count, seed, controllers, input distributions, chunk layout
 and every ``batch_sim`` option. Settings that cannot change a row (thread count, executor,
 progress display, output directory) are not.
+
+The optional conditions (``plant_factor``, ``u_max``, ``disturbance``) appear as entries of
+their own only when they are given, so the configuration, and its digest, of a sweep without
+them is the one such a sweep always had: directories written before the conditions existed
+resume.
 """
 
 from __future__ import annotations
@@ -23,7 +28,7 @@ from .distributions import (
     distribution_from_dict,
     distribution_to_config,
 )
-from .sampling import _check_seed, describe_sampler
+from .sampling import CONDITION_STREAMS, _check_seed, describe_sampler
 
 __all__ = [
     "FORMAT",
@@ -32,8 +37,13 @@ __all__ = [
     "config_hash",
     "decode_inputs",
     "batch_kwargs",
+    "condition_kwargs",
+    "decode_conditions",
+    "conditions_config",
     "default_chunk_size",
     "config_differences",
+    "PLANT_FIELDS",
+    "CONDITIONS",
 ]
 
 FORMAT = "ii_manip.sweep/1"
@@ -51,6 +61,10 @@ BATCH_OPTIONS: dict[str, Any] = {
 }
 #: Options accepted and passed through but not part of the configuration (no effect on rows).
 RUNTIME_OPTIONS = ("num_threads",)
+#: The physical plant parameters, in the order of ``plant_factor`` and of ``plant_true`` rows.
+PLANT_FIELDS = ("D", "M", "B", "Km", "H", "N")
+#: The optional conditions of a sweep, in the order of their configuration entries and columns.
+CONDITIONS = tuple(CONDITION_STREAMS)
 
 
 def default_chunk_size(n: int) -> int:
@@ -143,6 +157,9 @@ def build_config(
     chunk_size: int | None,
     plant: Any = None,
     gains: Any = None,
+    plant_factor: Any = None,
+    u_max: Any = None,
+    disturbance: Any = None,
     **options: Any,
 ) -> dict[str, Any]:
     """Validate the arguments of :func:`ii_manip.sweep` and return the configuration dict."""
@@ -178,6 +195,8 @@ def build_config(
         raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
     opts["plant"] = None if plant is None else _plain(dataclasses.asdict(plant))
     opts["gains"] = _gains_config(controllers, gains)
+    conditions = conditions_config(plant_factor=plant_factor, u_max=u_max, disturbance=disturbance)
+    sampled = tuple(k for k, v in conditions.items() if isinstance(v, dict))
     config = {
         "format": FORMAT,
         "n": n,
@@ -188,11 +207,118 @@ def build_config(
         "theta_hat0": distribution_to_config(
             as_distribution(theta_hat0, "theta_hat0", allow_modes=True)
         ),
+        **conditions,
         "chunk_size": chunk_size,
-        "sampler": describe_sampler(),
+        "sampler": describe_sampler(sampled),
         "options": opts,
     }
     return _plain(config)
+
+
+def _u_max_config(u_max: Any) -> float | dict[str, Any]:
+    """``u_max``: a positive number (``inf`` allowed) or a 1-component distribution > 0."""
+    if isinstance(u_max, Distribution):
+        if u_max.size != 1:
+            raise ValueError(
+                f"u_max: expected a Distribution of 1 component (e.g. Uniform([1.0], [5.0])), "
+                f"got {u_max.size} components"
+            )
+        low = float(u_max.bounds()[0][0])
+        if not low > 0.0:
+            raise ValueError(
+                f"u_max: the distribution can give {low!r}; the input bound must be positive"
+            )
+        return u_max.to_dict()
+    if isinstance(u_max, (bool, np.bool_)) or not isinstance(u_max, numbers.Real):
+        raise TypeError(
+            "u_max must be a positive number (inf allowed), a 1-component Distribution or None, "
+            f"got {type(u_max).__name__}"
+        )
+    value = float(u_max)
+    if not value > 0.0:
+        raise ValueError(f"u_max must be positive (inf allowed), got {value!r}")
+    return value
+
+
+def conditions_config(
+    *, plant_factor: Any = None, u_max: Any = None, disturbance: Any = None
+) -> dict[str, Any]:
+    """Validate the optional conditions and return their configuration entries.
+
+    Parameters
+    ----------
+    plant_factor : Distribution of 6 components, 6 numbers, or None
+        Factors on the plant's (D, M, B, Km, H, N); the factors of D and M must stay positive
+        over the distribution's whole range (:meth:`Distribution.bounds`).
+    u_max : positive number (``inf`` allowed), Distribution of 1 positive component, or None
+    disturbance : Distribution of 3 components, 3 numbers (d0, d1, ω), or None
+
+    Returns
+    -------
+    dict
+        Only the conditions that are not None: a distribution's dict, or the number of a
+        constant ``u_max``.
+    """
+    out: dict[str, Any] = {}
+    if plant_factor is not None:
+        law = as_distribution(plant_factor, "plant_factor", size=len(PLANT_FIELDS))
+        assert isinstance(law, Distribution)
+        low = law.bounds()[0]
+        for k, name in enumerate(PLANT_FIELDS[:2]):
+            if not low[k] > 0.0:
+                raise ValueError(
+                    f"plant_factor: the factor of {name} can be {float(low[k])!r}; the factors "
+                    "of D and M must stay positive"
+                )
+        out["plant_factor"] = law.to_dict()
+    if u_max is not None:
+        out["u_max"] = _u_max_config(u_max)
+    if disturbance is not None:
+        law = as_distribution(disturbance, "disturbance", size=3)
+        assert isinstance(law, Distribution)
+        out["disturbance"] = law.to_dict()
+    return _plain(out)
+
+
+def decode_conditions(config: dict[str, Any]) -> dict[str, Distribution | float]:
+    """The conditions of a configuration: ``{name: distribution or constant u_max}``."""
+    out: dict[str, Distribution | float] = {}
+    for name in CONDITIONS:
+        if name not in config:
+            continue
+        entry = config[name]
+        if isinstance(entry, dict):
+            law = distribution_from_dict(entry)
+            assert isinstance(law, Distribution)
+            out[name] = law
+        else:
+            out[name] = float(entry)
+    return out
+
+
+def plant_vector(config: dict[str, Any]) -> np.ndarray:
+    """The nominal plant's (D, M, B, Km, H, N) of a configuration (defaults when None)."""
+    import ii_manip as im
+
+    plant = config["options"].get("plant")
+    params = im.PlantParams() if plant is None else im.PlantParams(**plant)
+    return np.array([getattr(params, name) for name in PLANT_FIELDS], dtype=np.float64)
+
+
+def condition_kwargs(config: dict[str, Any], conditions: dict[str, np.ndarray]) -> dict[str, Any]:
+    """Per-row ``batch_sim`` arguments of sampled conditions.
+
+    ``plant_true`` is the nominal plant's parameters times the factors, row by row; ``u_max``
+    and ``disturbance`` are passed as drawn.
+    """
+    kwargs: dict[str, Any] = {}
+    if "plant_factor" in conditions:
+        kwargs["plant_true"] = plant_vector(config) * conditions["plant_factor"]
+    if "u_max" in conditions:
+        kwargs["u_max"] = conditions["u_max"]
+    if "disturbance" in conditions:
+        kwargs["disturbance"] = conditions["disturbance"]
+    return kwargs
 
 
 def _positive_int(name: str, value: Any) -> int:
@@ -219,8 +345,25 @@ def decode_inputs(config: dict[str, Any]) -> tuple[Distribution, Distribution, D
     return theta, x0, theta_hat0
 
 
-def batch_kwargs(config: dict[str, Any], controller: str) -> dict[str, Any]:
-    """Keyword arguments of ``batch_sim`` for one controller of a configuration."""
+def batch_kwargs(
+    config: dict[str, Any],
+    controller: str,
+    indices: Any = None,
+    *,
+    conditions: dict[str, np.ndarray] | None = None,
+) -> dict[str, Any]:
+    """Keyword arguments of ``batch_sim`` for one controller of a configuration.
+
+    Parameters
+    ----------
+    config : a sweep configuration
+    controller : the controller
+    indices : sample indices of the rows; needed when the configuration has conditions
+        (``plant_factor``, ``u_max``, ``disturbance``), which then become per-row arrays
+        ``plant_true``, ``u_max`` and ``disturbance``
+    conditions : the rows' conditions as :func:`~ii_manip.sweep.sampling.sample_conditions`
+        draws them (instead of ``indices``)
+    """
     import ii_manip as im
 
     opts = dict(config["options"])
@@ -231,6 +374,18 @@ def batch_kwargs(config: dict[str, Any], controller: str) -> dict[str, Any]:
     kwargs["plant"] = None if plant is None else im.PlantParams(**plant)
     # The gains classes turn the JSON lists of their tuple fields back into tuples.
     kwargs["gains"] = None if gains is None else REGISTRY[controller].gains(**gains)
+    laws = decode_conditions(config)
+    if laws:
+        if conditions is None:
+            if indices is None:
+                raise ValueError(
+                    f"indices: the configuration samples {', '.join(laws)} per row; "
+                    "pass the sample indices of the rows"
+                )
+            from .sampling import sample_conditions
+
+            conditions = sample_conditions(config["seed"], indices, laws)
+        kwargs.update(condition_kwargs(config, conditions))
     return kwargs
 
 

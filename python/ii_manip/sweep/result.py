@@ -4,7 +4,8 @@ In memory the inputs are stored once per sample and the outputs once per (contro
 as preallocated numpy columns (about 355 bytes per sample with two controllers), so a sweep of
 10^6 samples fits in a few hundred MB. The long table (one row per sample and controller) is
 built on demand by :meth:`SweepResult.columns` and :meth:`SweepResult.to_pandas`, and is the
-layout of the Parquet parts.
+layout of the Parquet parts. The columns of the optional conditions (plant factors, input
+bound, disturbance) are in the table only when the sweep has them.
 """
 
 from __future__ import annotations
@@ -23,6 +24,7 @@ __all__ = [
     "wilson_interval",
     "METRICS",
     "INPUT_COLUMNS",
+    "CONDITION_COLUMNS",
     "OUTPUT_FIELDS",
     "STATUS_NAMES",
     "format_summary",
@@ -47,7 +49,16 @@ INPUT_COLUMNS = {
     "x0": ("x1_0", "x2_0", "x3_0"),
     "theta_hat0": ("theta_hat1_0", "theta_hat2_0", "theta_hat3_0"),
 }
-#: Column order of the long table and of the Parquet parts.
+#: Columns of the optional conditions, each in the table only when the sweep has it:
+#: the factors on the nominal plant's (D, M, B, Km, H, N), the input bound u_max [V] and the
+#: load torque tau_d(t) = d0 + d1 sin(omega t) (d0, d1 [N m], omega [rad/s]).
+CONDITION_COLUMNS = {
+    "plant_factor": ("factor_D", "factor_M", "factor_B", "factor_Km", "factor_H", "factor_N"),
+    "u_max": ("u_max",),
+    "disturbance": ("d0", "d1", "omega"),
+}
+#: Column order of the long table and of the Parquet parts of a sweep without conditions; the
+#: columns of its conditions follow those of θ̂(0) (:func:`table_columns`).
 COLUMNS = (
     "controller",
     "sample",
@@ -62,6 +73,22 @@ COLUMNS = (
     "n_rhs",
     *METRICS,
 )
+
+
+def condition_names(config: dict[str, Any]) -> tuple[str, ...]:
+    """The conditions a sweep configuration has, in :data:`CONDITION_COLUMNS` order."""
+    return tuple(name for name in CONDITION_COLUMNS if name in config)
+
+
+def table_columns(config: dict[str, Any]) -> tuple[str, ...]:
+    """Column order of a sweep's long table: :data:`COLUMNS` with its condition columns."""
+    extra = tuple(c for name in condition_names(config) for c in CONDITION_COLUMNS[name])
+    if not extra:
+        return COLUMNS
+    at = COLUMNS.index(INPUT_COLUMNS["theta_hat0"][-1]) + 1
+    return (*COLUMNS[:at], *extra, *COLUMNS[at:])
+
+
 #: The status names in code order, as the compiled core lists them.
 STATUS_NAMES: tuple[str, ...] = _ii_core.STATUS_NAMES
 _Z95 = 1.959963984540054  # standard normal 97.5% quantile
@@ -97,6 +124,10 @@ class SweepResult:
         Sample indices held, ascending (all of ``range(n)`` for a finished sweep).
     theta, x0, theta_hat0 : (m, 3) float64
         Inputs of each sample (shared by all controllers).
+    conditions : dict
+        The sweep's optional conditions per sample, for those it has: ``"plant_factor"``
+        (m, 6), ``"u_max"`` (m,), ``"disturbance"`` (m, 3); see also :attr:`plant_factor`,
+        :attr:`plant_true`, :attr:`u_max`, :attr:`disturbance`.
     outputs : dict
         ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
         and ``"state_final"`` of shape (m, 6): the six states every controller has.
@@ -110,6 +141,7 @@ class SweepResult:
         x0: np.ndarray,
         theta_hat0: np.ndarray,
         outputs: dict[str, dict[str, np.ndarray]],
+        conditions: dict[str, np.ndarray] | None = None,
     ) -> None:
         self.config = config
         self.sample = sample
@@ -117,6 +149,7 @@ class SweepResult:
         self.x0 = x0
         self.theta_hat0 = theta_hat0
         self.outputs = outputs
+        self.conditions = {} if conditions is None else conditions
 
     # ------------------------------------------------------------------ construction
     @classmethod
@@ -128,6 +161,10 @@ class SweepResult:
             out = {name: np.empty(m, dtype=dt) for name, dt in OUTPUT_FIELDS.items()}
             out["state_final"] = np.empty((m, 6))
             outputs[c] = out
+        conditions = {}
+        for name in condition_names(config):
+            k = len(CONDITION_COLUMNS[name])
+            conditions[name] = np.empty(m) if k == 1 else np.empty((m, k))
         return cls(
             config,
             np.asarray(samples, dtype=np.int64),
@@ -135,6 +172,7 @@ class SweepResult:
             np.empty((m, 3)),
             np.empty((m, 3)),
             outputs,
+            conditions,
         )
 
     def fill(self, offset: int, columns: dict[str, np.ndarray]) -> None:
@@ -154,6 +192,13 @@ class SweepResult:
                     target = getattr(self, attr)
                     for j, name in enumerate(names):
                         target[sl, j] = columns[name][rows]
+                for cond, target in self.conditions.items():
+                    names = CONDITION_COLUMNS[cond]
+                    if target.ndim == 1:
+                        target[sl] = columns[names[0]][rows]
+                    else:
+                        for j, name in enumerate(names):
+                            target[sl, j] = columns[name][rows]
             elif not np.array_equal(self.sample[sl], samples):
                 raise ValueError("chunk columns: controllers cover different samples")
             out = self.outputs[c]
@@ -201,6 +246,33 @@ class SweepResult:
         return tuple(self.config["controllers"])
 
     @property
+    def plant_factor(self) -> np.ndarray | None:
+        """(m, 6) factors on the nominal plant's (D, M, B, Km, H, N), or None."""
+        return self.conditions.get("plant_factor")
+
+    @property
+    def plant_true(self) -> np.ndarray | None:
+        """(m, 6) true plant (D, M, B, Km, H, N) of each sample (nominal times factors), or None.
+
+        These are the ``plant_true`` rows the sweep passed to ``batch_sim``.
+        """
+        if "plant_factor" not in self.conditions:
+            return None
+        from .config import plant_vector
+
+        return plant_vector(self.config) * self.conditions["plant_factor"]
+
+    @property
+    def u_max(self) -> np.ndarray | None:
+        """(m,) input bound of each sample [V], or None."""
+        return self.conditions.get("u_max")
+
+    @property
+    def disturbance(self) -> np.ndarray | None:
+        """(m, 3) load torque (d0, d1, omega) of each sample, or None."""
+        return self.conditions.get("disturbance")
+
+    @property
     def n_samples(self) -> int:
         return int(len(self.sample))
 
@@ -227,15 +299,21 @@ class SweepResult:
         codes = [self.controllers.index(c) for c in ctrls]
         cols["controller"] = np.repeat(np.asarray(codes, dtype=np.int8), m)
         cols["sample"] = np.tile(self.sample, len(ctrls))
-        for attr, names in INPUT_COLUMNS.items():
-            arr = getattr(self, attr)
+        for _input, names, arr in self._input_arrays():
             for j, name in enumerate(names):
                 cols[name] = np.tile(arr[:, j], len(ctrls))
         for name, dt in OUTPUT_FIELDS.items():
             cols[name] = np.concatenate([self.outputs[c][name] for c in ctrls]).astype(dt)
         for j, fname in enumerate(FINAL_COLUMNS):
             cols[fname] = np.concatenate([self.outputs[c]["state_final"][:, j] for c in ctrls])
-        return {name: cols[name] for name in COLUMNS}
+        return {name: cols[name] for name in table_columns(self.config)}
+
+    def _input_arrays(self) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
+        """(input, column names, (m, k) values) of every input and condition of the sweep."""
+        out = [(attr, names, getattr(self, attr)) for attr, names in INPUT_COLUMNS.items()]
+        for cond, arr in self.conditions.items():
+            out.append((cond, CONDITION_COLUMNS[cond], arr.reshape(len(arr), -1)))
+        return out
 
     def to_pandas(self):
         """The long table as a pandas DataFrame (``controller`` is categorical)."""
@@ -267,6 +345,11 @@ class SweepResult:
             return False
         for attr in ("theta", "x0", "theta_hat0"):
             if not np.array_equal(getattr(self, attr), getattr(other, attr), equal_nan=True):
+                return False
+        if set(self.conditions) != set(other.conditions):
+            return False
+        for name, arr in self.conditions.items():
+            if not np.array_equal(arr, other.conditions[name], equal_nan=True):
                 return False
         for c in self.controllers:
             for name, arr in self.outputs[c].items():
@@ -329,8 +412,10 @@ class SweepResult:
     def plot(self, *, bins: int = 30, figure=None):
         """Summary figure: metric histograms (successful runs) and success rate per input.
 
-        The second row shows, for every input component that varies over the sweep, the
-        fraction of successful runs in equal-width bins of that component.
+        The second row shows, for every component of θ, x(0) and θ̂(0) that varies over the
+        sweep, the fraction of successful runs in equal-width bins of that component; further
+        rows show the same for the conditions that vary (plant factors, u_max, disturbance),
+        and the title names the conditions.
 
         Returns
         -------
@@ -340,18 +425,20 @@ class SweepResult:
 
         hist_metrics = ("settling_time", "overshoot", "iae", "u_peak", "u_energy", "est_error")
         varying = []
-        for attr, names in INPUT_COLUMNS.items():
-            arr = getattr(self, attr)
+        conditions = []
+        for attr, names, arr in self._input_arrays():
             for j, name in enumerate(names):
+                # ptp of a constant infinite bound is NaN, which is not > 0: no panel.
                 if arr.size and np.ptp(arr[:, j]) > 0:
-                    varying.append((name, arr[:, j]))
+                    (conditions if attr in CONDITION_COLUMNS else varying).append((name, arr[:, j]))
         ncols = max(len(hist_metrics), len(varying), 1)
+        extra_rows = -(-len(conditions) // ncols)
         fig = (
             figure
             if figure is not None
-            else Figure(figsize=(3.2 * ncols, 6.4), layout="constrained")
+            else Figure(figsize=(3.2 * ncols, 3.2 * (2 + extra_rows)), layout="constrained")
         )
-        axes = fig.subplots(2, ncols, squeeze=False)
+        axes = fig.subplots(2 + extra_rows, ncols, squeeze=False)
         for k, m in enumerate(hist_metrics):
             ax = axes[0, k]
             for c in self.controllers:
@@ -369,29 +456,74 @@ class SweepResult:
         for k in range(len(hist_metrics), ncols):
             axes[0, k].set_visible(False)
         for k, (name, values) in enumerate(varying):
-            ax = axes[1, k]
-            edges = np.linspace(values.min(), values.max(), min(bins, 20) + 1)
-            which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
-            centers = 0.5 * (edges[:-1] + edges[1:])
-            counts = np.bincount(which, minlength=len(centers))
-            for c in self.controllers:
-                ok = np.bincount(
-                    which, weights=self.outputs[c]["status"] == 0, minlength=len(centers)
-                )
-                with np.errstate(invalid="ignore", divide="ignore"):
-                    ax.plot(centers, ok / counts, marker=".", label=c)
-            ax.set_ylim(-0.02, 1.02)
-            ax.set_xlabel(name)
-            ax.set_title(f"success vs {name}")
+            self._success_panel(axes[1, k], name, values, bins)
         if varying:
             axes[1, 0].set_ylabel("success rate")
         for k in range(len(varying), ncols):
             axes[1, k].set_visible(False)
-        fig.suptitle(
+        for k in range(extra_rows * ncols):
+            ax = axes[2 + k // ncols, k % ncols]
+            if k < len(conditions):
+                self._success_panel(ax, *conditions[k], bins)
+                if k % ncols == 0:
+                    ax.set_ylabel("success rate")
+            else:
+                ax.set_visible(False)
+        title = (
             f"sweep: {self.n_samples:,} samples, seed {self.config['seed']}, "
             f"t_final {self.config['options']['t_final']} s, {self.config['options']['method']}"
         )
+        described = describe_conditions(self.config)
+        fig.suptitle(title if not described else f"{title}\n{described}")
         return fig
+
+    def _success_panel(self, ax, name: str, values: np.ndarray, bins: int) -> None:
+        """Success rate of every controller in equal-width bins of one input component."""
+        edges = np.linspace(values.min(), values.max(), min(bins, 20) + 1)
+        which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
+        centers = 0.5 * (edges[:-1] + edges[1:])
+        counts = np.bincount(which, minlength=len(centers))
+        for c in self.controllers:
+            ok = np.bincount(which, weights=self.outputs[c]["status"] == 0, minlength=len(centers))
+            with np.errstate(invalid="ignore", divide="ignore"):
+                ax.plot(centers, ok / counts, marker=".", label=c)
+        ax.set_ylim(-0.02, 1.02)
+        ax.set_xlabel(name)
+        ax.set_title(f"success vs {name}")
+
+
+def _vector_text(values: Sequence[float]) -> str:
+    return "(" + ", ".join(f"{v:g}" for v in values) + ")"
+
+
+def _law_text(law: Any, unit: str = "") -> str:
+    """A short description of a distribution's configuration dict (or of a number)."""
+    if not isinstance(law, dict):
+        return f"{law:g}{unit}"
+    kind = law["kind"]
+    if kind == "fixed":
+        values = law["value"]
+        return f"{values[0]:g}{unit}" if len(values) == 1 else _vector_text(values)
+    a, b = (law["low"], law["high"]) if kind == "uniform" else (law["mean"], law["std"])
+    if len(set(a)) == 1 and len(set(b)) == 1:
+        a_text, b_text = f"{a[0]:g}", f"{b[0]:g}"
+    else:
+        a_text, b_text = _vector_text(a), _vector_text(b)
+    if kind == "uniform":
+        return f"uniform on [{a_text}, {b_text}]{unit}"
+    return f"normal, mean {a_text}, std {b_text}{unit}"
+
+
+def describe_conditions(config: dict[str, Any]) -> str:
+    """One line naming a sweep's conditions ("" for a sweep without any)."""
+    parts = []
+    if "plant_factor" in config:
+        parts.append(f"plant factors (D, M, B, Km, H, N) {_law_text(config['plant_factor'])}")
+    if "u_max" in config:
+        parts.append(f"u_max {_law_text(config['u_max'], ' V')}")
+    if "disturbance" in config:
+        parts.append(f"disturbance (d0, d1, omega) {_law_text(config['disturbance'])}")
+    return "; ".join(parts)
 
 
 def summary_frame(records: dict[str, dict[str, Any]]):

@@ -15,12 +15,12 @@ from typing import Any
 
 import numpy as np
 
-from .config import batch_kwargs, build_config, decode_inputs
+from .config import batch_kwargs, build_config, decode_conditions, decode_inputs
 from .distributions import Uniform
 from .execution import run_tasks
 from .progress import ProgressBar
-from .result import FINAL_COLUMNS, INPUT_COLUMNS, OUTPUT_FIELDS, SweepResult
-from .sampling import sample_inputs
+from .result import CONDITION_COLUMNS, FINAL_COLUMNS, INPUT_COLUMNS, OUTPUT_FIELDS, SweepResult
+from .sampling import sample_all
 from .store import chunk_ranges, finished_chunks, open_store, read_manifest, read_part, write_part
 
 __all__ = ["sweep", "replay", "run_chunk", "ChunkTask", "DEFAULT_THETA", "DEFAULT_X0"]
@@ -76,7 +76,7 @@ def _check_runtime_args(out: Any, executor: Any, max_in_flight: Any) -> None:
             raise ValueError(f"max_in_flight must be a positive integer, got {max_in_flight!r}")
 
 
-def _check_memory(n: int, n_controllers: int) -> None:
+def _check_memory(n: int, n_controllers: int, n_condition_columns: int = 0) -> None:
     """Refuse an ``n`` whose summaries cannot fit in memory, before allocating them.
 
     Without this a huge ``n`` fails inside numpy (MemoryError) or, with enough address space,
@@ -84,7 +84,7 @@ def _check_memory(n: int, n_controllers: int) -> None:
     """
     from ..simulate import _available_memory
 
-    need = float(n) * n_controllers * _BYTES_PER_ROW
+    need = float(n) * (n_controllers * _BYTES_PER_ROW + 8 * n_condition_columns)
     available = _available_memory()
     if need > 2.0**62 or (available is not None and need > available):
         have = "" if available is None else f" but only {available / 2**30:.3f} GiB is available"
@@ -104,7 +104,10 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
     config = task.config
     theta_d, x0_d, th_hat_d = decode_inputs(config)
     idx = np.arange(task.start, task.stop, dtype=np.int64)
-    theta, x0, th_hat = sample_inputs(config["seed"], idx, theta_d, x0_d, th_hat_d)
+    # One Philox pass for the inputs and the conditions (each from a stream of its own).
+    theta, x0, th_hat, conditions = sample_all(
+        config["seed"], idx, theta_d, x0_d, th_hat_d, decode_conditions(config)
+    )
     controllers = config["controllers"]
     m, k = len(controllers), len(idx)
 
@@ -122,8 +125,19 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         for j, col in enumerate(INPUT_COLUMNS[name]):
             cols[col], blocks = column(np.float64)
             blocks[:] = arr[:, j]
+    for name, arr in conditions.items():
+        values = arr.reshape(k, -1)
+        for j, col in enumerate(CONDITION_COLUMNS[name]):
+            cols[col], blocks = column(np.float64)
+            blocks[:] = values[:, j]
     results = [
-        im.batch_sim(theta, x0, th_hat, num_threads=task.num_threads, **batch_kwargs(config, c))
+        im.batch_sim(
+            theta,
+            x0,
+            th_hat,
+            num_threads=task.num_threads,
+            **batch_kwargs(config, c, conditions=conditions),
+        )
         for c in controllers
     ]
     for name, dtype in OUTPUT_FIELDS.items():
@@ -155,6 +169,9 @@ def sweep(
     max_in_flight: int | None = None,
     plant: Any = None,
     gains: Any = None,
+    plant_factor: Any = None,
+    u_max: Any = None,
+    disturbance: Any = None,
     **options: Any,
 ) -> SweepResult:
     """Run ``n`` Monte Carlo samples under each controller and keep per-sample summaries.
@@ -178,11 +195,26 @@ def sweep(
     num_threads : threads per ``batch_sim`` call (does not change results)
     max_in_flight : positive bound on submitted unfinished chunks (default: suited to the
         executor)
-    plant : ``PlantParams`` or None
+    plant : ``PlantParams`` or None: the nominal plant the controllers are designed for (and
+        the true plant too unless ``plant_factor`` is given)
     gains : ``IIGains``/``BSGains`` (applied to the controllers of that kind), a dict
         ``{controller: gains}``, or None for defaults
+    plant_factor : a :class:`Distribution` of 6 components (e.g.
+        ``Uniform((0.9,) * 6, (1.1,) * 6)``), 6 numbers, or None: factors on ``plant``'s
+        (D, M, B, Km, H, N); sample ``i``'s true plant (``batch_sim``'s ``plant_true``) is
+        ``plant``'s parameters times its factors, while the controllers keep ``plant``. The
+        factors of D and M must be positive over the whole distribution.
+    u_max : a positive number (``inf`` allowed), a 1-component :class:`Distribution` whose
+        values are all positive (e.g. ``Uniform([1.0], [5.0])``), or None: the bound of the
+        input the plant receives, ``clip(u, -u_max, u_max)`` [V]
+    disturbance : a :class:`Distribution` of 3 components, 3 numbers, or None: (d0, d1, omega)
+        of the load torque ``d0 + d1 sin(omega t)`` on the joint
     **options : ``batch_sim`` options: t_final, method, rtol, atol, dt, max_steps, min_step,
         diverge_above
+
+    The conditions are drawn like θ, each from a random stream of its own, so sample ``i``'s
+    conditions depend only on ``(seed, i)`` and a sweep without them has exactly the samples,
+    table and configuration it had before they existed.
 
     Returns
     -------
@@ -209,9 +241,13 @@ def sweep(
         chunk_size=chunk_size,
         plant=plant,
         gains=gains,
+        plant_factor=plant_factor,
+        u_max=u_max,
+        disturbance=disturbance,
         **options,
     )
-    _check_memory(config["n"], len(config["controllers"]))
+    n_condition_columns = sum(len(CONDITION_COLUMNS[name]) for name in decode_conditions(config))
+    _check_memory(config["n"], len(config["controllers"]), n_condition_columns)
     ranges = chunk_ranges(config["n"], config["chunk_size"])
     result = SweepResult.allocate(config, np.arange(config["n"], dtype=np.int64))
     directory = None
@@ -283,8 +319,8 @@ def replay(
     Parameters
     ----------
     seed_or_result : a :class:`SweepResult`, a sweep directory (path), or a seed (int); with a
-        seed, ``theta``, ``x0``, ``theta_hat0`` and ``options`` describe the sweep as in
-        :func:`sweep` (same defaults)
+        seed, ``theta``, ``x0``, ``theta_hat0`` and ``options`` (including ``plant_factor``,
+        ``u_max`` and ``disturbance``) describe the sweep as in :func:`sweep` (same defaults)
     i : sample index
     controller : controller to run; default the sweep's first controller
     t_eval : output times (default: ``simulate``'s 0.01 s grid on [0, t_final])
@@ -305,6 +341,9 @@ def replay(
         ctrl = controller if controller is not None else "ii"
         plant = options.pop("plant", None)
         gains = options.pop("gains", None)
+        conditions = {
+            name: options.pop(name, None) for name in ("plant_factor", "u_max", "disturbance")
+        }
         config = build_config(
             max(int(i) + 1, 1),
             controllers=(ctrl,),
@@ -315,6 +354,7 @@ def replay(
             chunk_size=1,
             plant=plant,
             gains=gains,
+            **conditions,
             **options,
         )
         options = {}
@@ -327,11 +367,17 @@ def replay(
     if isinstance(i, bool) or not isinstance(i, (int, np.integer)) or not 0 <= int(i) < config["n"]:
         raise ValueError(f"i must be a sample index in [0, {config['n']}), got {i!r}")
     theta_d, x0_d, th_hat_d = decode_inputs(config)
-    th, x, th_hat = sample_inputs(config["seed"], np.array([int(i)]), theta_d, x0_d, th_hat_d)
+    th, x, th_hat, conditions = sample_all(
+        config["seed"], np.array([int(i)]), theta_d, x0_d, th_hat_d, decode_conditions(config)
+    )
     if controller in config["controllers"]:
-        kwargs = batch_kwargs(config, controller)
+        kwargs = batch_kwargs(config, controller, conditions=conditions)
     else:
-        kwargs = batch_kwargs({**config, "options": {**config["options"], "gains": {}}}, controller)
+        kwargs = batch_kwargs(
+            {**config, "options": {**config["options"], "gains": {}}},
+            controller,
+            conditions=conditions,
+        )
     kwargs.update(options)
     if t_eval is not None:
         kwargs["t_eval"] = t_eval
