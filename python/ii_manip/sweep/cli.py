@@ -34,6 +34,54 @@ def _positive_int(text: str) -> int:
     return value
 
 
+def _u_max_arg(text: str) -> float:
+    """argparse type of --u-max: a positive number, ``inf`` for no bound."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not value > 0.0:  # also refuses nan
+        raise argparse.ArgumentTypeError(f"{text!r} is not positive (use inf for no bound)")
+    return value
+
+
+def _percent_arg(text: str) -> float:
+    """argparse type of --plant-tolerance: a percentage in [0, 100)."""
+    try:
+        value = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"{text!r} is not a number") from None
+    if not 0.0 <= value < 100.0:
+        raise argparse.ArgumentTypeError(
+            f"{text!r} is not in [0, 100): the factors of D and M must stay positive"
+        )
+    return value
+
+
+_U_MAX_HELP = (
+    "input bound [V]: the plant receives the control clipped to [-V, V] (an amplifier's "
+    "saturation); the controllers compute with the unclipped value; inf for no bound "
+    "(default: no bound)"
+)
+_DISTURBANCE_HELP = (
+    "load torque d0 + d1 sin(omega t) [N m] on the joint, omega in rad/s, unknown to the "
+    "controllers (default: none)"
+)
+
+
+def _add_u_max_and_disturbance(parser: argparse.ArgumentParser) -> None:
+    finite_float, _ = _types()
+    parser.add_argument("--u-max", type=_u_max_arg, default=None, metavar="V", help=_U_MAX_HELP)
+    parser.add_argument(
+        "--disturbance",
+        nargs=3,
+        type=finite_float,
+        default=None,
+        metavar=("D0", "D1", "OMEGA"),
+        help=_DISTURBANCE_HELP,
+    )
+
+
 def _theta_hat0_arg(values: list[str]) -> Any:
     from .distributions import THETA_HAT0_MODES
 
@@ -166,6 +214,16 @@ def add_sweep_parser(subparsers: argparse._SubParsersAction) -> argparse.Argumen
         help="initial estimates: zero, theta3_known, or three numbers (default: zero)",
     )
     parser.add_argument(
+        "--plant-tolerance",
+        type=_percent_arg,
+        default=None,
+        metavar="PCT",
+        help="model error: each sample's true plant has D, M, B, Km, H and N multiplied by "
+        "factors drawn independently and uniformly from [1 - PCT/100, 1 + PCT/100], while "
+        "the controllers use the nominal plant (default: the true plant is the nominal one)",
+    )
+    _add_u_max_and_disturbance(parser)
+    parser.add_argument(
         "--chunk-size",
         type=_positive_int,
         default=None,
@@ -229,12 +287,29 @@ def _dask_executor(args: argparse.Namespace):
     return client.get_executor(), close
 
 
+def sweep_conditions(args: argparse.Namespace) -> dict[str, Any]:
+    """The ``plant_factor``, ``u_max`` and ``disturbance`` of ``sweep`` for the parsed flags."""
+    from .config import PLANT_FIELDS
+    from .distributions import Uniform
+
+    out: dict[str, Any] = {}
+    if args.plant_tolerance is not None:
+        share = args.plant_tolerance / 100.0
+        k = len(PLANT_FIELDS)
+        out["plant_factor"] = Uniform((1.0 - share,) * k, (1.0 + share,) * k)
+    if args.u_max is not None:
+        out["u_max"] = args.u_max
+    if args.disturbance is not None:
+        out["disturbance"] = list(args.disturbance)
+    return out
+
+
 def run_sweep(args: argparse.Namespace) -> int:
     """Execute ``sweep``."""
     import ii_manip as im
 
     from .distributions import Uniform
-    from .result import format_summary, summary_frame
+    from .result import describe_conditions, format_summary, summary_frame
     from .runner import sweep
 
     if args.resume and args.out is None:
@@ -257,6 +332,7 @@ def run_sweep(args: argparse.Namespace) -> int:
             executor=executor,
             progress=not args.no_progress,
             num_threads=num_threads,
+            **sweep_conditions(args),
             **_solver_options(args),
         )
     except KeyboardInterrupt:
@@ -270,6 +346,9 @@ def run_sweep(args: argparse.Namespace) -> int:
         f"{' '.join(result.controllers)}, t_final {args.t_final:g} s, {args.method} "
         f"(ii_manip {im.__version__})"
     )
+    described = describe_conditions(result.config)
+    if described:
+        print(f"conditions: {described}")
     print()
     print(format_summary(records))
     if args.out is not None:
@@ -343,6 +422,17 @@ def add_roa_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
         "--x3", type=finite_float, default=0.0, help="x3(0) of every cell (default: %(default)s)"
     )
     parser.add_argument(
+        "--plant-factor",
+        nargs=6,
+        type=finite_float,
+        default=None,
+        metavar=("FD", "FM", "FB", "FKM", "FH", "FN"),
+        help="model error: the true plant's D, M, B, Km, H, N are the nominal ones times these "
+        "factors, while the controllers use the nominal plant (default: all 1); FD and FM "
+        "must be positive",
+    )
+    _add_u_max_and_disturbance(parser)
+    parser.add_argument(
         "--grid",
         nargs="+",
         type=_positive_int,
@@ -366,7 +456,7 @@ def add_roa_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentP
 
 def run_roa(args: argparse.Namespace) -> int:
     """Execute ``roa``."""
-    from .roa import plot_roa, roa
+    from .roa import describe_map_conditions, plot_roa, roa
 
     if len(args.grid) not in (1, 2):
         raise ValueError(f"--grid takes N or NX NY, got {args.grid}")
@@ -386,6 +476,9 @@ def run_roa(args: argparse.Namespace) -> int:
                     x3=args.x3,
                     progress=not args.no_progress,
                     num_threads=args.num_threads,
+                    plant_factor=args.plant_factor,
+                    u_max=args.u_max,
+                    disturbance=args.disturbance,
                     **_solver_options(args),
                 )
             )
@@ -398,6 +491,9 @@ def run_roa(args: argparse.Namespace) -> int:
         f"{first.theta_hat0.tolist()}, x3(0) = {first.x3:g}, grid {len(first.x1)} x "
         f"{len(first.x2)}, t_final {args.t_final:g} s, {args.method}"
     )
+    described = describe_map_conditions(first)
+    if described:
+        print(f"conditions: {described}")
     for r in results:
         print(
             f"  {r.controller:<9} OK {100 * r.success_fraction:6.2f}%   settled "

@@ -1,9 +1,11 @@
 """Region of attraction: status and settling time over a grid of initial states (x1, x2).
 
 Every cell is one trajectory from x(0) = (x1, x2, x3) (x3 = 0 by default) with fixed θ and
-θ̂(0). The grid is split into bands of rows that run as tasks on the same machinery as sweeps
-(any executor, responsive Ctrl-C, optional progress bar); each task rebuilds its rows of the
-grid from the specification, so the map is identical however it is split.
+θ̂(0), and optionally fixed stress conditions: factors on the plant's parameters (the true plant
+differs from the controllers' model), a bound on the input, a load torque. The grid is split
+into bands of rows that run as tasks on the same machinery as sweeps (any executor, responsive
+Ctrl-C, optional progress bar); each task rebuilds its rows of the grid from the
+specification, so the map is identical however it is split.
 """
 
 from __future__ import annotations
@@ -14,8 +16,8 @@ from typing import Any
 
 import numpy as np
 
-from .config import BATCH_OPTIONS, _gains_config, batch_kwargs
-from .distributions import THETA_HAT0_MODES
+from .config import BATCH_OPTIONS, PLANT_FIELDS, _gains_config, _u_max_config, batch_kwargs
+from .distributions import THETA_HAT0_MODES, Distribution
 from .execution import run_tasks
 from .progress import ProgressBar
 from .result import STATUS_NAMES
@@ -49,6 +51,9 @@ class RoaResult:
     status : (ny, nx) int8 Status codes
     settling_time, t_reached : (ny, nx) float64
     options : the batch_sim options used
+    plant_factor : (6,) factors on the plant's (D, M, B, Km, H, N), or None
+    u_max : input bound [V] (``inf`` allowed), or None
+    disturbance : (3,) (d0, d1, omega) of the load torque, or None
     """
 
     controller: str
@@ -62,6 +67,16 @@ class RoaResult:
     settling_time: np.ndarray
     t_reached: np.ndarray
     options: dict[str, Any]
+    plant_factor: np.ndarray | None = None
+    u_max: float | None = None
+    disturbance: np.ndarray | None = None
+
+    @property
+    def plant_true(self) -> np.ndarray | None:
+        """(6,) the true plant's (D, M, B, Km, H, N): the nominal plant times the factors."""
+        if self.plant_factor is None:
+            return None
+        return _plant_vector(self.options.get("plant")) * self.plant_factor
 
     @property
     def success_fraction(self) -> float:
@@ -109,6 +124,67 @@ def _axis(bounds: Sequence[float], count: int, name: str) -> np.ndarray:
     return np.linspace(lo, hi, count)
 
 
+def _plant_vector(plant: dict[str, float] | None) -> np.ndarray:
+    import ii_manip as im
+
+    params = im.PlantParams() if plant is None else im.PlantParams(**plant)
+    return np.array([getattr(params, name) for name in PLANT_FIELDS], dtype=np.float64)
+
+
+def _constant(value: Any, name: str, size: int) -> np.ndarray:
+    """A finite constant vector of ``size`` numbers, with errors naming the argument."""
+    if isinstance(value, Distribution):
+        raise TypeError(
+            f"{name}: a region map takes {size} constant numbers, not a distribution "
+            "(sweep() samples distributions)"
+        )
+    try:
+        arr = np.array(value, dtype=float)
+    except (TypeError, ValueError):
+        raise TypeError(f"{name} must be {size} numbers, got {value!r}") from None
+    if arr.shape != (size,):
+        raise ValueError(f"{name} must have shape ({size},), got {arr.shape}")
+    if not np.all(np.isfinite(arr)):
+        raise ValueError(f"{name} must be finite, got {arr.tolist()}")
+    return arr
+
+
+def _conditions(plant_factor: Any, u_max: Any, disturbance: Any) -> dict[str, Any]:
+    """The constant conditions of a map, validated, as JSON-able values (only those given)."""
+    out: dict[str, Any] = {}
+    if plant_factor is not None:
+        factors = _constant(plant_factor, "plant_factor", len(PLANT_FIELDS))
+        for k, name in enumerate(PLANT_FIELDS[:2]):
+            if not factors[k] > 0.0:
+                raise ValueError(
+                    f"plant_factor: the factor of {name} must be positive, got {factors[k]!r}"
+                )
+        out["plant_factor"] = factors.tolist()
+    if u_max is not None:
+        if isinstance(u_max, Distribution):
+            raise TypeError("u_max: a region map takes a number, not a distribution")
+        out["u_max"] = _u_max_config(u_max)
+    if disturbance is not None:
+        out["disturbance"] = _constant(disturbance, "disturbance", 3).tolist()
+    return out
+
+
+def _condition_kwargs(spec: dict[str, Any]) -> dict[str, Any]:
+    """``batch_sim``'s plant_true, u_max and disturbance of a map specification."""
+    import ii_manip as im
+
+    cond = spec["conditions"]
+    kwargs: dict[str, Any] = {}
+    if "plant_factor" in cond:
+        true = _plant_vector(spec["options"].get("plant")) * np.asarray(cond["plant_factor"])
+        kwargs["plant_true"] = im.PlantParams(**dict(zip(PLANT_FIELDS, true.tolist())))
+    if "u_max" in cond:
+        kwargs["u_max"] = float(cond["u_max"])
+    if "disturbance" in cond:
+        kwargs["disturbance"] = np.asarray(cond["disturbance"], dtype=float)
+    return kwargs
+
+
 @dataclasses.dataclass(frozen=True)
 class _RowsTask:
     start: int  # first grid row (x2 index)
@@ -132,6 +208,7 @@ def _run_rows(task: _RowsTask) -> dict[str, np.ndarray]:
         np.asarray(spec["theta_hat0"]),
         num_threads=task.num_threads,
         **batch_kwargs(spec, spec["controller"]),
+        **_condition_kwargs(spec),
     )
     return {
         "status": np.asarray(res.status, dtype=np.int8),
@@ -155,6 +232,9 @@ def roa(
     rows_per_task: int | None = None,
     plant: Any = None,
     gains: Any = None,
+    plant_factor: Any = None,
+    u_max: Any = None,
+    disturbance: Any = None,
     **options: Any,
 ) -> RoaResult:
     """Integrate a grid of initial states (x1, x2, x3) and classify every cell.
@@ -170,7 +250,16 @@ def roa(
     x3 : initial motor torque of every cell
     executor, progress, num_threads : as for :func:`ii_manip.sweep`
     rows_per_task : grid rows per ``batch_sim`` call (default about 2000 cells per call)
-    plant, gains, **options : ``batch_sim`` options (t_final, method, rtol, ...)
+    plant, gains, **options : ``batch_sim`` options (t_final, method, rtol, ...); ``plant`` is
+        the controllers' nominal model
+    plant_factor : 6 numbers or None: factors on ``plant``'s (D, M, B, Km, H, N); every cell's
+        true plant (``batch_sim``'s ``plant_true``) is ``plant``'s parameters times them (the
+        factors of D and M must be positive). Constants, unlike :func:`ii_manip.sweep`'s
+        distributions: a map varies the initial state only.
+    u_max : positive number (``inf`` allowed) or None: the plant receives
+        ``clip(u, -u_max, u_max)`` [V]
+    disturbance : 3 numbers (d0, d1, omega) or None: the load torque ``d0 + d1 sin(omega t)``
+        on the joint
 
     Returns
     -------
@@ -200,6 +289,7 @@ def roa(
         raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
     opts["plant"] = None if plant is None else dataclasses.asdict(plant)
     opts["gains"] = _gains_config((controller,), gains)
+    conditions = _conditions(plant_factor, u_max, disturbance)
     spec = {
         "controller": controller,
         "theta": th.tolist(),
@@ -210,6 +300,7 @@ def roa(
         "ny": ny,
         "x3": float(x3),
         "options": opts,
+        "conditions": conditions,
     }
     rows = rows_per_task or max(1, 2000 // nx)
     tasks = [_RowsTask(s, min(s + rows, ny), spec, num_threads) for s in range(0, ny, rows)]
@@ -247,6 +338,13 @@ def roa(
         settling_time=settling,
         t_reached=t_reached,
         options=opts,
+        plant_factor=None
+        if "plant_factor" not in conditions
+        else np.asarray(conditions["plant_factor"]),
+        u_max=conditions.get("u_max"),
+        disturbance=None
+        if "disturbance" not in conditions
+        else np.asarray(conditions["disturbance"]),
     )
 
 
@@ -340,9 +438,23 @@ def plot_roa(results: Sequence[RoaResult], *, figure=None):
     first = results[0]
     mode = "" if first.theta_hat0_mode == "given" else f" ({first.theta_hat0_mode})"
     opts = first.options
-    fig.suptitle(
+    title = (
         f"Region of attraction: θ = {_fmt_vec(first.theta)}, "
         f"θ̂(0) = {_fmt_vec(first.theta_hat0)}{mode}, x3(0) = {first.x3:g}, "
         f"t_final = {opts['t_final']:g} s, {opts['method']}"
     )
+    described = describe_map_conditions(first)
+    fig.suptitle(title if not described else f"{title}\n{described}")
     return fig
+
+
+def describe_map_conditions(result: RoaResult) -> str:
+    """One line naming a map's conditions ("" for a map without any)."""
+    parts = []
+    if result.plant_factor is not None:
+        parts.append(f"plant factors (D, M, B, Km, H, N) = {_fmt_vec(result.plant_factor)}")
+    if result.u_max is not None:
+        parts.append(f"u_max = {result.u_max:g} V")
+    if result.disturbance is not None:
+        parts.append(f"disturbance (d0, d1, omega) = {_fmt_vec(result.disturbance)}")
+    return ", ".join(parts)
