@@ -2,8 +2,11 @@
 
 - :func:`sweep` runs ``n`` samples of (θ, x(0), θ̂(0)) under each controller, in chunks on any
   ``concurrent.futures.Executor``, with a progress bar, atomic Parquet output and resume;
+  optionally under sampled stress conditions: factors on the plant's parameters
+  (``plant_factor``), an input bound (``u_max``) and a load torque (``disturbance``);
 - :func:`replay` re-runs one sample with a trajectory grid;
-- :func:`roa` maps status and settling time over a grid of initial states.
+- :func:`roa` maps status and settling time over a grid of initial states (with the same
+  conditions as constants).
 
 Sample ``i`` depends only on ``(seed, i)``, so results do not depend on chunking, executor or
 thread count.
