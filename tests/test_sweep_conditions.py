@@ -551,7 +551,7 @@ def test_cli_sweep_with_conditions(tmp_path, capsys):
     argv += ["--chunk-size", "5", "--out", str(out), "--no-progress"]
     assert main(argv) == 0
     text = capsys.readouterr().out
-    assert "conditions: plant factors" in text and "u_max 2.5 V" in text
+    assert "conditions: plant factors" in text and "u_max = 2.5 V" in text
     loaded = SweepResult.load(out)
     share = 15 / 100
     expected = sweep(

@@ -497,13 +497,17 @@ def _vector_text(values: Sequence[float]) -> str:
 
 
 def _law_text(law: Any, unit: str = "") -> str:
-    """A short description of a distribution's configuration dict (or of a number)."""
+    """A short description of a distribution's configuration dict (or of a number).
+
+    Constants read "= value", distributions "uniform on [low, high]" or "normal, mean ..., std
+    ...", with common values written once.
+    """
     if not isinstance(law, dict):
-        return f"{law:g}{unit}"
+        return f"= {law:g}{unit}"
     kind = law["kind"]
     if kind == "fixed":
         values = law["value"]
-        return f"{values[0]:g}{unit}" if len(values) == 1 else _vector_text(values)
+        return f"= {values[0]:g}{unit}" if len(values) == 1 else f"= {_vector_text(values)}"
     a, b = (law["low"], law["high"]) if kind == "uniform" else (law["mean"], law["std"])
     if len(set(a)) == 1 and len(set(b)) == 1:
         a_text, b_text = f"{a[0]:g}", f"{b[0]:g}"
