@@ -37,6 +37,9 @@ def batch_sim(
     t_eval: npt.NDArray[np.float64] | None,
     diverge_above: float,
     num_threads: int | None,
+    u_max: npt.NDArray[np.float64] | None = None,
+    plant_true: npt.NDArray[np.float64] | None = None,
+    disturbance: npt.NDArray[np.float64] | None = None,
 ) -> dict[str, np.ndarray]: ...
 def closed_loop_rhs(
     state: Sequence[float],

@@ -177,19 +177,71 @@ def gains(ctrl: str, value: Any) -> list | None:
 _DEFAULT_PLANT = PlantParams().as_tuple()
 
 
-def plant(value: Any) -> tuple[float, ...]:
+def plant(value: Any, name: str = "plant") -> tuple[float, ...]:
     if value is None:
         return _DEFAULT_PLANT
     if not isinstance(value, PlantParams):
-        raise TypeError(f"plant: expected PlantParams or None, got {type(value).__name__}")
+        raise TypeError(f"{name}: expected PlantParams or None, got {type(value).__name__}")
     # Each field can be finite while a derived constant overflows (D = 1e-320 makes D0 = 1/D
     # infinite, Km = 1e308 makes Km0 = Km/M infinite); the equations would then be NaN.
     for derived in ("D0", "B0", "N0", "M0", "Km0", "H0"):
         c = getattr(value, derived)
         if not math.isfinite(c):
             raise ValueError(
-                f"plant: the derived constant {derived} is {c} for {value}; "
+                f"{name}: the derived constant {derived} is {c} for {value}; "
                 "every one of D0 = 1/D, B0 = B/D, N0 = N/D, M0 = 1/M, Km0 = Km/M, H0 = H/M "
                 "must be finite"
             )
     return value.as_tuple()
+
+
+def u_max(value: Any, n: int) -> np.ndarray | None:
+    """The voltage limit as an (N,) array (a number applies to every row), or None."""
+    if value is None:
+        return None
+    if _is_real_number(value):
+        x = real("u_max", value, allow_inf=True)
+        if not x > 0.0:
+            raise ValueError(f"u_max: must be > 0 (inf for no limit), got {x}")
+        return np.full(n, x)
+    arr = real_array("u_max", value)
+    if arr.shape != (n,):
+        raise ValueError(f"u_max: expected a number or shape ({n},), got shape {arr.shape}")
+    return arr
+
+
+def plant_true(value: Any, n: int) -> np.ndarray | None:
+    """The true plant as an (N, 6) array of (D, M, B, Km, H, N) rows, or None."""
+    if value is None:
+        return None
+    if isinstance(value, PlantParams):
+        row = np.array(plant(value, "plant_true"), dtype=np.float64)
+        return np.ascontiguousarray(np.broadcast_to(row, (n, 6)))
+    if isinstance(value, (bool, np.bool_)) or _is_real_number(value):
+        raise TypeError(f"plant_true: expected PlantParams or an (N, 6) array, got {value!r}")
+    arr = real_array("plant_true", value)
+    if arr.shape != (n, 6):
+        raise ValueError(
+            f"plant_true: expected PlantParams or shape ({n}, 6) of (D, M, B, Km, H, N) rows, "
+            f"got shape {arr.shape}"
+        )
+    return arr
+
+
+def disturbance(value: Any, n: int) -> np.ndarray | None:
+    """The load torque's (d0, d1, omega) as an (N, 3) array (a 3-vector applies to every row)."""
+    if value is None:
+        return None
+    arr = real_array("disturbance", value)
+    if arr.shape == (3,):
+        bad = np.flatnonzero(~np.isfinite(arr))
+        if bad.size:
+            j = int(bad[0])
+            name = ("d0", "d1", "omega")[j]
+            raise ValueError(f"disturbance: {name} is {arr[j]}; it must be finite")
+        return np.ascontiguousarray(np.broadcast_to(arr, (n, 3)))
+    if arr.shape != (n, 3):
+        raise ValueError(
+            f"disturbance: expected (d0, d1, omega) or shape ({n}, 3), got shape {arr.shape}"
+        )
+    return arr

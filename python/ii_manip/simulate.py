@@ -138,6 +138,9 @@ def batch_sim(
     gains: Gains | None = None,
     diverge_above: float = 1e4,
     num_threads: int | None = None,
+    u_max: Any = None,
+    plant_true: Any = None,
+    disturbance: Any = None,
 ) -> BatchResult:
     """Simulate N closed-loop trajectories in parallel.
 
@@ -166,8 +169,10 @@ def batch_sim(
     dt : float
         Step of ``rk4`` (the last step is shortened to land on ``t_final``).
     max_steps : int, optional
-        Attempted-step budget per trajectory: default 100 000 for ``dopri5``, unlimited for
-        ``rk4``. Exhausting it gives status ``MAX_STEPS``.
+        Attempted-step budget per trajectory: default 100 000 for ``dopri5`` and 10 000 000
+        for ``rk4``. Exhausting it gives status ``MAX_STEPS``. An ``rk4`` request that needs
+        more steps than the default budget (``t_final / dt`` above 10^7) is refused unless
+        ``max_steps`` is given.
     min_step : float
         Smallest step ``dopri5`` may take (besides ``16 * eps * |t|`` and the smallest normal
         double; a last step covering the rest of the span is always allowed); below it the
@@ -184,6 +189,17 @@ def batch_sim(
         A state with magnitude above this ends the row with ``DIVERGED``.
     num_threads : int, optional
         Worker threads; one per core by default.
+    u_max : float or array_like, shape (N,), optional
+        Voltage limit of the drive (> 0, ``inf`` for none): the plant receives
+        ``clip(u, -u_max, u_max)``. ``u``, ``u_peak`` and ``u_energy`` report that received
+        input; the controllers' own equations keep the commanded one. None: no limit.
+    plant_true : PlantParams or array_like, shape (N, 6), optional
+        The true plant, ``(D, M, B, Km, H, N)`` per row; ``plant`` stays the controllers'
+        nominal model. None: the true plant is ``plant``.
+    disturbance : array_like, shape (3,) or (N, 3), optional
+        A load torque on the joint, ``tau_d(t) = d0 + d1 * sin(omega * t)`` from
+        ``(d0, d1, omega)``: ``D q'' + B q' + N sin q = tau + tau_d``, so ``x2'`` gains
+        ``tau_d / D`` of the true plant. None: no load.
 
     Returns
     -------
@@ -204,6 +220,14 @@ def batch_sim(
     >>> res.status.tolist()
     [0, 0]
     >>> bool(np.all(np.abs(res.state_final[:, 0]) < 1e-3))
+    True
+
+    The same rows on a drive limited to 5 V with a 10 % heavier arm:
+
+    >>> heavy = ii_manip.PlantParams(D=1.1)
+    >>> res = ii_manip.batch_sim(theta, x0, theta_hat0=[0.0, 0.0, 0.3], u_max=5.0,
+    ...                          plant_true=heavy)
+    >>> bool(np.all(res.u_peak <= 5.0))
     True
     """
     ctrl = _validate.controller(controller)
@@ -249,6 +273,9 @@ def batch_sim(
         t_eval=t_arr,
         diverge_above=diverge_above,
         num_threads=num_threads,
+        u_max=_validate.u_max(u_max, n),
+        plant_true=_validate.plant_true(plant_true, n),
+        disturbance=_validate.disturbance(disturbance, n),
     )
     out["t"] = t_arr
     out.setdefault("states", None)

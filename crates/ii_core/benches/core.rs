@@ -66,6 +66,7 @@ fn trajectory(c: &mut Criterion) {
         theta: &th,
         x0: &x0,
         theta_hat0: &th0,
+        ..Default::default()
     };
     let mut g = c.benchmark_group("trajectory");
     for (name, m) in [("dopri5", DOPRI5), ("rk4", RK4)] {
@@ -82,6 +83,7 @@ fn batch(c: &mut Criterion) {
         theta: &th,
         x0: &x0,
         theta_hat0: &th0,
+        ..Default::default()
     };
     let mut g = c.benchmark_group("batch_10k");
     g.sample_size(10);

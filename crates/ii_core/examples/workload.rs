@@ -1,6 +1,7 @@
 //! Runs the performance workload once (one thread unless told): `cargo run --release --example workload --
-//! [dopri5|rk4] [N] [threads] [widest|avx2|portable]`. Meant for profilers (perf, callgrind),
-//! which need a plain binary; the last argument picks the SIMD lanes (default: the widest).
+//! [dopri5|rk4] [N] [threads] [widest|avx2|portable] [controller]`. Meant for profilers (perf,
+//! callgrind), which need a plain binary; the fourth argument picks the SIMD lanes (default:
+//! the widest), the fifth the controller (default "ii").
 
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::ControllerSpec;
@@ -33,7 +34,11 @@ fn main() {
     });
     let spec = BatchSpec {
         num_threads: Some(threads),
-        ..BatchSpec::new(ControllerSpec::by_name("ii").unwrap(), method)
+        ..BatchSpec::new(
+            ControllerSpec::by_name(args.get(5).map_or("ii", String::as_str))
+                .expect("a controller name"),
+            method,
+        )
     };
     let t = std::time::Instant::now();
     let out = run_batch(
@@ -42,6 +47,7 @@ fn main() {
             theta: &th,
             x0: &x0,
             theta_hat0: &th0,
+            ..Default::default()
         },
         None,
     )

@@ -13,6 +13,7 @@
 pub mod batch;
 pub mod cancel;
 pub mod closed_loop;
+pub mod conditions;
 pub mod controller;
 pub mod dual;
 pub mod error;

@@ -39,15 +39,16 @@ impl Default for PlantParams {
     }
 }
 
-/// The constants that appear in the equations, derived once from [`PlantParams`].
+/// The constants that appear in the equations, derived once from [`PlantParams`]; over a lane
+/// vector, one plant per lane.
 #[derive(Clone, Copy, Debug, PartialEq)]
-pub struct Constants {
-    pub d0: f64,
-    pub b0: f64,
-    pub n0: f64,
-    pub m0: f64,
-    pub km0: f64,
-    pub h0: f64,
+pub struct Constants<T = f64> {
+    pub d0: T,
+    pub b0: T,
+    pub n0: T,
+    pub m0: T,
+    pub km0: T,
+    pub h0: T,
 }
 
 impl PlantParams {
@@ -60,14 +61,19 @@ impl PlantParams {
         finite("plant.Km", self.km)?;
         finite("plant.H", self.h)?;
         finite("plant.N", self.n)?;
-        Ok(Constants {
+        Ok(self.derive())
+    }
+
+    /// `D0, B0, N0, M0, Km0, H0` without the checks of [`PlantParams::constants`].
+    pub(crate) fn derive(&self) -> Constants {
+        Constants {
             d0: 1.0 / self.d,
             b0: self.b / self.d,
             n0: self.n / self.d,
             m0: 1.0 / self.m,
             km0: self.km / self.m,
             h0: self.h / self.m,
-        })
+        }
     }
 }
 
@@ -108,15 +114,30 @@ impl<T: Real> Trig<T> {
 }
 
 impl Constants {
+    /// The same constants in every lane of `T`.
+    #[inline(always)]
+    pub fn splat<T: Real>(&self) -> Constants<T> {
+        Constants {
+            d0: T::splat(self.d0),
+            b0: T::splat(self.b0),
+            n0: T::splat(self.n0),
+            m0: T::splat(self.m0),
+            km0: T::splat(self.km0),
+            h0: T::splat(self.h0),
+        }
+    }
+}
+
+impl<T: Real> Constants<T> {
     /// The vector field over any [`Real`], with the sines `s01 = sin(0.1·x1)`, `s1 = sin(x1)`.
     #[inline(always)]
-    pub fn plant_of<T: Real>(&self, x: [T; 3], theta: [T; 3], u: T, s01: T, s1: T) -> [T; 3] {
+    pub fn plant_of(&self, x: [T; 3], theta: [T; 3], u: T, s01: T, s1: T) -> [T; 3] {
         let c = T::splat;
         let [x1, x2, x3] = x;
         [
             x2 + theta[0] * x1 * x1 + c(0.2) * s01,
-            c(self.d0) * x3 + theta[1] * x2 * x2 - c(self.b0) * x2 - c(self.n0) * s1,
-            c(self.m0) * (c(1.0) + theta[2] * x3 * x3) * u - c(self.km0) * x2 - c(self.h0) * x3,
+            self.d0 * x3 + theta[1] * x2 * x2 - self.b0 * x2 - self.n0 * s1,
+            self.m0 * (c(1.0) + theta[2] * x3 * x3) * u - self.km0 * x2 - self.h0 * x3,
         ]
     }
 }

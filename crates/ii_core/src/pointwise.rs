@@ -67,7 +67,7 @@ pub fn rhs(
     with_controller!(*spec, |c| {
         let s = state_of(&c, state);
         let sys = ClosedLoop::new(k, Vec3::from(*theta), c);
-        let e = sys.eval(&s).map_err(|_| singular())?;
+        let e = sys.eval(0.0, &s).map_err(|_| singular())?;
         Ok(e.ds.as_slice().to_vec())
     })
 }

@@ -68,6 +68,7 @@ fn results_do_not_depend_on_threads_or_on_the_other_rows() {
             theta: &theta,
             x0: &x0,
             theta_hat0: &th0,
+            ..Default::default()
         };
         let one = run_batch(&spec(ctrl, Some(1)), &all, None).unwrap();
         let two = run_batch(&spec(ctrl, Some(2)), &all, None).unwrap();
@@ -77,6 +78,7 @@ fn results_do_not_depend_on_threads_or_on_the_other_rows() {
             theta: &theta[30..60],
             x0: &x0[30..60],
             theta_hat0: &th0[30..60],
+            ..Default::default()
         };
         let part = run_batch(&spec(ctrl, None), &sub, None).unwrap();
         for j in 0..10 {
@@ -115,6 +117,7 @@ fn a_diverging_row_is_reported_and_leaves_the_others_alone() {
             theta: &theta,
             x0: &x0,
             theta_hat0: &th0,
+            ..Default::default()
         },
         None,
     )
@@ -129,6 +132,7 @@ fn a_diverging_row_is_reported_and_leaves_the_others_alone() {
                 theta: &theta[3 * i..3 * i + 3],
                 x0: &x0[3 * i..3 * i + 3],
                 theta_hat0: &th0[3 * i..3 * i + 3],
+                ..Default::default()
             },
             None,
         )
@@ -149,6 +153,7 @@ fn bad_rows_and_settings_are_errors_naming_the_argument() {
             theta: &theta,
             x0: &x0,
             theta_hat0: &th0,
+            ..Default::default()
         },
         None,
     )
@@ -168,6 +173,7 @@ fn bad_rows_and_settings_are_errors_naming_the_argument() {
         theta: &ok.0,
         x0: &ok.1,
         theta_hat0: &ok.2,
+        ..Default::default()
     };
     assert!(matches!(
         run_batch(&s, &one, None),
@@ -198,6 +204,7 @@ fn a_raised_cancel_flag_stops_the_batch() {
                 theta: &theta,
                 x0: &x0,
                 theta_hat0: &th0,
+                ..Default::default()
             },
             Some(&cancel),
         );
@@ -213,6 +220,7 @@ fn a_cancel_raised_while_lanes_run_stops_every_row() {
         theta: &theta,
         x0: &x0,
         theta_hat0: &th0,
+        ..Default::default()
     };
     let spec = BatchSpec {
         num_threads: Some(2),
@@ -248,6 +256,7 @@ fn a_poll_answering_yes_stops_a_running_row() {
         theta: &theta,
         x0: &x0,
         theta_hat0: &th0,
+        ..Default::default()
     };
     for ctrl in ["ii", "bs"] {
         let calls = AtomicU32::new(0);
@@ -266,6 +275,7 @@ fn a_poll_answering_no_changes_nothing() {
         theta: &theta,
         x0: &x0,
         theta_hat0: &th0,
+        ..Default::default()
     };
     let calls = AtomicU32::new(0);
     let poll = || {
@@ -283,4 +293,108 @@ fn a_poll_answering_no_changes_nothing() {
         calls.load(Ordering::Relaxed),
         steps / ii_core::cancel::POLL_EVERY
     );
+}
+
+#[test]
+fn bad_conditions_are_errors_naming_the_argument_and_the_row() {
+    let (theta, x0, th0) = inputs(3);
+    let base = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+        ..Default::default()
+    };
+    let s = spec("ii", None);
+    let err = |inputs: &BatchInputs<'_>| run_batch(&s, inputs, None).unwrap_err();
+    for (u, row) in [
+        ([1.0, 0.0, 2.0], 1),
+        ([1.0, 2.0, f64::NAN], 2),
+        ([-1.0, 1.0, 1.0], 0),
+    ] {
+        let e = err(&BatchInputs {
+            u_max: Some(&u),
+            ..base
+        });
+        assert!(
+            matches!(e, CoreError::InvalidRow { arg: "u_max", row: r, .. } if r == row),
+            "{e}"
+        );
+    }
+    assert!(matches!(
+        err(&BatchInputs {
+            u_max: Some(&[1.0, 2.0]),
+            ..base
+        }),
+        CoreError::InvalidArgument { arg: "u_max", .. }
+    ));
+    let good = [1.0, 0.05, 1.0, 10.0, 0.5, 10.0];
+    for (col, value, name) in [
+        (0, 0.0, "D"),
+        (1, -0.05, "M"),
+        (3, f64::INFINITY, "Km"),
+        (0, 1e-320, "derived"),
+    ] {
+        let mut p: Vec<f64> = [good, good, good].concat();
+        p[12 + col] = value;
+        let e = err(&BatchInputs {
+            plant_true: Some(&p),
+            ..base
+        });
+        let text = e.to_string();
+        assert!(
+            matches!(
+                e,
+                CoreError::InvalidRow {
+                    arg: "plant_true",
+                    row: 2,
+                    ..
+                }
+            ),
+            "{text}"
+        );
+        assert!(text.contains(name), "{text}");
+    }
+    let mut d = vec![0.0; 9];
+    d[4] = f64::NEG_INFINITY;
+    let e = err(&BatchInputs {
+        disturbance: Some(&d),
+        ..base
+    });
+    assert_eq!(
+        e.to_string(),
+        "disturbance: row 1: d1 is -inf; it must be finite"
+    );
+}
+
+#[test]
+fn rk4_refuses_a_step_count_beyond_its_default_budget_before_any_work() {
+    let (theta, x0, th0) = inputs(2);
+    let rows = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+        ..Default::default()
+    };
+    let mut s = spec("ii", None);
+    s.method = MethodSpec::Rk4 { dt: 1e-12 };
+    s.t_eval.clear();
+    let e = run_batch(&s, &rows, None).unwrap_err();
+    let text = e.to_string();
+    assert!(
+        matches!(e, CoreError::InvalidArgument { arg: "dt", .. }),
+        "{text}"
+    );
+    assert!(
+        text.contains("max_steps") && text.contains("1e-12"),
+        "{text}"
+    );
+    // Asked for explicitly, a budget is the caller's: the rows run into it.
+    s.max_steps = Some(50);
+    let out = run_batch(&s, &rows, None).unwrap();
+    assert!(out.status.iter().all(|&c| c == Status::MaxSteps.code()));
+    assert!(out.n_steps.iter().all(|&n| n == 50));
+    // Within the default budget nothing changes.
+    s.max_steps = None;
+    s.method = MethodSpec::Rk4 { dt: 1e-3 };
+    assert!(run_batch(&s, &rows, None).is_ok());
 }

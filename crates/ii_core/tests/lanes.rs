@@ -6,6 +6,7 @@
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
+use ii_core::conditions::Conditions;
 use ii_core::controller::{BsGains, IiExtGains, IiGains, CONTROLLERS};
 use ii_core::integrate::{Dopri5, Integrator, Rk4};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
@@ -74,10 +75,12 @@ fn scalar_row<I: Integrator>(
     spec: &BatchSpec,
     max_steps: u64,
     row: &([f64; 3], [f64; 3], [f64; 3]),
+    conditions: Option<Conditions>,
 ) -> (Row, Vec<f64>, Vec<f64>) {
     let k = spec.plant.constants().unwrap();
     with_controller!(spec.controller, |c| {
-        let sys = ClosedLoop::new(k, Vec3::from(row.0), c);
+        let conditions = conditions.unwrap_or(Conditions::ideal(&k));
+        let sys = ClosedLoop::with_conditions(k, Vec3::from(row.0), c, conditions);
         let n_t = spec.t_eval.len();
         let y0 = c.initial_state(&k, &row.1, &row.2);
         let (mut s, mut u) = (vec![f64::NAN; y0.len() * n_t], vec![f64::NAN; n_t]);
@@ -254,6 +257,51 @@ fn lanes_match_the_scalar_integrators_where_steps_fail() {
 
 /// Runs `rows` as one batch and checks every row against the scalar integrator run alone.
 fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) -> BatchOutput {
+    assert_rows_match_under(spec, rows, &RowConditions::default())
+}
+
+/// Per-row conditions, as the batch takes them.
+#[derive(Default)]
+struct RowConditions {
+    u_max: Option<Vec<f64>>,
+    plant_true: Option<Vec<f64>>,
+    disturbance: Option<Vec<f64>>,
+}
+
+impl RowConditions {
+    /// Row `i`'s conditions, built here from the test's own values.
+    fn of_row(&self, i: usize, nominal: &PlantParams) -> Conditions {
+        let plant = match &self.plant_true {
+            Some(p) => PlantParams {
+                d: p[6 * i],
+                m: p[6 * i + 1],
+                b: p[6 * i + 2],
+                km: p[6 * i + 3],
+                h: p[6 * i + 4],
+                n: p[6 * i + 5],
+            },
+            None => *nominal,
+        };
+        let load = match &self.disturbance {
+            Some(d) => [d[3 * i], d[3 * i + 1], d[3 * i + 2]],
+            None => [0.0; 3],
+        };
+        Conditions {
+            plant: plant.constants().unwrap(),
+            u_max: self.u_max.as_ref().map_or(f64::INFINITY, |u| u[i]),
+            load,
+            loaded: load[0] != 0.0 || load[1] != 0.0,
+        }
+    }
+}
+
+/// Runs `rows` under per-row `conditions` as one batch and checks every row against the scalar
+/// integrator run alone.
+fn assert_rows_match_under(
+    spec: &BatchSpec,
+    rows: &[([f64; 3], [f64; 3], [f64; 3])],
+    conditions: &RowConditions,
+) -> BatchOutput {
     let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
     let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
     let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
@@ -261,6 +309,9 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
         theta: &theta,
         x0: &x0,
         theta_hat0: &th0,
+        u_max: conditions.u_max.as_deref(),
+        plant_true: conditions.plant_true.as_deref(),
+        disturbance: conditions.disturbance.as_deref(),
     };
     let method = spec.method;
     let name = format!(
@@ -271,6 +322,7 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
     let budget = spec.max_steps.unwrap_or(method.default_max_steps());
     let n_t = spec.t_eval.len();
     for (i, row) in rows.iter().enumerate() {
+        let cond = Some(conditions.of_row(i, &spec.plant));
         let (row_out, s, u) = match method {
             MethodSpec::Dopri5 {
                 rtol,
@@ -286,8 +338,9 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
                 spec,
                 budget,
                 row,
+                cond,
             ),
-            MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, spec, budget, row),
+            MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, spec, budget, row, cond),
         };
         let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
         let (r, dim) = (&row_out.summary, batch.state_dim);
@@ -325,4 +378,187 @@ fn assert_rows_match(spec: &BatchSpec, rows: &[([f64; 3], [f64; 3], [f64; 3])]) 
         }
     }
     batch
+}
+
+/// Conditions that vary by row and are neutral in some rows: voltage limits (none, loose,
+/// biting), true plants (the nominal one, others), load torques (none, constant, sinusoidal,
+/// a zero torque at a nonzero frequency).
+fn mixed_conditions(n: usize, nominal: &PlantParams) -> RowConditions {
+    let u_max = [f64::INFINITY, 12.0, 1.5, 4.0, f64::INFINITY, 0.7];
+    let factors = [1.0, 1.08, 0.93, 1.0, 1.1, 0.9];
+    let load = [
+        [0.0, 0.0, 0.0],
+        [0.5, 0.0, 0.0],
+        [0.3, 0.8, 2.0],
+        [0.0, 0.0, 7.0],
+        [-0.4, 1.2, 0.5],
+        [0.0, 0.6, 11.0],
+    ];
+    let mut c = RowConditions::default();
+    c.u_max = Some((0..n).map(|i| u_max[i % 6]).collect());
+    c.plant_true = Some(
+        (0..n)
+            .flat_map(|i| {
+                let f = factors[(i + 1) % 6];
+                let g = factors[(i + 3) % 6];
+                [
+                    nominal.d * f,
+                    nominal.m * g,
+                    nominal.b * f,
+                    nominal.km * g,
+                    nominal.h * f,
+                    nominal.n * g,
+                ]
+            })
+            .collect(),
+    );
+    c.disturbance = Some((0..n).flat_map(|i| load[(i + 2) % 6]).collect());
+    c
+}
+
+#[test]
+fn lanes_match_the_scalar_integrators_under_the_plant_s_conditions() {
+    let rows = rows();
+    let _turn = PATHS.lock().unwrap_or_else(|e| e.into_inner());
+    for path in [LanePath::Widest, LanePath::Avx2, LanePath::Portable] {
+        set_lane_path(path);
+        for controller in controllers() {
+            for method in [
+                MethodSpec::Dopri5 {
+                    rtol: 1e-7,
+                    atol: 1e-10,
+                    min_step: 0.0,
+                },
+                MethodSpec::Rk4 { dt: 2e-3 },
+            ] {
+                for plant in [PlantParams::default(), other_plant()] {
+                    let spec = BatchSpec {
+                        t_final: 3.0,
+                        t_eval: vec![0.0, 0.3, 1.7, 3.0],
+                        num_threads: Some(2),
+                        plant,
+                        diverge_above: 40.0,
+                        ..BatchSpec::new(controller, method)
+                    };
+                    let conditions = mixed_conditions(rows.len(), &plant);
+                    let batch = assert_rows_match_under(&spec, &rows, &conditions);
+                    // The limits bite: some row's recorded input sits on its limit.
+                    let u_max = conditions.u_max.as_ref().unwrap();
+                    let n_t = spec.t_eval.len();
+                    let clipped = (0..rows.len())
+                        .any(|i| (0..n_t).any(|j| batch.u[n_t * i + j].abs() == u_max[i]));
+                    assert!(clipped, "{controller:?} {method:?}: no row saturated");
+                    for i in 0..rows.len() {
+                        assert!(batch.u_peak[i].is_nan() || batch.u_peak[i] <= u_max[i]);
+                    }
+                }
+            }
+        }
+    }
+    set_lane_path(LanePath::Widest);
+}
+
+/// Neutral conditions (no limit, the nominal plant as the true one, a zero torque) give every
+/// output bit for bit as leaving the conditions out; rows under other conditions in the same
+/// batch change nothing for the rows without.
+#[test]
+fn neutral_conditions_change_no_bit() {
+    let rows = rows();
+    let n = rows.len();
+    let plant = other_plant();
+    let theta: Vec<f64> = rows.iter().flat_map(|r| r.0).collect();
+    let x0: Vec<f64> = rows.iter().flat_map(|r| r.1).collect();
+    let th0: Vec<f64> = rows.iter().flat_map(|r| r.2).collect();
+    let bare = BatchInputs {
+        theta: &theta,
+        x0: &x0,
+        theta_hat0: &th0,
+        ..Default::default()
+    };
+    let u_inf = vec![f64::INFINITY; n];
+    let nominal: Vec<f64> = (0..n)
+        .flat_map(|_| [plant.d, plant.m, plant.b, plant.km, plant.h, plant.n])
+        .collect();
+    let zero: Vec<f64> = (0..n).flat_map(|i| [0.0, 0.0, i as f64]).collect();
+    let neutral = BatchInputs {
+        u_max: Some(&u_inf),
+        plant_true: Some(&nominal),
+        disturbance: Some(&zero),
+        ..bare
+    };
+    // Every other row stressed: a limit, a heavier arm and a load.
+    let mut u_mix = u_inf.clone();
+    let mut p_mix = nominal.clone();
+    let mut d_mix = zero.clone();
+    for i in (1..n).step_by(2) {
+        u_mix[i] = 2.0;
+        p_mix[6 * i] *= 1.1;
+        d_mix[3 * i] = 0.4;
+        d_mix[3 * i + 1] = 0.7;
+    }
+    let mixed = BatchInputs {
+        u_max: Some(&u_mix),
+        plant_true: Some(&p_mix),
+        disturbance: Some(&d_mix),
+        ..bare
+    };
+    for controller in controllers() {
+        for method in [
+            MethodSpec::Dopri5 {
+                rtol: 1e-7,
+                atol: 1e-10,
+                min_step: 0.0,
+            },
+            MethodSpec::Rk4 { dt: 2e-3 },
+        ] {
+            let spec = BatchSpec {
+                t_final: 3.0,
+                t_eval: vec![0.0, 0.3, 1.7, 3.0],
+                num_threads: Some(2),
+                plant,
+                diverge_above: 40.0,
+                ..BatchSpec::new(controller, method)
+            };
+            let a = run_batch(&spec, &bare, None).unwrap();
+            let b = run_batch(&spec, &neutral, None).unwrap();
+            let c = run_batch(&spec, &mixed, None).unwrap();
+            let ctx = format!("{controller:?} {method:?}");
+            assert_same_rows(&a, &b, (0..n).collect(), &ctx);
+            assert_same_rows(&a, &c, (0..n).step_by(2).collect(), &ctx);
+        }
+    }
+}
+
+fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: Vec<usize>, ctx: &str) {
+    let dim = a.state_dim;
+    let n_t = a.u.len() / a.status.len();
+    for i in rows {
+        assert_eq!(a.status[i], b.status[i], "{ctx} row {i}");
+        assert_eq!(a.n_steps[i], b.n_steps[i], "{ctx} row {i}");
+        assert_eq!(a.n_rhs[i], b.n_rhs[i], "{ctx} row {i}");
+        assert_eq!(a.n_rejected[i], b.n_rejected[i], "{ctx} row {i}");
+        let scalars = |o: &BatchOutput| {
+            vec![
+                o.t_reached[i],
+                o.settling_time[i],
+                o.overshoot[i],
+                o.iae[i],
+                o.ise[i],
+                o.u_energy[i],
+                o.u_peak[i],
+                o.est_error[i],
+            ]
+        };
+        let mut va = scalars(a);
+        let mut vb = scalars(b);
+        va.extend_from_slice(&a.state_final[dim * i..dim * (i + 1)]);
+        vb.extend_from_slice(&b.state_final[dim * i..dim * (i + 1)]);
+        va.extend_from_slice(&a.states[dim * n_t * i..dim * n_t * (i + 1)]);
+        vb.extend_from_slice(&b.states[dim * n_t * i..dim * n_t * (i + 1)]);
+        va.extend_from_slice(&a.u[n_t * i..n_t * (i + 1)]);
+        vb.extend_from_slice(&b.u[n_t * i..n_t * (i + 1)]);
+        for (j, (x, y)) in va.iter().zip(&vb).enumerate() {
+            assert!(same(*x, *y), "{ctx} row {i} value {j}: {x} vs {y}");
+        }
+    }
 }

@@ -99,6 +99,7 @@ fn check(
         theta,
         x0,
         theta_hat0: th0,
+        ..Default::default()
     };
     let max_steps = spec.max_steps.unwrap();
     match run_batch(spec, &inputs, None) {

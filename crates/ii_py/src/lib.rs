@@ -132,7 +132,8 @@ fn method_spec(name: &str, rtol: f64, atol: f64, dt: f64, min_step: f64) -> PyRe
 
 #[pyfunction]
 #[pyo3(signature = (theta, x0, theta_hat0, *, controller, gains, plant, method, t_final, rtol,
-                    atol, dt, min_step, max_steps, t_eval, diverge_above, num_threads))]
+                    atol, dt, min_step, max_steps, t_eval, diverge_above, num_threads,
+                    u_max=None, plant_true=None, disturbance=None))]
 #[allow(clippy::too_many_arguments)]
 fn batch_sim<'py>(
     py: Python<'py>,
@@ -152,6 +153,9 @@ fn batch_sim<'py>(
     t_eval: Option<PyReadonlyArray1<'py, f64>>,
     diverge_above: f64,
     num_threads: Option<usize>,
+    u_max: Option<PyReadonlyArray1<'py, f64>>,
+    plant_true: Option<PyReadonlyArray2<'py, f64>>,
+    disturbance: Option<PyReadonlyArray2<'py, f64>>,
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = method_spec(method, rtol, atol, dt, min_step)?;
     let spec = BatchSpec {
@@ -174,6 +178,21 @@ fn batch_sim<'py>(
         theta: slice("theta", &theta)?,
         x0: slice("x0", &x0)?,
         theta_hat0: slice("theta_hat0", &theta_hat0)?,
+        u_max: u_max
+            .as_ref()
+            .map(|a| {
+                a.as_slice()
+                    .map_err(|_| PyValueError::new_err("u_max: must be contiguous"))
+            })
+            .transpose()?,
+        plant_true: plant_true
+            .as_ref()
+            .map(|a| slice("plant_true", a))
+            .transpose()?,
+        disturbance: disturbance
+            .as_ref()
+            .map(|a| slice("disturbance", a))
+            .transpose()?,
     };
     let n = inputs.rows();
     let n_t = spec.t_eval.len();

@@ -33,7 +33,7 @@ fn run_row<const N: usize, C: Controller<N>, I: Integrator>(
     let theta = Vec3::from(row3(inputs.theta, i));
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
-    let sys = ClosedLoop::new(*k, theta, ctrl);
+    let sys = ClosedLoop::with_conditions(*k, theta, ctrl, inputs.conditions(i, k));
     let y0 = ctrl.initial_state(k, &x0, &th0);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);

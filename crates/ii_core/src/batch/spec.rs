@@ -2,8 +2,10 @@
 //! ([`BatchInputs`]), with their validation, and the lists of methods and output fields that
 //! the bindings export.
 
+use crate::conditions::Conditions;
 use crate::controller::ControllerSpec;
 use crate::error::{positive, CoreError};
+use crate::integrate::Rk4;
 use crate::plant::{Constants, PlantParams};
 
 /// The integration methods' names, as users select them.
@@ -36,11 +38,16 @@ pub enum MethodSpec {
     Dopri5 { rtol: f64, atol: f64, min_step: f64 },
 }
 
+/// RK4's default step budget per row: 10⁷ steps (about 4·10⁷ evaluations, seconds per row).
+/// A fixed-step request beyond it without an explicit `max_steps` is refused before any work:
+/// it is far more likely a typo in `dt` than an intended hours-long run.
+pub const RK4_DEFAULT_MAX_STEPS: u64 = 10_000_000;
+
 impl MethodSpec {
-    /// The default step budget: 100 000 attempted steps for Dormand–Prince, none for RK4.
+    /// The default step budget: 100 000 attempted steps for Dormand–Prince, 10⁷ for RK4.
     pub fn default_max_steps(&self) -> u64 {
         match self {
-            MethodSpec::Rk4 { .. } => u64::MAX,
+            MethodSpec::Rk4 { .. } => RK4_DEFAULT_MAX_STEPS,
             MethodSpec::Dopri5 { .. } => 100_000,
         }
     }
@@ -121,6 +128,20 @@ impl BatchSpec {
                 format!("must be > 0, got {}", self.diverge_above),
             ));
         }
+        if let (MethodSpec::Rk4 { dt }, None) = (self.method, self.max_steps) {
+            let steps = Rk4 { dt }.n_steps(self.t_final);
+            if steps > RK4_DEFAULT_MAX_STEPS {
+                return Err(CoreError::arg(
+                    "dt",
+                    format!(
+                        "dt = {dt:?} needs {steps} RK4 steps per row over t_final = {:?}, beyond \
+                         the default budget max_steps = {RK4_DEFAULT_MAX_STEPS}; use a larger \
+                         dt, or pass max_steps to allow that many",
+                        self.t_final
+                    ),
+                ));
+            }
+        }
         if self.num_threads == Some(0) {
             return Err(CoreError::arg("num_threads", "must be >= 1"));
         }
@@ -148,17 +169,40 @@ impl BatchSpec {
     }
 }
 
-/// Per-row inputs, each `3·N` values in row-major order.
-#[derive(Clone, Copy, Debug)]
+/// Per-row inputs, in row-major order: `theta`, `x0` and `theta_hat0` with 3 values per row;
+/// optionally the plant's conditions (`None` for the ideal plant in every row).
+#[derive(Clone, Copy, Debug, Default)]
 pub struct BatchInputs<'a> {
     pub theta: &'a [f64],
     pub x0: &'a [f64],
     pub theta_hat0: &'a [f64],
+    /// The voltage limit of each row (1 value per row; `∞` for none).
+    pub u_max: Option<&'a [f64]>,
+    /// The true plant `(D, M, B, Km, H, N)` of each row (6 values); the spec's plant otherwise.
+    pub plant_true: Option<&'a [f64]>,
+    /// The load torque `(d0, d1, ω)` of each row (3 values): `τ_d(t) = d0 + d1·sin(ω·t)`.
+    pub disturbance: Option<&'a [f64]>,
 }
 
 impl BatchInputs<'_> {
     pub fn rows(&self) -> usize {
         self.theta.len() / 3
+    }
+
+    /// The conditions of row `i` (validated inputs), `k` being the nominal plant's constants.
+    pub(crate) fn conditions(&self, i: usize, k: &Constants) -> Conditions {
+        let mut c = Conditions::ideal(k);
+        if let Some(u) = self.u_max {
+            c.u_max = u[i];
+        }
+        if let Some(p) = self.plant_true {
+            c.plant = plant_of_row(&p[6 * i..6 * i + 6]).derive();
+        }
+        if let Some(d) = self.disturbance {
+            c.load = [d[3 * i], d[3 * i + 1], d[3 * i + 2]];
+            c.loaded = c.load[0] != 0.0 || c.load[1] != 0.0;
+        }
+        c
     }
 
     pub(crate) fn validate(&self) -> Result<usize, CoreError> {
@@ -182,6 +226,88 @@ impl BatchInputs<'_> {
                 });
             }
         }
+        self.validate_conditions(n)?;
         Ok(n)
+    }
+
+    fn validate_conditions(&self, n: usize) -> Result<(), CoreError> {
+        let sized = |arg: &'static str, v: &[f64], width: usize| {
+            if v.len() == width * n {
+                Ok(())
+            } else {
+                Err(CoreError::arg(
+                    arg,
+                    format!(
+                        "expected {} values ({n} rows of {width}), got {}",
+                        width * n,
+                        v.len()
+                    ),
+                ))
+            }
+        };
+        if let Some(u) = self.u_max {
+            sized("u_max", u, 1)?;
+            if let Some(row) = u.iter().position(|&v| v.is_nan() || v <= 0.0) {
+                return Err(CoreError::InvalidRow {
+                    arg: "u_max",
+                    row,
+                    msg: format!("must be > 0 (inf for no limit), got {}", u[row]),
+                });
+            }
+        }
+        if let Some(p) = self.plant_true {
+            sized("plant_true", p, 6)?;
+            for row in 0..n {
+                let invalid = |msg: String| CoreError::InvalidRow {
+                    arg: "plant_true",
+                    row,
+                    msg,
+                };
+                match plant_of_row(&p[6 * row..6 * row + 6]).constants() {
+                    // "plant.D: must be ..." becomes "plant_true: row 3: D must be ...".
+                    Err(CoreError::InvalidArgument { arg, msg }) => {
+                        return Err(invalid(format!(
+                            "{} {msg}",
+                            arg.trim_start_matches("plant.")
+                        )))
+                    }
+                    Err(e) => return Err(e),
+                    Ok(k) => {
+                        let derived = [k.d0, k.b0, k.n0, k.m0, k.km0, k.h0];
+                        if derived.iter().any(|c| !c.is_finite()) {
+                            return Err(invalid(
+                                "a derived constant (1/D, B/D, N/D, 1/M, Km/M, H/M) is not \
+                                 finite"
+                                    .into(),
+                            ));
+                        }
+                    }
+                }
+            }
+        }
+        if let Some(d) = self.disturbance {
+            sized("disturbance", d, 3)?;
+            if let Some(i) = d.iter().position(|v| !v.is_finite()) {
+                const NAMES: [&str; 3] = ["d0", "d1", "omega"];
+                return Err(CoreError::InvalidRow {
+                    arg: "disturbance",
+                    row: i / 3,
+                    msg: format!("{} is {}; it must be finite", NAMES[i % 3], d[i]),
+                });
+            }
+        }
+        Ok(())
+    }
+}
+
+/// The plant of one row of `plant_true`: `(D, M, B, Km, H, N)`.
+fn plant_of_row(p: &[f64]) -> PlantParams {
+    PlantParams {
+        d: p[0],
+        m: p[1],
+        b: p[2],
+        km: p[3],
+        h: p[4],
+        n: p[5],
     }
 }

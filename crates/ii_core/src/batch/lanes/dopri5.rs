@@ -7,7 +7,7 @@ use super::observe::{observe, TakenSteps};
 use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, LaneRegisters};
 use super::rows::{Chunk, LaneRows};
 use crate::controller::Controller;
-use crate::integrate::dopri5::tableau::{A, E};
+use crate::integrate::dopri5::tableau::{A, C, E};
 use crate::integrate::dopri5::{
     error_norm, scale_newton, scale_start, step_floor, FAC_MAX, FAC_MIN,
 };
@@ -79,38 +79,53 @@ pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     let g = &mut regs.g;
     let sys = &regs.sys;
     let w = &mut regs.w;
-    let (k1, g1, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[1][0])]), hv));
+    let (k1, g1, s) = sys.rhs(
+        t + V::splat(C[1]) * h,
+        &step_by(y, &lin(&[(&k[0], A[1][0])]), hv),
+    );
     (k[1], g[1], sing[1]) = (k1, g1, s);
-    let (k2, g2, s) = sys.rhs(&step_by(y, &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]), hv));
+    let (k2, g2, s) = sys.rhs(
+        t + V::splat(C[2]) * h,
+        &step_by(y, &lin(&[(&k[0], A[2][0]), (&k[1], A[2][1])]), hv),
+    );
     (k[2], g[2], sing[2]) = (k2, g2, s);
-    let (k3, g3, s) = sys.rhs(&step_by(
-        y,
-        &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
-        hv,
-    ));
+    let (k3, g3, s) = sys.rhs(
+        t + V::splat(C[3]) * h,
+        &step_by(
+            y,
+            &lin(&[(&k[0], A[3][0]), (&k[1], A[3][1]), (&k[2], A[3][2])]),
+            hv,
+        ),
+    );
     (k[3], g[3], sing[3]) = (k3, g3, s);
-    let (k4, g4, s) = sys.rhs(&step_by(
-        y,
-        &lin(&[
-            (&k[0], A[4][0]),
-            (&k[1], A[4][1]),
-            (&k[2], A[4][2]),
-            (&k[3], A[4][3]),
-        ]),
-        hv,
-    ));
+    let (k4, g4, s) = sys.rhs(
+        t + V::splat(C[4]) * h,
+        &step_by(
+            y,
+            &lin(&[
+                (&k[0], A[4][0]),
+                (&k[1], A[4][1]),
+                (&k[2], A[4][2]),
+                (&k[3], A[4][3]),
+            ]),
+            hv,
+        ),
+    );
     (k[4], g[4], sing[4]) = (k4, g4, s);
-    let (k5, g5, s) = sys.rhs(&step_by(
-        y,
-        &lin(&[
-            (&k[0], A[5][0]),
-            (&k[1], A[5][1]),
-            (&k[2], A[5][2]),
-            (&k[3], A[5][3]),
-            (&k[4], A[5][4]),
-        ]),
-        hv,
-    ));
+    let (k5, g5, s) = sys.rhs(
+        t + V::splat(C[5]) * h,
+        &step_by(
+            y,
+            &lin(&[
+                (&k[0], A[5][0]),
+                (&k[1], A[5][1]),
+                (&k[2], A[5][2]),
+                (&k[3], A[5][3]),
+                (&k[4], A[5][4]),
+            ]),
+            hv,
+        ),
+    );
     (k[5], g[5], sing[5]) = (k5, g5, s);
     let y1 = step_by(
         y,
@@ -123,7 +138,7 @@ pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
         ]),
         hv,
     );
-    let (k6, g6, s) = sys.rhs(&y1);
+    let (k6, g6, s) = sys.rhs(t1, &y1);
     (k[6], g[6], sing[6]) = (k6, g6, s);
     let err_vec = lin(&[
         (&k[0], E[0]),

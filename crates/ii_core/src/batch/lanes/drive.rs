@@ -8,11 +8,12 @@ use super::step_control::StepControl;
 
 use super::dopri5::dopri5_round;
 use super::loop_lanes::{LaneVector, LoopLanes};
-use super::registers::{set_lane_of, LaneRegisters};
+use super::registers::{set_conditions_lane, set_lane_of, LaneRegisters};
 use super::rk4::rk4_round;
 use super::rows::{Chunk, LaneRows, Started};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
+use crate::conditions::Conditions;
 use crate::controller::Controller;
 use crate::integrate::{Dopri5, Rk4};
 use crate::observe::RowSummary;
@@ -46,7 +47,12 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
         .map(|r| {
             let i = first_row + r;
             let th = &inputs.theta[3 * i..3 * i + 3];
-            ClosedLoop::new(*k, Vec3::new(th[0], th[1], th[2]), ctrl)
+            ClosedLoop::with_conditions(
+                *k,
+                Vec3::new(th[0], th[1], th[2]),
+                ctrl,
+                inputs.conditions(i, k),
+            )
         })
         .collect();
     let chunk = Chunk {
@@ -73,6 +79,7 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
             k: *k,
             ctrl,
             theta: [V::splat(0.0); 3],
+            conditions: Conditions::ideal(k).splat(),
         },
         w: LaneMetrics::new(),
         ctl: StepControl::new(),
@@ -154,6 +161,11 @@ pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>>(
                         set_lane_of(&mut regs.g[0], l, g0.as_slice());
                         set_lane_of(&mut regs.q, l, &[0.0; 3]);
                         set_lane_of(&mut regs.sys.theta, l, chunk.systems[r].theta.as_slice());
+                        set_conditions_lane(
+                            &mut regs.sys.conditions,
+                            l,
+                            &chunk.systems[r].conditions,
+                        );
                         regs.w.load(l, &lane.obs.metrics_state());
                         *slot = Some(lane);
                     }

@@ -1,5 +1,6 @@
 //! The closed loop of a vector's rows: the right-hand side of every lane at once.
 
+use crate::conditions::Conditions;
 use crate::controller::Controller;
 use crate::plant::{Constants, Trig};
 #[cfg(target_arch = "x86_64")]
@@ -14,6 +15,7 @@ pub(super) struct LoopLanes<V, C> {
     pub(super) k: Constants,
     pub(super) ctrl: C,
     pub(super) theta: [V; 3],
+    pub(super) conditions: Conditions<V>,
 }
 
 /// State and quadrature derivatives of a vector's rows, and the lanes whose input gain is
@@ -26,6 +28,7 @@ pub(super) type Rhs<V, const N: usize> = ([V; N], [V; 3], Mask);
 pub(super) trait LaneVector: Vector {
     fn rhs_outlined<const N: usize, C: Controller<N>>(
         sys: &LoopLanes<Self, C>,
+        t: Self,
         s: &[Self; N],
     ) -> Rhs<Self, N>;
 }
@@ -34,9 +37,10 @@ impl LaneVector for F4 {
     #[inline(never)]
     fn rhs_outlined<const N: usize, C: Controller<N>>(
         sys: &LoopLanes<F4, C>,
+        t: F4,
         s: &[F4; N],
     ) -> Rhs<F4, N> {
-        sys.rhs_inline(s)
+        sys.rhs_inline(t, s)
     }
 }
 
@@ -45,10 +49,11 @@ impl LaneVector for Avx4 {
     #[inline(always)]
     fn rhs_outlined<const N: usize, C: Controller<N>>(
         sys: &LoopLanes<Avx4, C>,
+        t: Avx4,
         s: &[Avx4; N],
     ) -> Rhs<Avx4, N> {
         // SAFETY: an `Avx4` exists only where AVX2 is available (`vector::avx2`).
-        unsafe { rhs_avx2(sys, s) }
+        unsafe { rhs_avx2(sys, t, s) }
     }
 }
 
@@ -57,9 +62,10 @@ impl LaneVector for Avx4 {
 #[inline(never)]
 pub(super) unsafe fn rhs_avx2<const N: usize, C: Controller<N>>(
     sys: &LoopLanes<Avx4, C>,
+    t: Avx4,
     s: &[Avx4; N],
 ) -> Rhs<Avx4, N> {
-    sys.rhs_inline(s)
+    sys.rhs_inline(t, s)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -67,10 +73,11 @@ impl LaneVector for Avx8 {
     #[inline(always)]
     fn rhs_outlined<const N: usize, C: Controller<N>>(
         sys: &LoopLanes<Avx8, C>,
+        t: Avx8,
         s: &[Avx8; N],
     ) -> Rhs<Avx8, N> {
         // SAFETY: an `Avx8` exists only where AVX-512F is available (`vector::avx512`).
-        unsafe { rhs_avx512(sys, s) }
+        unsafe { rhs_avx512(sys, t, s) }
     }
 }
 
@@ -79,9 +86,10 @@ impl LaneVector for Avx8 {
 #[inline(never)]
 pub(super) unsafe fn rhs_avx512<const N: usize, C: Controller<N>>(
     sys: &LoopLanes<Avx8, C>,
+    t: Avx8,
     s: &[Avx8; N],
 ) -> Rhs<Avx8, N> {
-    sys.rhs_inline(s)
+    sys.rhs_inline(t, s)
 }
 
 impl<V: LaneVector, C> LoopLanes<V, C> {
@@ -89,34 +97,34 @@ impl<V: LaneVector, C> LoopLanes<V, C> {
     /// a controller that asks for it ([`Controller::OUTLINE`]).
     #[cfg_attr(not(debug_assertions), inline(always))]
     #[cfg_attr(debug_assertions, inline(never))]
-    pub(super) fn rhs<const N: usize>(&self, s: &[V; N]) -> Rhs<V, N>
+    pub(super) fn rhs<const N: usize>(&self, t: V, s: &[V; N]) -> Rhs<V, N>
     where
         C: Controller<N>,
     {
         if C::OUTLINE {
-            V::rhs_outlined(self, s)
+            V::rhs_outlined(self, t, s)
         } else {
-            self.rhs_inline(s)
+            self.rhs_inline(t, s)
         }
     }
 
     #[inline(always)]
-    pub(super) fn rhs_inline<const N: usize>(&self, s: &[V; N]) -> Rhs<V, N>
+    pub(super) fn rhs_inline<const N: usize>(&self, t: V, s: &[V; N]) -> Rhs<V, N>
     where
         C: Controller<N>,
     {
         let x1 = s[0];
         let trig = Trig::new(x1, C::COSINES);
         let a = self.ctrl.law(&self.k, s, &trig);
-        let dx = self
-            .k
-            .plant_of([s[0], s[1], s[2]], self.theta, a.u, trig.s01, trig.s1);
+        let (dx, u) =
+            self.conditions
+                .plant_of(t, [s[0], s[1], s[2]], self.theta, a.u, trig.s01, trig.s1);
         // At most SINGULAR_EPS (a NaN gain is not singular, as in `Controller::act`).
         let singular = a.gain.le(V::splat(SINGULAR_EPS));
         let mut ds = a.ds;
         ds[0] = dx[0];
         ds[1] = dx[1];
         ds[2] = dx[2];
-        (ds, [x1, x1 * x1, a.u * a.u], singular)
+        (ds, [x1, x1 * x1, u * u], singular)
     }
 }

@@ -4,6 +4,7 @@ use super::metrics::LaneMetrics;
 use super::step_control::StepControl;
 
 use super::loop_lanes::{LaneVector, LoopLanes};
+use crate::conditions::Conditions;
 use crate::controller::Controller;
 use crate::integrate::Quad;
 use crate::vector::{Mask, Vector};
@@ -91,6 +92,23 @@ pub(super) fn checked_lanes<V: Vector, const N: usize, C: Controller<N>>(
     let low_gain = V::ALL & !V::splat(SINGULAR_EPS).lt(gain);
     let not_ok = beyond(y, diverge_above.min(f64::MAX)) | low_gain;
     (nonfinite_lanes(y), not_ok)
+}
+
+/// Lane `l` takes the conditions of one row; `loaded` holds once any row loaded has a load.
+#[inline(always)]
+pub(super) fn set_conditions_lane<V: Vector>(v: &mut Conditions<V>, l: usize, c: &Conditions) {
+    let p = &mut v.plant;
+    p.d0 = p.d0.with_lane(l, c.plant.d0);
+    p.b0 = p.b0.with_lane(l, c.plant.b0);
+    p.n0 = p.n0.with_lane(l, c.plant.n0);
+    p.m0 = p.m0.with_lane(l, c.plant.m0);
+    p.km0 = p.km0.with_lane(l, c.plant.km0);
+    p.h0 = p.h0.with_lane(l, c.plant.h0);
+    v.u_max = v.u_max.with_lane(l, c.u_max);
+    for i in 0..3 {
+        v.load[i] = v.load[i].with_lane(l, c.load[i]);
+    }
+    v.loaded |= c.loaded;
 }
 
 /// The lanes' vector state, for an `N`-state closed loop.

@@ -62,9 +62,9 @@ pub(super) fn rk4_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     let sys = &regs.sys;
     let (y, q) = (&regs.y, &regs.q);
     let (f, g) = (&regs.k[0], &regs.g[0]);
-    let (k2, g2, s2) = sys.rhs(&step_by(y, f, half));
-    let (k3, g3, s3) = sys.rhs(&step_by(y, &k2, half));
-    let (k4, g4, s4) = sys.rhs(&step_by(y, &k3, full));
+    let (k2, g2, s2) = sys.rhs(t + half, &step_by(y, f, half));
+    let (k3, g3, s3) = sys.rhs(t + half, &step_by(y, &k2, half));
+    let (k4, g4, s4) = sys.rhs(t1, &step_by(y, &k3, full));
     let mut dy = [V::splat(0.0); N];
     for i in 0..N {
         dy[i] = f[i] + (k2[i] + k3[i]) * V::splat(2.0) + k4[i];
@@ -78,7 +78,7 @@ pub(super) fn rk4_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
     for v in q1.iter_mut() {
         *v = v.nan_to_inf();
     }
-    let (f1, g1, s1) = sys.rhs(&y1);
+    let (f1, g1, s1) = sys.rhs(t1, &y1);
     let (nonfinite, not_ok) = checked_lanes(&regs.sys, &y1, chunk.spec.diverge_above);
 
     // The verdicts of `Rk4::integrate`, in its order: a singular stage or a non-finite end
