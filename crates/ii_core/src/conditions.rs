@@ -30,8 +30,10 @@ pub struct Conditions<T = f64> {
     pub u_max: T,
     /// The load torque's `(d0, d1, ω)`.
     pub load: [T; 3],
-    /// Whether any row here has a load torque: without one the sine of `ω·t` is not computed
-    /// (the result is the same bits either way).
+    /// Whether any row here has a voltage limit, and whether any has a load torque: without
+    /// them the selects and the sine of `ω·t` are skipped (the result is the same bits either
+    /// way; the ideal plant's evaluation stays as cheap as before the conditions existed).
+    pub limited: bool,
     pub loaded: bool,
 }
 
@@ -42,6 +44,7 @@ impl Conditions {
             plant: *k,
             u_max: f64::INFINITY,
             load: [0.0; 3],
+            limited: false,
             loaded: false,
         }
     }
@@ -52,6 +55,7 @@ impl Conditions {
             plant: self.plant.splat(),
             u_max: T::splat(self.u_max),
             load: self.load.map(T::splat),
+            limited: self.limited,
             loaded: self.loaded,
         }
     }
@@ -62,6 +66,9 @@ impl<T: Real> Conditions<T> {
     /// the limit or NaN (a NaN command stays NaN, so the integrator still sees the failure).
     #[inline(always)]
     pub fn saturate(&self, u: T) -> T {
+        if !self.limited {
+            return u;
+        }
         let u = T::select(self.u_max.lt(u), self.u_max, u);
         T::select(u.lt(-self.u_max), -self.u_max, u)
     }
@@ -93,15 +100,19 @@ mod tests {
         let k = PlantParams::default().derive();
         let c = Conditions {
             u_max: 2.0,
+            limited: true,
             ..Conditions::ideal(&k)
         };
         assert_eq!(c.saturate(3.0), 2.0);
         assert_eq!(c.saturate(-3.0), -2.0);
         assert_eq!(c.saturate(1.5), 1.5);
         assert!(c.saturate(f64::NAN).is_nan());
-        let ideal = Conditions::ideal(&k);
-        assert_eq!(ideal.saturate(f64::MAX), f64::MAX);
-        assert_eq!(ideal.saturate(-0.0).to_bits(), (-0.0f64).to_bits());
+        let unlimited = Conditions {
+            limited: true,
+            ..Conditions::ideal(&k)
+        };
+        assert_eq!(unlimited.saturate(f64::MAX), f64::MAX);
+        assert_eq!(unlimited.saturate(-0.0).to_bits(), (-0.0f64).to_bits());
     }
 
     #[test]

@@ -289,6 +289,7 @@ impl RowConditions {
         Conditions {
             plant: plant.constants().unwrap(),
             u_max: self.u_max.as_ref().map_or(f64::INFINITY, |u| u[i]),
+            limited: self.u_max.as_ref().is_some_and(|u| u[i] != f64::INFINITY),
             load,
             loaded: load[0] != 0.0 || load[1] != 0.0,
         }

@@ -194,6 +194,7 @@ impl BatchInputs<'_> {
         let mut c = Conditions::ideal(k);
         if let Some(u) = self.u_max {
             c.u_max = u[i];
+            c.limited = c.u_max != f64::INFINITY;
         }
         if let Some(p) = self.plant_true {
             c.plant = plant_of_row(&p[6 * i..6 * i + 6]).derive();

@@ -94,7 +94,8 @@ pub(super) fn checked_lanes<V: Vector, const N: usize, C: Controller<N>>(
     (nonfinite_lanes(y), not_ok)
 }
 
-/// Lane `l` takes the conditions of one row; `loaded` holds once any row loaded has a load.
+/// Lane `l` takes the conditions of one row; `limited` and `loaded` hold once any row loaded
+/// has a limit or a load.
 #[inline(always)]
 pub(super) fn set_conditions_lane<V: Vector>(v: &mut Conditions<V>, l: usize, c: &Conditions) {
     let p = &mut v.plant;
@@ -108,6 +109,7 @@ pub(super) fn set_conditions_lane<V: Vector>(v: &mut Conditions<V>, l: usize, c:
     for i in 0..3 {
         v.load[i] = v.load[i].with_lane(l, c.load[i]);
     }
+    v.limited |= c.limited;
     v.loaded |= c.loaded;
 }
 
