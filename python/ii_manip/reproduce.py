@@ -10,7 +10,9 @@ tolerance and writes into DIR:
 - ``metrics.json``: settings, scenarios and, for each scenario and controller, the status, the
   escape time, the seven metrics, the step counts and the final state; then the claims;
 - ``report.md``: the same as tables, and for every claim of the paper's section 4 what the paper
-  says beside what the simulation shows, with a verdict computed from the numbers.
+  says beside what the simulation shows, with a verdict computed from the numbers;
+- ``robustness.png`` and the ``robustness`` entry of ``metrics.json``: the stability claim
+  under a voltage limit, model mismatch and a load torque (:mod:`ii_manip.robustness`).
 
 Everything in the report is computed from the simulation results; nothing is hard-coded.
 """
@@ -29,6 +31,7 @@ from typing import Any
 import numpy as np
 
 import ii_manip as im
+from ii_manip import robustness
 from ii_manip.controllers import REGISTRY
 from ii_manip.params import Gains
 from ii_manip.scenarios import SCENARIOS, Scenario, get_scenario
@@ -739,6 +742,7 @@ def render_report(metrics: Mapping[str, Any]) -> str:
         "",
         *_pendulum_lines(metrics),
         *_ii_ext_lines(metrics),
+        *robustness.report_lines(metrics.get("robustness")),
         "## Figures",
         "",
         f"![Scenario A: states]({FIGURE_FILES['states']})",
@@ -833,8 +837,16 @@ def run_all(
     return {s.key: run_scenario(s, im.CONTROLLERS, solver) for s in scenarios}
 
 
-def reproduce(out_dir: Path | str, solver: SolverSettings = SOLVER) -> tuple[dict, list[Path]]:
+def reproduce(
+    out_dir: Path | str,
+    solver: SolverSettings = SOLVER,
+    robustness_n: int = robustness.DEFAULT_N,
+    progress: bool = False,
+) -> tuple[dict, list[Path]]:
     """Run everything and write figures, ``metrics.json`` and ``report.md`` into `out_dir`.
+
+    `robustness_n` is the number of samples per cell of the robustness study (0: no study);
+    `progress` prints a line per finished cell of it on stderr.
 
     Returns
     -------
@@ -848,6 +860,9 @@ def reproduce(out_dir: Path | str, solver: SolverSettings = SOLVER) -> tuple[dic
     results = run_all(SCENARIOS, solver)
     metrics = build_metrics(results, SCENARIOS, solver)
     paths = make_figures(results, out_dir, SCENARIOS)
+    if robustness_n:
+        metrics["robustness"] = robustness.run_study(robustness_n, progress=progress)
+        paths.append(robustness.make_figure(metrics["robustness"], out_dir))
     metrics_path = out_dir / METRICS_FILE
     # allow_nan=False: every NaN must already be None, so the file is strict JSON.
     metrics_path.write_text(json.dumps(metrics, indent=2, allow_nan=False) + "\n")
@@ -875,11 +890,13 @@ def summary(metrics: Mapping[str, Any]) -> str:
                 ]
             )
     claims = [(c["verdict"], c["paper"]) for c in metrics["claims"]]
-    return (
+    text = (
         text_table(headers, rows)
         + "\n\nThe paper's claims:\n"
         + text_table(("verdict", "claim"), claims)
     )
+    study = robustness.summary_text(metrics.get("robustness"))
+    return text + ("\n\n" + study if study else "")
 
 
 def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParser:
@@ -901,12 +918,20 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=Path("results"),
         help="directory to write into, created if needed (default: %(default)s)",
     )
+    parser.add_argument(
+        "--robustness-n",
+        metavar="N",
+        type=robustness.sample_count,
+        default=robustness.DEFAULT_N,
+        help="samples per cell of the robustness study (condition x theta3 known/unknown); "
+        "0 skips it (default: %(default)s)",
+    )
     return parser
 
 
 def run(args: argparse.Namespace) -> int:
     """Execute ``reproduce``; return the exit code."""
-    metrics, paths = reproduce(args.out)
+    metrics, paths = reproduce(args.out, robustness_n=args.robustness_n, progress=True)
     print(summary(metrics))
     print("\nWrote:")
     for path in paths:
