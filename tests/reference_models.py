@@ -16,6 +16,10 @@ the state by the motor voltage: ``s = (x1, x2, x3, th1_hat, th2_hat, th3_hat, x4
 ``x4 = u``; the controller's output is ``v = u'``. Its gains are ``delta, k1, k2, gamma3, kappa,
 c4`` (:class:`IIExtGains`). It is listed in :data:`CONTROLLERS_EXT` but not in
 :data:`CONTROLLERS`, which names the controllers every core-versus-reference test iterates over.
+
+The closed loops can also run under operating conditions (:class:`Conditions`): a limit on the
+input the plant receives, a true plant that differs from the controller's nominal model, and a
+time-dependent load torque. Without them everything is the nominal loop of the specification.
 """
 
 from __future__ import annotations
@@ -705,6 +709,157 @@ def estimation_error(
 
 
 # --------------------------------------------------------------------------------------------
+# Operating conditions: input saturation, a plant that differs from the model, a load torque
+# --------------------------------------------------------------------------------------------
+
+
+@dataclass(frozen=True)
+class Conditions:
+    """The conditions a closed loop may run under, besides the nominal case.
+
+    ``u_max``: the plant receives sat(u) = clip(u, -u_max, u_max) (``inf``: no limit). The
+    controller's own equations (estimators, the "ii_ext" state x4) keep the commanded u.
+    ``plant_true``: the plant whose vector field is integrated (``None``: the nominal plant the
+    controller is designed for). ``disturbance`` = (d0, d1, omega): the load torque
+    tau_d(t) = d0 + d1*sin(omega*t) on the joint, D*q'' + B*q' + N*sin(q) = tau + tau_d, so
+    x2' gains tau_d(t)/D of the true plant.
+    """
+
+    u_max: float = math.inf
+    plant_true: Any = None
+    disturbance: tuple = (0.0, 0.0, 0.0)
+
+    def __post_init__(self) -> None:
+        u_max = float(self.u_max)
+        if not u_max > 0.0:
+            raise ValueError(f"u_max: must be > 0, got {u_max!r}")
+        dist = tuple(float(v) for v in self.disturbance)
+        if len(dist) != 3 or not all(math.isfinite(v) for v in dist):
+            raise ValueError(f"disturbance: expected 3 finite numbers, got {dist!r}")
+        if self.plant_true is not None and not (self.plant_true.D > 0 and self.plant_true.M > 0):
+            raise ValueError("plant_true: D and M must be > 0")
+        object.__setattr__(self, "u_max", u_max)
+        object.__setattr__(self, "disturbance", dist)
+
+    def tau_d(self, t: float) -> float:
+        """The load torque d0 + d1*sin(omega*t) at time ``t``."""
+        d0, d1, omega = self.disturbance
+        return d0 + d1 * math.sin(omega * t)
+
+    def saturate(self, u: Any) -> Any:
+        """What the plant receives for the commanded input(s) ``u``."""
+        if math.isinf(self.u_max):
+            return u
+        if np.ndim(u):
+            return np.clip(u, -self.u_max, self.u_max)
+        return min(max(float(u), -self.u_max), self.u_max)
+
+
+#: The three smooth pieces of sat(u): u itself, +u_max and -u_max.
+SAT_PIECES = ("free", "upper", "lower")
+
+
+def sat_piece(u_cmd: float, u_max: float) -> str:
+    """The piece of sat that applies to the commanded input ``u_cmd``."""
+    if u_cmd > u_max:
+        return "upper"
+    if u_cmd < -u_max:
+        return "lower"
+    return "free"
+
+
+def _controller_part(s, controller: str, plant: Any, gains: Any, mode="projected") -> tuple:
+    """The commanded u and the controller's own derivatives, all from the nominal plant.
+
+    The derivatives are the estimator (th_hat') and, for "ii_ext", x4' = v; none of them
+    depends on what the plant actually receives or on the true plant.
+    """
+    if controller == "bs":
+        bt = bs_terms(s, plant, gains, mode=mode)
+        return bt.u, list(bt.theta_hat_dot)
+    if controller == "ii_ext":
+        tm = ii_ext_terms(s, plant, gains)
+        return float(s[6]), list(tm.theta_hat_dot) + [tm.v]
+    return control_ii(s, plant, gains, paper=controller == "ii_paper"), estimator_ii(
+        s, plant, gains
+    )
+
+
+def rhs_conditions(
+    t: float,
+    s: Sequence[float],
+    theta,
+    controller: str,
+    plant: Any = None,
+    gains: Any = None,
+    cond: Conditions | None = None,
+    *,
+    mode: str = "projected",
+    piece: str | None = None,
+) -> tuple:
+    """Closed-loop right-hand side under ``cond``: (derivative list, u commanded, u received).
+
+    The plant's vector field uses ``cond.plant_true`` (or the nominal ``plant``), the received
+    input sat(u) and the load torque at ``t``; the controller's part uses the nominal plant and
+    the commanded u. ``piece`` (one of :data:`SAT_PIECES`) forces a smooth piece of sat, which
+    the reference integrator needs between the saturation switches; ``None`` applies sat itself.
+    """
+    cond = Conditions() if cond is None else cond
+    gains = default_gains(controller) if gains is None else gains
+    u_cmd, ctrl = _controller_part(s, controller, plant, gains, mode)
+    if piece is None:
+        u_rec = cond.saturate(u_cmd)
+    elif piece == "free":
+        u_rec = u_cmd
+    elif piece == "upper":
+        u_rec = cond.u_max
+    elif piece == "lower":
+        u_rec = -cond.u_max
+    else:
+        raise ValueError(f"unknown piece {piece!r}")
+    true_plant = plant if cond.plant_true is None else cond.plant_true
+    xdot = plant_rhs(s[:3], u_rec, theta, true_plant)
+    if cond.disturbance != (0.0, 0.0, 0.0):
+        xdot[1] += consts(true_plant).D0 * cond.tau_d(t)
+    return xdot + ctrl, u_cmd, u_rec
+
+
+def _saturation_events(piece: str, u_max: float, n: int, controller: str, plant: Any, gains: Any):
+    """Terminal events where the commanded u leaves the current piece of sat.
+
+    Free: u_cmd rises through u_max or falls through -u_max. Upper (lower): u_cmd falls back
+    through u_max (rises back through -u_max). The events return the index of the piece
+    entered, through their ``enter`` attribute.
+    """
+
+    def u_cmd(y: np.ndarray) -> float:
+        if controller == "ii_ext":
+            return float(y[6])  # the state x4 (a watched event needs nothing else)
+        # u does not depend on the projection piece of "bs" (only th3_hat' does)
+        return float(control(y[:n], controller, plant, gains))
+
+    def up(t: float, y: np.ndarray) -> float:
+        return u_cmd(y) - u_max
+
+    def down(t: float, y: np.ndarray) -> float:
+        return u_cmd(y) + u_max
+
+    if piece == "free":
+        up.direction, up.enter = 1.0, "upper"
+        down.direction, down.enter = -1.0, "lower"
+        events = [up, down]
+    elif piece == "upper":
+        up.direction, up.enter = -1.0, "free"
+        events = [up]
+    else:
+        down.direction, down.enter = 1.0, "free"
+        events = [down]
+    for ev in events:
+        ev.terminal = True
+    return events
+
+
+# --------------------------------------------------------------------------------------------
 # Reference integration
 # --------------------------------------------------------------------------------------------
 
@@ -739,8 +894,10 @@ class Reference:
     ``status`` is ``"ok"``, ``"diverged"`` (some |state| reached ``diverge_above``),
     ``"singular"`` (the input gain reached ``SINGULAR_GAIN``) or ``"solver_failure"`` (SciPy
     could not continue, e.g. the step size underflowed at a finite-time singularity).
-    ``integrals`` holds (IAE, ISE, u energy) over ``[0, t_end]``, integrated as extra states.
-    States have :func:`state_size` components (7 for "ii_ext", whose last one is u).
+    ``integrals`` holds (IAE, ISE, u energy) over ``[0, t_end]``, integrated as extra states;
+    the u energy is that of the input the plant received. States have :func:`state_size`
+    components (7 for "ii_ext", whose last one is the commanded u). ``conditions`` are the
+    operating conditions of the run (:class:`Conditions`; the nominal case by default).
     """
 
     controller: str
@@ -756,6 +913,7 @@ class Reference:
     n_segments: int = 1
     t_eval: np.ndarray | None = None
     states: np.ndarray | None = field(default=None, repr=False)
+    conditions: Conditions = field(default_factory=Conditions)
 
     @property
     def n_state(self) -> int:
@@ -770,11 +928,15 @@ class Reference:
         """(IAE, ISE, u energy) over ``[0, t]``, shape (..., 3)."""
         return np.moveaxis(self.sol(np.asarray(t, float))[self.n_state :], 0, -1)
 
-    def u(self, t: Any) -> np.ndarray:
-        """Reference control input at time(s) ``t`` (evaluated from the dense state)."""
+    def u_cmd(self, t: Any) -> np.ndarray:
+        """The commanded control input at time(s) ``t`` (evaluated from the dense state)."""
         st = np.atleast_2d(self.state(t))
         out = np.array([control(row, self.controller, self.plant, self.gains) for row in st])
         return out if np.ndim(t) else out[0]
+
+    def u(self, t: Any) -> np.ndarray:
+        """The input the plant received at time(s) ``t``: sat(u_cmd) (u_cmd without a limit)."""
+        return self.conditions.saturate(self.u_cmd(t))
 
 
 def _bs_mode(s: np.ndarray, plant: Any, gains: Any) -> str:
@@ -831,6 +993,9 @@ def simulate(
     atol: float = 1e-14,
     diverge_above: float = 1e4,
     max_segments: int = 10_000,
+    u_max: float | None = None,
+    plant_true: Any = None,
+    disturbance: Sequence[float] | None = None,
 ) -> Reference:
     """Integrate a closed loop with SciPy's DOP853 and terminal failure events.
 
@@ -846,6 +1011,17 @@ def simulate(
     For "ii_ext", ``x0`` is (x1, x2, x3), and then x4(0) = u(0) is the value that makes
     e4(0) = 0 (:func:`ii_ext_initial_input`), or (x1, x2, x3, x4) to set u(0) explicitly; the
     singular event watches the estimated gain 1 + vt3*x3^2.
+
+    ``u_max``, ``plant_true`` and ``disturbance`` set the operating conditions
+    (:class:`Conditions`; each ``None`` by default, the nominal loop, which is then integrated
+    by exactly the same arithmetic as without them). The controller always computes with
+    ``plant``. With a finite ``u_max`` the integration is also split where the commanded u
+    crosses +-u_max, and each segment integrates one smooth piece of sat (u, +u_max or -u_max).
+    sat is continuous, so the right-hand side is continuous at a switch and only its time
+    derivative jumps: an error dt in a located switch time changes the state by
+    O(|jump of f'| * dt^2). The switch times are roots of the DOP853 dense output (accurate to
+    about the integration tolerance) refined by SciPy's event locator to a few ulps, so the
+    reference keeps its smooth-case accuracy (~rtol relative) across the kinks.
     """
     if controller not in CONTROLLERS_EXT:
         raise ValueError(f"unknown controller {controller!r}")
@@ -854,6 +1030,15 @@ def simulate(
     th0 = np.zeros(3) if theta_hat0 is None else np.asarray(theta_hat0, float)
     x0 = np.asarray(x0, float)
     n = state_size(controller)
+    if u_max is None and plant_true is None and disturbance is None:
+        cond = None  # the nominal loop, through the original right-hand side
+    else:
+        cond = Conditions(
+            u_max=math.inf if u_max is None else u_max,
+            plant_true=plant_true,
+            disturbance=(0.0, 0.0, 0.0) if disturbance is None else tuple(disturbance),
+        )
+    saturating = cond is not None and math.isfinite(cond.u_max)
     if controller == "ii_ext":
         u0 = x0[3] if x0.size > 3 else ii_ext_initial_input(x0, th0, plant, gains)
         y = np.concatenate([x0[:3], th0, [u0], np.zeros(3)])
@@ -884,6 +1069,10 @@ def simulate(
     # the projection piece persists across x1 zeros and toggles only at its own switch events
     # (re-deciding it from the state there would see the root's rounding, not the direction)
     mode = _bs_mode(y[:6], plant, gains) if controller == "bs" else "projected"
+    # the piece of sat likewise changes only at its own events
+    piece = "free"
+    if saturating:
+        piece = sat_piece(_controller_part(y[:n], controller, plant, gains)[0], cond.u_max)
     while True:
         n_seg += 1
         if n_seg > max_segments:
@@ -896,13 +1085,18 @@ def simulate(
         if mode == "clamped":
             y[5] = gains.theta3_min  # on the boundary exactly
 
-        def fun(t: float, y: np.ndarray, sign=sign, mode=mode) -> np.ndarray:
+        def fun(t: float, y: np.ndarray, sign=sign, mode=mode, piece=piece) -> np.ndarray:
             s = y[:n]
             if not gain_of(s) > SINGULAR_GAIN:  # also catches NaN
                 # only inside a trial stage beyond the singular event: make the solver shrink
                 # the step so that the event locator (not an exception) ends the integration
                 return np.full(n + 3, np.nan)
-            ds, u = _rhs_and_u(s, theta, controller, plant, gains, mode)
+            if cond is None:
+                ds, u = _rhs_and_u(s, theta, controller, plant, gains, mode)
+            else:
+                ds, _, u = rhs_conditions(
+                    t, s, theta, controller, plant, gains, cond, mode=mode, piece=piece
+                )
             return np.array(ds + [sign * s[0], s[0] * s[0], u * u])
 
         def x1_zero(t: float, y: np.ndarray, sign=sign) -> float:
@@ -913,6 +1107,10 @@ def simulate(
         events = [diverged, singular, x1_zero]
         if controller == "bs":
             events.extend(_projection_events(mode, plant, gains))
+        sat_events = []
+        if saturating:
+            sat_events = _saturation_events(piece, cond.u_max, n, controller, plant, gains)
+            events.extend(sat_events)
 
         seg = solve_ivp(
             fun,
@@ -941,8 +1139,15 @@ def simulate(
         if t_end <= t0:
             raise RuntimeError(f"no progress at t = {t0} (mode {mode})")
         t0 = t_end
+        entered = [
+            ev.enter
+            for ev, te in zip(sat_events, seg.t_events[len(events) - len(sat_events) :])
+            if te.size
+        ]
         if seg.t_events[2].size:
             y[0] = 0.0  # the event is the zero of x1
+        elif entered:
+            piece = entered[0]
         elif controller == "bs":
             mode = "free" if mode == "clamped" else "clamped"
 
@@ -958,6 +1163,7 @@ def simulate(
         sol=sol,
         message=message,
         n_segments=n_seg,
+        conditions=Conditions() if cond is None else cond,
     )
     if t_eval is not None:
         te = np.asarray(t_eval, float)
@@ -1009,7 +1215,9 @@ def reference_metrics(ref: Reference, n_samples: int = 200_001) -> dict:
     st = ref.state(ts)
     x1 = st[:, 0]
     x10 = float(x1[0])
-    u = np.array([control(row, ref.controller, ref.plant, ref.gains) for row in st])
+    u = ref.conditions.saturate(
+        np.array([control(row, ref.controller, ref.plant, ref.gains) for row in st])
+    )
 
     def abs_u(t: float) -> float:
         return abs(float(ref.u(t)))
