@@ -9,7 +9,7 @@ out="$(mktemp -d)"
 trap 'rm -rf "$out"' EXIT
 
 "${PYTHON:-python3}" -m ii_manip reproduce --out "$out"
-for name in fig2_states.png fig3_estimates.png; do
+for name in fig2_states.png fig3_estimates.png robustness.png; do
     cp "$out/$name" "$repo/docs/$name"
     echo "updated docs/$name"
 done

@@ -79,7 +79,9 @@ def reproduced(tmp_path_factory) -> tuple[Path, str]:
     out = tmp_path_factory.mktemp("reproduce") / "results"
     printed = io.StringIO()
     with contextlib.redirect_stdout(printed):
-        code = main(["reproduce", "--out", str(out)])
+        # A small robustness study: its section and figure, not its 10^4 samples per cell
+        # (tests/test_robustness.py checks the study itself).
+        code = main(["reproduce", "--out", str(out), "--robustness-n", "16"])
     assert code == 0
     return out, printed.getvalue()
 

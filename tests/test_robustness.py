@@ -248,12 +248,24 @@ def test_study_counts_equal_direct_sweeps_with_the_same_draws(study):
         for mode, theta_hat0 in THETA_HAT0.items():
             direct = im.sweep(
                 N_SMALL,
-                controllers=im.CONTROLLERS,
+                controllers=tuple(c for c in im.CONTROLLERS if c not in robustness.STEP_FLOOR),
                 theta_hat0=theta_hat0,
                 seed=robustness.SEED,
                 progress=False,
                 **options,
             )
+            for c, floor in robustness.STEP_FLOOR.items():
+                floored = im.sweep(
+                    N_SMALL,
+                    controllers=(c,),
+                    theta_hat0=theta_hat0,
+                    seed=robustness.SEED,
+                    progress=False,
+                    min_step=floor,
+                    **options,
+                )
+                np.testing.assert_array_equal(floored.theta, direct.theta)
+                direct.outputs[c] = floored.outputs[c]
             # Every cell sees the same theta and x0: the comparison is paired.
             if draws is None:
                 draws = (direct.theta.copy(), direct.x0.copy())
@@ -274,6 +286,31 @@ def test_study_counts_equal_direct_sweeps_with_the_same_draws(study):
                     "only_first": int(np.sum(ok_c & ~ok_bs)),
                     "only_second": int(np.sum(ok_bs & ~ok_c)),
                 }
+
+
+@pytest.mark.parametrize("key", ["u12", "u5", "all"])
+def test_the_step_floor_changes_no_success_of_the_laws_it_applies_to(key):
+    """The floor only shortens runs that fail anyway (under a voltage limit, ii_ext's wind-up
+    escapes): with and without it the same samples succeed."""
+    cond = next(c for c in robustness.CONDITIONS if c.key == key)
+    for c, floor in robustness.STEP_FLOOR.items():
+        for theta_hat0 in THETA_HAT0.values():
+            runs = [
+                im.sweep(
+                    48,
+                    controllers=(c,),
+                    theta_hat0=theta_hat0,
+                    seed=robustness.SEED,
+                    progress=False,
+                    **dict(cond.options),
+                    **extra,
+                ).outputs[c]["status"]
+                for extra in ({}, {"min_step": floor})
+            ]
+            assert np.any(runs[0] != 0), "no failing run to shorten"
+            np.testing.assert_array_equal(runs[0] == 0, runs[1] == 0)
+            # Without the floor the failures run into the step budget; with it they end at once.
+            assert np.any(runs[1] == int(im.Status.STEP_TOO_SMALL))
 
 
 def test_study_verdicts_follow_from_its_records(study):

@@ -20,7 +20,9 @@ success); beside it the study reports the settled share (OK and x1 ends in its b
 load torque takes to zero for every controller, and the median |x1(t_final)|.
 
 At :data:`DEFAULT_N` samples per cell this is 480 000 trajectories; most of the time goes to
-the runs that fail slowly (a stiff escape that uses up the step budget of 100 000 steps).
+the runs that fail slowly (a stiff escape that uses up the step budget of 100 000 steps) and to
+the "ii_paper" runs that succeed only after tens of thousands of steps. "ii_ext" runs with a
+floor on the step (:data:`STEP_FLOOR`), which ends its wind-up escapes at once.
 
 The verdict on the paper's claim compares 95 % Wilson intervals of the success rates
 (:func:`compare`) and combines the comparisons of a condition (:func:`combine`).
@@ -179,6 +181,36 @@ def sample_count(text: str) -> int:
     return value
 
 
+#: A floor on the step (``min_step`` of :func:`ii_manip.batch_sim`) per controller. Under a
+#: voltage limit "ii_ext" winds up: its own states x4 and vartheta3 blow up in finite time and
+#: Dormand-Prince crawls towards the blow-up (85 908 accepted steps for the last 4e-5 s of a
+#: run from (0.5, 0, 0) at 7.4 V) until the step budget ends it as MAX_STEPS. A floor of
+#: 1e-7 s, a millionth of the motor's electrical time constant M/H = 0.1 s, ends such runs at
+#: once as STEP_TOO_SMALL. Measured at 10^4 samples per cell: it changes the outcome of 6
+#: "ii_ext" runs in each "all" cell and of none elsewhere; at 12 V it cuts "ii_ext"'s time per
+#: 1000 runs from 2.95 s to 0.03 s (the whole study: 142 s on two idle cores). The other laws keep
+#: no floor: backstepping's projection chatters with steps below it in runs that succeed (a
+#: third of them under the ideal plant would fail), and one "ii_paper" run in the combined
+#: condition succeeds only without it.
+STEP_FLOOR: Mapping[str, float] = {"ii_ext": 1e-7}
+
+
+@dataclass(frozen=True)
+class CellResult:
+    """The sweeps of one cell, one per controller, with the same samples.
+
+    Attributes
+    ----------
+    controllers : tuple of str
+        The controllers, in the order run.
+    outputs : Mapping
+        ``outputs[controller]``: the sweep's per-sample outputs of that controller.
+    """
+
+    controllers: tuple[str, ...]
+    outputs: Mapping[str, Mapping[str, np.ndarray]]
+
+
 def run_cell(
     condition: Condition,
     mode: str,
@@ -186,8 +218,11 @@ def run_cell(
     *,
     controllers: Sequence[str] = im.CONTROLLERS,
     seed: int = SEED,
-) -> Any:
-    """The sweep of one cell: `n` samples of the default box under `condition`.
+) -> CellResult:
+    """The sweeps of one cell: `n` samples of the default box under `condition`.
+
+    Each controller runs in a sweep of its own (with the same seed, so the same samples), so
+    that it can take its floor on the step from :data:`STEP_FLOOR`.
 
     Parameters
     ----------
@@ -204,17 +239,23 @@ def run_cell(
 
     Returns
     -------
-    ii_manip.SweepResult
+    CellResult
     """
     _, theta_hat0, _ = _mode(mode)
-    return im.sweep(
-        n,
-        controllers=tuple(controllers),
-        theta_hat0=theta_hat0,
-        seed=seed,
-        progress=False,
-        **dict(condition.options),
-    )
+    outputs: dict[str, Mapping[str, np.ndarray]] = {}
+    for c in controllers:
+        floor = {"min_step": STEP_FLOOR[c]} if c in STEP_FLOOR else {}
+        result = im.sweep(
+            n,
+            controllers=(c,),
+            theta_hat0=theta_hat0,
+            seed=seed,
+            progress=False,
+            **dict(condition.options),
+            **floor,
+        )
+        outputs[c] = result.outputs[c]
+    return CellResult(tuple(controllers), outputs)
 
 
 def record_of(result: Any, controller: str) -> dict[str, Any]:
@@ -294,10 +335,11 @@ def _success_text() -> str:
         if opts["max_steps"] is None
         else f"at most {opts['max_steps']} steps"
     )
+    floors = ", ".join(f"{c}: steps >= {h:g} s" for c, h in STEP_FLOOR.items())
     return (
         f"status OK, i.e. reached t_final = {opts['t_final']:g} s without a state beyond "
         f"{opts['diverge_above']:g} in magnitude ({opts['method']}, rtol = {opts['rtol']:g}, "
-        f"atol = {opts['atol']:g}, {budget})"
+        f"atol = {opts['atol']:g}, {budget}; {floors})"
     )
 
 
