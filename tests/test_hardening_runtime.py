@@ -160,7 +160,8 @@ x0 = np.tile([0.5, 0.0, 0.0], (n, 1))
 th0 = np.tile([0.0, 0.0, 0.3], (n, 1))
 print("started", flush=True)
 try:
-    im.batch_sim(theta, x0, th0, method="rk4", dt={dt}, t_final={t_final})
+    # Meant to run for minutes: beyond RK4's default budget, so the budget is given.
+    im.batch_sim(theta, x0, th0, method="rk4", dt={dt}, t_final={t_final}, max_steps=10**12)
 except KeyboardInterrupt:
     print("interrupted", flush=True)
     # The workers must have stopped: no CPU is burnt while this thread sleeps.
@@ -239,7 +240,7 @@ class Spinner:
 def test_the_gil_is_released_while_batch_sim_runs(rows):
     theta = np.tile(THETA, (rows, 1))
     # About a second of RK4 on one worker thread (the other core is left to the spinner).
-    kw = dict(method="rk4", dt=1e-5, t_final=150.0 / rows, num_threads=1)
+    kw = dict(method="rk4", dt=1e-5, t_final=150.0 / rows, num_threads=1, max_steps=10**12)
     with Spinner() as alone:
         time.sleep(0.3)
         t0, c0 = time.perf_counter(), alone.count
