@@ -228,7 +228,10 @@ def test_dopri5_keeps_theta3_hat_at_the_bound(rtol: float, atol: float) -> None:
     "while th3_hat falls fast ends below it, by up to about |th3_hat'|*dt/2, and th3_hat stays "
     "there while the clamp holds. At dt = 1e-3 rows 2, 7, 9, 11, 12, 13 go 7.6e-4, 9.5e-4, "
     "0.039, 0.030, 2.7e-3, 2.3e-4 below theta3_min = 0.05; rows 7, 9, 11, 12, 13 still end OK, "
-    "with scaled state errors of 8.7e-4, 0.071, 0.12, 0.018, 2.3e-4 against the reference",
+    "with scaled state errors of 8.7e-4, 0.071, 0.12, 0.018, 2.3e-4 against the reference. "
+    "Projecting theta3_hat after each step (to min(its start, theta3_min)) passes this test but "
+    "turns test_reference_scipy's G-fast scenario at dt = 1e-3 from a loud SINGULAR_INPUT into "
+    "an OK run 3.7e-2 off the reference, so it is not done",
 )
 def test_rk4_keeps_theta3_hat_at_the_bound() -> None:
     res = core("bs", "rk4", 1e-6, 1e-9)
