@@ -395,26 +395,26 @@ fn mixed_conditions(n: usize, nominal: &PlantParams) -> RowConditions {
         [-0.4, 1.2, 0.5],
         [0.0, 0.6, 11.0],
     ];
-    let mut c = RowConditions::default();
-    c.u_max = Some((0..n).map(|i| u_max[i % 6]).collect());
-    c.plant_true = Some(
-        (0..n)
-            .flat_map(|i| {
-                let f = factors[(i + 1) % 6];
-                let g = factors[(i + 3) % 6];
-                [
-                    nominal.d * f,
-                    nominal.m * g,
-                    nominal.b * f,
-                    nominal.km * g,
-                    nominal.h * f,
-                    nominal.n * g,
-                ]
-            })
-            .collect(),
-    );
-    c.disturbance = Some((0..n).flat_map(|i| load[(i + 2) % 6]).collect());
-    c
+    RowConditions {
+        u_max: Some((0..n).map(|i| u_max[i % 6]).collect()),
+        plant_true: Some(
+            (0..n)
+                .flat_map(|i| {
+                    let f = factors[(i + 1) % 6];
+                    let g = factors[(i + 3) % 6];
+                    [
+                        nominal.d * f,
+                        nominal.m * g,
+                        nominal.b * f,
+                        nominal.km * g,
+                        nominal.h * f,
+                        nominal.n * g,
+                    ]
+                })
+                .collect(),
+        ),
+        disturbance: Some((0..n).flat_map(|i| load[(i + 2) % 6]).collect()),
+    }
 }
 
 #[test]
