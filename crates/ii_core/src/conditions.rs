@@ -49,6 +49,12 @@ impl Conditions {
         }
     }
 
+    /// No condition beyond the ideal plant of the nominal constants `k`: no limit, no load,
+    /// the true plant's constants those of the model.
+    pub fn is_ideal(&self, k: &Constants) -> bool {
+        !self.limited && !self.loaded && self.plant == *k
+    }
+
     /// The same conditions in every lane of `T`.
     pub fn splat<T: Real>(&self) -> Conditions<T> {
         Conditions {

@@ -20,10 +20,10 @@ use crate::Status;
 /// in `rows.ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
+pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool>(
     chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
-    regs: &mut LaneRegisters<V, C, N>,
+    regs: &mut LaneRegisters<V, C, N, S>,
     rows: &mut LaneRows<'a, C, N>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;

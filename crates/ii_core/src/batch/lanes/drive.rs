@@ -74,7 +74,27 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
             .collect()
     };
     let mut results: Vec<Option<RowSummary<N>>> = vec![None; n];
-    let regs = LaneRegisters {
+    // Rows with conditions beyond the ideal plant get the lanes that evaluate them; the others
+    // the ideal plant's code alone (the same bits, tests/lanes.rs; see `LoopLanes`).
+    if chunk.systems.iter().any(|s| !s.conditions.is_ideal(k)) {
+        run_rounds::<V, N, C, true>(&chunk, k, ctrl, spec, &mut outs, &mut results);
+    } else {
+        run_rounds::<V, N, C, false>(&chunk, k, ctrl, spec, &mut outs, &mut results);
+    }
+    results
+}
+
+/// Runs the rounds of a chunk with the lanes for conditions (`S`) or the ideal plant's.
+#[inline(always)]
+fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool>(
+    chunk: &Chunk<'a, '_, C>,
+    k: &Constants,
+    ctrl: C,
+    spec: &BatchSpec,
+    outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
+    results: &mut [Option<RowSummary<N>>],
+) {
+    let regs: LaneRegisters<V, C, N, S> = LaneRegisters {
         sys: LoopLanes {
             k: *k,
             ctrl,
@@ -103,14 +123,13 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
                 min_step,
                 h0: None,
             };
-            drive(&chunk, regs, &mut outs, &mut results, Method::Dopri5(&d));
+            drive(chunk, regs, outs, results, Method::Dopri5(&d));
         }
         MethodSpec::Rk4 { dt } => {
             let rk = Rk4 { dt };
-            drive(&chunk, regs, &mut outs, &mut results, Method::Rk4(&rk));
+            drive(chunk, regs, outs, results, Method::Rk4(&rk));
         }
     }
-    results
 }
 
 /// The integrator of a chunk. A plain enum, not a closure: a closure would be compiled as a
@@ -125,9 +144,9 @@ pub(super) enum Method<'m> {
 /// every row is done.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>>(
+pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool>(
     chunk: &Chunk<'a, '_, C>,
-    mut regs: LaneRegisters<V, C, N>,
+    mut regs: LaneRegisters<V, C, N, S>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
     results: &mut [Option<RowSummary<N>>],
     method: Method<'_>,

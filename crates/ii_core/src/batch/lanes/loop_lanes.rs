@@ -10,8 +10,11 @@ use crate::vector::avx512::Avx8;
 use crate::vector::{Mask, Vector, F4};
 use crate::SINGULAR_EPS;
 
-/// The closed loop of a vector's rows at once.
-pub(super) struct LoopLanes<V, C> {
+/// The closed loop of a vector's rows at once. `S`: some row has conditions beyond the ideal
+/// plant (a limit, a load or another true plant); without, the ideal plant's code is compiled
+/// alone (the conditions' code beside it cost 7 % more instructions on "ii", measured with
+/// callgrind, even where it did not run).
+pub(super) struct LoopLanes<V, C, const S: bool> {
     pub(super) k: Constants,
     pub(super) ctrl: C,
     pub(super) theta: [V; 3],
@@ -26,8 +29,8 @@ pub(super) type Rhs<V, const N: usize> = ([V; N], [V; 3], Mask);
 /// compiled for its own instruction set, since a function without the chunk runner's target
 /// features would turn every vector operation into a call.
 pub(super) trait LaneVector: Vector {
-    fn rhs_outlined<const N: usize, C: Controller<N>>(
-        sys: &LoopLanes<Self, C>,
+    fn rhs_outlined<const N: usize, C: Controller<N>, const S: bool>(
+        sys: &LoopLanes<Self, C, S>,
         t: Self,
         s: &[Self; N],
     ) -> Rhs<Self, N>;
@@ -35,8 +38,8 @@ pub(super) trait LaneVector: Vector {
 
 impl LaneVector for F4 {
     #[inline(never)]
-    fn rhs_outlined<const N: usize, C: Controller<N>>(
-        sys: &LoopLanes<F4, C>,
+    fn rhs_outlined<const N: usize, C: Controller<N>, const S: bool>(
+        sys: &LoopLanes<F4, C, S>,
         t: F4,
         s: &[F4; N],
     ) -> Rhs<F4, N> {
@@ -47,8 +50,8 @@ impl LaneVector for F4 {
 #[cfg(target_arch = "x86_64")]
 impl LaneVector for Avx4 {
     #[inline(always)]
-    fn rhs_outlined<const N: usize, C: Controller<N>>(
-        sys: &LoopLanes<Avx4, C>,
+    fn rhs_outlined<const N: usize, C: Controller<N>, const S: bool>(
+        sys: &LoopLanes<Avx4, C, S>,
         t: Avx4,
         s: &[Avx4; N],
     ) -> Rhs<Avx4, N> {
@@ -60,8 +63,8 @@ impl LaneVector for Avx4 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
 #[inline(never)]
-pub(super) unsafe fn rhs_avx2<const N: usize, C: Controller<N>>(
-    sys: &LoopLanes<Avx4, C>,
+pub(super) unsafe fn rhs_avx2<const N: usize, C: Controller<N>, const S: bool>(
+    sys: &LoopLanes<Avx4, C, S>,
     t: Avx4,
     s: &[Avx4; N],
 ) -> Rhs<Avx4, N> {
@@ -71,8 +74,8 @@ pub(super) unsafe fn rhs_avx2<const N: usize, C: Controller<N>>(
 #[cfg(target_arch = "x86_64")]
 impl LaneVector for Avx8 {
     #[inline(always)]
-    fn rhs_outlined<const N: usize, C: Controller<N>>(
-        sys: &LoopLanes<Avx8, C>,
+    fn rhs_outlined<const N: usize, C: Controller<N>, const S: bool>(
+        sys: &LoopLanes<Avx8, C, S>,
         t: Avx8,
         s: &[Avx8; N],
     ) -> Rhs<Avx8, N> {
@@ -84,15 +87,15 @@ impl LaneVector for Avx8 {
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx512f")]
 #[inline(never)]
-pub(super) unsafe fn rhs_avx512<const N: usize, C: Controller<N>>(
-    sys: &LoopLanes<Avx8, C>,
+pub(super) unsafe fn rhs_avx512<const N: usize, C: Controller<N>, const S: bool>(
+    sys: &LoopLanes<Avx8, C, S>,
     t: Avx8,
     s: &[Avx8; N],
 ) -> Rhs<Avx8, N> {
     sys.rhs_inline(t, s)
 }
 
-impl<V: LaneVector, C> LoopLanes<V, C> {
+impl<V: LaneVector, C, const S: bool> LoopLanes<V, C, S> {
     /// The right-hand side of every lane: inlined into the stages, or called out of line for
     /// a controller that asks for it ([`Controller::OUTLINE`]).
     #[cfg_attr(not(debug_assertions), inline(always))]
@@ -116,9 +119,14 @@ impl<V: LaneVector, C> LoopLanes<V, C> {
         let x1 = s[0];
         let trig = Trig::new(x1, C::COSINES);
         let a = self.ctrl.law(&self.k, s, &trig);
-        let (dx, u) =
+        let x = [s[0], s[1], s[2]];
+        let (dx, u) = if S {
             self.conditions
-                .plant_of(t, [s[0], s[1], s[2]], self.theta, a.u, trig.s01, trig.s1);
+                .plant_of(t, x, self.theta, a.u, trig.s01, trig.s1)
+        } else {
+            let plant = self.k.splat::<V>();
+            (plant.plant_of(x, self.theta, a.u, trig.s01, trig.s1), a.u)
+        };
         // At most SINGULAR_EPS (a NaN gain is not singular, as in `Controller::act`).
         let singular = a.gain.le(V::splat(SINGULAR_EPS));
         let mut ds = a.ds;

@@ -82,8 +82,8 @@ pub(super) fn nonfinite_lanes<V: Vector, const N: usize>(y: &[V; N]) -> Mask {
 /// controller's input gain not above `SINGULAR_EPS`), computed from the registers without
 /// gathering the states.
 #[inline(always)]
-pub(super) fn checked_lanes<V: Vector, const N: usize, C: Controller<N>>(
-    sys: &LoopLanes<V, C>,
+pub(super) fn checked_lanes<V: Vector, const N: usize, C: Controller<N>, const S: bool>(
+    sys: &LoopLanes<V, C, S>,
     y: &[V; N],
     diverge_above: f64,
 ) -> (Mask, Mask) {
@@ -114,8 +114,8 @@ pub(super) fn set_conditions_lane<V: Vector>(v: &mut Conditions<V>, l: usize, c:
 }
 
 /// The lanes' vector state, for an `N`-state closed loop.
-pub(super) struct LaneRegisters<V, C, const N: usize> {
-    pub(super) sys: LoopLanes<V, C>,
+pub(super) struct LaneRegisters<V, C, const N: usize, const S: bool> {
+    pub(super) sys: LoopLanes<V, C, S>,
     /// The observers' metrics state.
     pub(super) w: LaneMetrics<V>,
     /// Time, steps and counts.
@@ -126,7 +126,7 @@ pub(super) struct LaneRegisters<V, C, const N: usize> {
     pub(super) g: [[V; 3]; 7],
 }
 
-impl<V: LaneVector, C, const N: usize> LaneRegisters<V, C, N> {
+impl<V: LaneVector, C, const N: usize, const S: bool> LaneRegisters<V, C, N, S> {
     /// The lanes of `lanes` move to the end of their step: state, first stage of the next
     /// step, quadratures and their derivatives.
     #[inline(always)]

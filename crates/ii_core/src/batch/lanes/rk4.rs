@@ -15,10 +15,10 @@ use crate::Status;
 /// with their outcomes in `rows.ended`.
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
-pub(super) fn rk4_round<'a, V: LaneVector, const N: usize, C: Controller<N>>(
+pub(super) fn rk4_round<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool>(
     chunk: &Chunk<'a, '_, C>,
     rk: &Rk4,
-    regs: &mut LaneRegisters<V, C, N>,
+    regs: &mut LaneRegisters<V, C, N, S>,
     rows: &mut LaneRows<'a, C, N>,
 ) -> Mask {
     let t_final = chunk.spec.t_final;
