@@ -52,6 +52,19 @@ pub struct Constants<T = f64> {
 }
 
 impl PlantParams {
+    /// The parameters in the order `(D, M, B, Km, H, N)`, as the bindings and per-row inputs
+    /// hold them.
+    pub fn from_array(p: [f64; 6]) -> Self {
+        PlantParams {
+            d: p[0],
+            m: p[1],
+            b: p[2],
+            km: p[3],
+            h: p[4],
+            n: p[5],
+        }
+    }
+
     /// Validates the parameters and derives `D0 = 1/D, B0 = B/D, N0 = N/D, M0 = 1/M,
     /// Km0 = Km/M, H0 = H/M`.
     pub fn constants(&self) -> Result<Constants, CoreError> {

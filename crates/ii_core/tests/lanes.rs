@@ -272,14 +272,7 @@ impl RowConditions {
     /// Row `i`'s conditions, built here from the test's own values.
     fn of_row(&self, i: usize, nominal: &PlantParams) -> Conditions {
         let plant = match &self.plant_true {
-            Some(p) => PlantParams {
-                d: p[6 * i],
-                m: p[6 * i + 1],
-                b: p[6 * i + 2],
-                km: p[6 * i + 3],
-                h: p[6 * i + 4],
-                n: p[6 * i + 5],
-            },
+            Some(p) => PlantParams::from_array(std::array::from_fn(|j| p[6 * i + j])),
             None => *nominal,
         };
         let load = match &self.disturbance {

@@ -47,17 +47,6 @@ fn slice<'a>(arg: &'static str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'
         .map_err(|_| PyValueError::new_err(format!("{arg}: must be a C-contiguous array")))
 }
 
-fn plant_params(p: [f64; 6]) -> PlantParams {
-    PlantParams {
-        d: p[0],
-        m: p[1],
-        b: p[2],
-        km: p[3],
-        h: p[4],
-        n: p[5],
-    }
-}
-
 /// A pending Python signal (Ctrl-C) as an error; takes the GIL for the look.
 fn pending_signal() -> PyResult<()> {
     Python::attach(|py| py.check_signals())
@@ -160,7 +149,7 @@ fn batch_sim<'py>(
     let method = method_spec(method, rtol, atol, dt, min_step)?;
     let spec = BatchSpec {
         controller: ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?,
-        plant: plant_params(plant),
+        plant: PlantParams::from_array(plant),
         method,
         t_final,
         max_steps,
@@ -252,7 +241,7 @@ fn closed_loop_rhs<'py>(
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    let ds = guarded(|| pointwise::rhs(&spec, &plant_params(plant), &state, &theta))?;
+    let ds = guarded(|| pointwise::rhs(&spec, &PlantParams::from_array(plant), &state, &theta))?;
     Ok(PyArray1::from_slice(py, &ds))
 }
 
@@ -265,7 +254,7 @@ fn control(
     plant: [f64; 6],
 ) -> PyResult<f64> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    guarded(|| pointwise::control(&spec, &plant_params(plant), &state))
+    guarded(|| pointwise::control(&spec, &PlantParams::from_array(plant), &state))
 }
 
 #[pyfunction]
@@ -278,7 +267,7 @@ fn lyapunov(
     plant: [f64; 6],
 ) -> PyResult<f64> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    guarded(|| pointwise::lyapunov(&spec, &plant_params(plant), &state, &theta))
+    guarded(|| pointwise::lyapunov(&spec, &PlantParams::from_array(plant), &state, &theta))
 }
 
 #[pyfunction]
@@ -292,7 +281,9 @@ fn initial_state<'py>(
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    let s = guarded(|| pointwise::initial_state(&spec, &plant_params(plant), &x0, &theta_hat0))?;
+    let s = guarded(|| {
+        pointwise::initial_state(&spec, &PlantParams::from_array(plant), &x0, &theta_hat0)
+    })?;
     Ok(PyArray1::from_slice(py, &s))
 }
 

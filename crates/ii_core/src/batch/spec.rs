@@ -303,12 +303,5 @@ impl BatchInputs<'_> {
 
 /// The plant of one row of `plant_true`: `(D, M, B, Km, H, N)`.
 fn plant_of_row(p: &[f64]) -> PlantParams {
-    PlantParams {
-        d: p[0],
-        m: p[1],
-        b: p[2],
-        km: p[3],
-        h: p[4],
-        n: p[5],
-    }
+    PlantParams::from_array([p[0], p[1], p[2], p[3], p[4], p[5]])
 }
