@@ -3,15 +3,20 @@
 - A panic inside a Rust worker thread is a RuntimeError (not pyo3's PanicException, a
   BaseException), the interpreter survives it and the next batch works; in a subprocess too,
   so that an abort would show as a signal exit.
-- SIGINT during a long ``batch_sim`` (in a subprocess), of one row or many, raises
-  KeyboardInterrupt within a second, stops the workers, and leaves the interpreter usable.
+- SIGINT during a ``batch_sim`` of hours (in a subprocess), of one row or many, raises
+  KeyboardInterrupt, stops the workers, and leaves the interpreter usable. How soon is the
+  core's promise, tested there without a clock: a row looks for a signal every
+  ``POLL_EVERY`` steps (crates/ii_core/tests/batch.rs) and a cancelled batch stops its workers
+  after their current step.
 - Worker threads stay bounded: one pool serves every thread count.
 - ``batch_sim`` releases the GIL: a Python thread keeps counting while it runs, and two Python
   threads calling it at once get results bit-identical to serial calls.
 - Outputs that cannot fit in memory are refused at once with a ValueError giving the size; a
   summary-only batch of 10^6 trajectories works.
 
-The subprocess tests kill their child after at most about ten seconds if it does not react.
+No test here times the code: each checks what happened (a line the child printed, an order of
+events, a size). The subprocess tests give up on their child after a minute, a bound against
+hanging, not a measure.
 """
 
 from __future__ import annotations
@@ -36,6 +41,8 @@ THETA = np.array([0.1, 0.2, 0.3])
 X0 = np.array([0.5, 0.0, 0.0])
 TH_A = np.array([0.0, 0.0, 0.3])
 CHILD_ENV = {**os.environ, "RUST_BACKTRACE": "0", "PYTHONUNBUFFERED": "1"}
+#: How long a child may take to answer before the test gives up on it (not a measure).
+PATIENCE = 60.0
 
 
 def assert_identical(a: im.BatchResult, b: im.BatchResult) -> None:
@@ -150,7 +157,7 @@ def test_worker_panic_in_a_subprocess_neither_aborts_nor_kills_the_interpreter()
 # Ctrl-C
 
 SIGINT_CHILD = """
-import sys, time
+import signal, sys, time
 import numpy as np
 import ii_manip as im
 
@@ -158,9 +165,12 @@ n = {rows}
 theta = np.tile([0.1, 0.2, 0.3], (n, 1))
 x0 = np.tile([0.5, 0.0, 0.0], (n, 1))
 th0 = np.tile([0.0, 0.0, 0.3], (n, 1))
+# A process started in the background by a shell without job control inherits SIGINT as
+# ignored, and Python then keeps it ignored; a user's interactive Python has this handler.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 print("started", flush=True)
 try:
-    # Meant to run for minutes: beyond RK4's default budget, so the budget is given.
+    # Meant to run for hours: beyond RK4's default budget, so the budget is given.
     im.batch_sim(theta, x0, th0, method="rk4", dt={dt}, t_final={t_final}, max_steps=10**12)
 except KeyboardInterrupt:
     print("interrupted", flush=True)
@@ -176,85 +186,89 @@ sys.exit(1)
 """
 
 
-def interrupt_child(rows: int, dt: float, t_final: float, patience: float = 10.0) -> float:
-    """Start the child, SIGINT it mid-batch, return the latency to its KeyboardInterrupt
-    (killing the child if it has not reacted after ``patience`` seconds)."""
+def interrupt_child(rows: int, dt: float, t_final: float) -> None:
+    """Start the child, SIGINT it once it is inside the batch, and check that the batch
+    ended in a KeyboardInterrupt (it would otherwise run for hours) with its workers
+    stopped and the interpreter usable."""
     child = Child(SIGINT_CHILD.format(rows=rows, dt=dt, t_final=t_final))
     try:
-        child.expect("started", timeout=30)
-        time.sleep(0.5)  # well inside the batch (which runs for minutes)
+        child.expect("started", timeout=PATIENCE)
+        time.sleep(0.5)  # let the child enter the batch; any moment inside it will do
         assert child.proc.poll() is None, child.stderr()
-        sent = time.monotonic()
         child.proc.send_signal(signal.SIGINT)
-        got, _ = child.expect("interrupted", timeout=patience)
-        latency = got - sent
-        _, after = child.expect("after", timeout=10)
+        child.expect("interrupted", timeout=PATIENCE)
+        _, after = child.expect("after", timeout=PATIENCE)
         busy = float(after.split()[1])
         assert after.endswith("[0, 0, 0, 0]"), after
+        # CPU time of the child while its main thread slept: workers still running would
+        # spend about a second of it per worker.
         assert busy < 0.25, f"{busy:.2f} s of CPU while sleeping: workers still running"
-        assert child.proc.wait(timeout=10) == 0, child.stderr()
-        return latency
+        assert child.proc.wait(timeout=PATIENCE) == 0, child.stderr()
     finally:
         child.kill()
 
 
-def test_sigint_interrupts_a_long_batch_within_a_second():
-    # 200 rows of 5 * 10^6 RK4 steps: minutes of work on two cores.
-    latency = interrupt_child(rows=200, dt=1e-5, t_final=50.0)
-    assert latency < 1.0, f"KeyboardInterrupt {latency:.3f} s after SIGINT"
+def test_sigint_interrupts_a_long_batch():
+    # 200 rows of 5 * 10^8 RK4 steps: hours of work on two cores.
+    interrupt_child(rows=200, dt=1e-5, t_final=5000.0)
 
 
-def test_sigint_interrupts_a_long_single_row_batch_within_a_second():
+def test_sigint_interrupts_a_long_single_row_batch():
     # A one-row batch (so every simulate()) runs on the calling thread, which looks for
-    # signals from inside the integration loop. One row of 5 * 10^8 RK4 steps: minutes.
-    latency = interrupt_child(rows=1, dt=1e-6, t_final=500.0, patience=3.0)
-    assert latency < 1.0, f"KeyboardInterrupt {latency:.3f} s after SIGINT"
+    # signals from inside the integration loop. One row of 5 * 10^10 RK4 steps: hours.
+    interrupt_child(rows=1, dt=1e-6, t_final=50000.0)
 
 
 # --------------------------------------------------------------------------------------------
 # The GIL
 
 
-class Spinner:
-    """A Python thread counting as fast as it can while it holds the GIL."""
+class Worker:
+    """A Python thread that, once told the batch has started, does a fixed amount of pure
+    Python work (it needs the GIL throughout) and records whether the batch was still running
+    when it finished."""
+
+    #: Loop iterations: tens of milliseconds of Python, many of the interpreter's switch
+    #: intervals (5 ms), and a small share of the batch below.
+    WORK = 2_000_000
 
     def __init__(self) -> None:
-        self.count = 0
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._spin, daemon=True)
+        self.started = threading.Event()
+        self.batch_done = False
+        self.finished_during_batch: bool | None = None
+        self._thread = threading.Thread(target=self._work, daemon=True)
 
-    def _spin(self) -> None:
-        while not self._stop.is_set():
-            self.count += 1
+    def _work(self) -> None:
+        self.started.wait()
+        total = 0
+        for i in range(self.WORK):
+            total += i
+        assert total == self.WORK * (self.WORK - 1) // 2
+        self.finished_during_batch = not self.batch_done
 
-    def __enter__(self) -> Spinner:
+    def __enter__(self) -> Worker:
         self._thread.start()
         return self
 
     def __exit__(self, *exc: object) -> None:
-        self._stop.set()
-        self._thread.join()
+        self.started.set()
+        self._thread.join(timeout=PATIENCE)
 
 
 @pytest.mark.parametrize("rows", [1, 4], ids=["inline-one-row", "worker-threads"])
 def test_the_gil_is_released_while_batch_sim_runs(rows):
     theta = np.tile(THETA, (rows, 1))
-    # About a second of RK4 on one worker thread (the other core is left to the spinner).
+    # RK4 on one worker thread (the other core is left to the Python thread): 1.5 * 10^7
+    # steps in all, far more work than the thread's loop. Held GIL, the thread could run only
+    # between `started` and the call (one switch interval at most, too little for its loop)
+    # and after the call: it would finish after the batch.
     kw = dict(method="rk4", dt=1e-5, t_final=150.0 / rows, num_threads=1, max_steps=10**12)
-    with Spinner() as alone:
-        time.sleep(0.3)
-        t0, c0 = time.perf_counter(), alone.count
-        time.sleep(0.3)
-        rate = (alone.count - c0) / (time.perf_counter() - t0)
-    with Spinner() as spin:
-        time.sleep(0.05)
-        c0, t0 = spin.count, time.perf_counter()
-        im.batch_sim(theta, X0, TH_A, **kw)
-        elapsed = time.perf_counter() - t0
-        during = spin.count - c0
-    assert elapsed > 0.3, "the batch was too short to show anything"
-    # Holding the GIL would freeze the spinner for the whole call (a count near 0).
-    assert during > 0.1 * rate * elapsed, (during, rate, elapsed)
+    with Worker() as worker:
+        worker.started.set()
+        res = im.batch_sim(theta, X0, TH_A, **kw)
+        worker.batch_done = True
+    assert np.all(res.status == im.Status.OK)
+    assert worker.finished_during_batch is True, "the Python thread could not run during the batch"
 
 
 def test_two_threads_calling_batch_sim_at_once_match_serial_calls():
@@ -274,30 +288,43 @@ def test_two_threads_calling_batch_sim_at_once_match_serial_calls():
         )
         jobs.append((theta, x0, np.c_[np.zeros((n, 2)), theta[:, 2]], kw))
     serial = [im.batch_sim(*args, **kw) for *args, kw in jobs]
-    # Make each call long enough to overlap: repeat the 'ii' one (much cheaper than 'bs').
+    # Thread 0 makes one long 'bs' call; thread 1 makes short 'ii' calls until one of them
+    # began and ended while thread 0's call was in progress (both ends seen inside it).
     barrier = threading.Barrier(2)
-    results: list = [None, None]
-    spans: list = [None, None]
+    long_running = threading.Event()
+    long_done = threading.Event()
+    results: list = [None, []]
+    inside: list[bool] = []
 
-    def work(i: int) -> None:
-        *args, kw = jobs[i]
+    def long_call() -> None:
+        *args, kw = jobs[0]
         barrier.wait()
-        t0 = time.perf_counter()
-        out = [im.batch_sim(*args, **kw) for _ in range(1 if i == 0 else 3)]
-        spans[i] = (t0, time.perf_counter())
-        results[i] = out
+        long_running.set()
+        results[0] = im.batch_sim(*args, **kw)
+        long_done.set()
 
-    threads = [threading.Thread(target=work, args=(i,)) for i in range(2)]
+    def short_calls() -> None:
+        *args, kw = jobs[1]
+        barrier.wait()
+        long_running.wait()
+        while not long_done.is_set() and len(results[1]) < 50:
+            results[1].append(im.batch_sim(*args, **kw))
+            inside.append(not long_done.is_set())
+        results[1].append(im.batch_sim(*args, **kw))
+
+    threads = [threading.Thread(target=f) for f in (long_call, short_calls)]
     for t in threads:
         t.start()
     for t in threads:
-        t.join(timeout=120)
-    for i in range(2):
-        assert results[i] is not None, f"thread {i} failed"
-        for r in results[i]:
-            assert_identical(r, serial[i])
-    # The two calls were in progress at the same time.
-    assert max(s[0] for s in spans) < min(s[1] for s in spans), spans
+        t.join(timeout=10 * PATIENCE)
+    assert results[0] is not None, "thread 0 failed"
+    assert_identical(results[0], serial[0])
+    assert len(results[1]) >= 2, "thread 1 failed"
+    for r in results[1]:
+        assert_identical(r, serial[1])
+    # A short call after the first (so begun once the long one was surely under way) that
+    # ended before the long one had: the two calls were in progress at the same time.
+    assert any(inside[1:]), "no call of thread 1 ran while thread 0's call was in progress"
 
 
 # --------------------------------------------------------------------------------------------
@@ -314,18 +341,16 @@ def test_outputs_beyond_memory_are_refused_at_once_with_their_size():
     t_eval = np.linspace(0.0, 1.0, n_t)
     need_gib = n * (n_t * 7 + 15) * 8 / 2**30  # states (6) + u per sample, row summaries
     before = _peak_rss()
-    t0 = time.perf_counter()
     with pytest.raises(ValueError) as info:
         im.batch_sim(row, np.broadcast_to(X0, (n, 3)), TH_A, t_final=1.0, t_eval=t_eval)
-    elapsed = time.perf_counter() - t0
     msg = str(info.value)
     assert msg.startswith("t_eval:"), msg
     sizes = [float(x) for x in re.findall(r"([0-9.]+) GiB", msg)]
     assert len(sizes) == 2, msg
     assert sizes[0] == pytest.approx(need_gib, rel=1e-3), msg
     assert sizes[1] < sizes[0], msg
-    assert elapsed < 1.0, f"refusal took {elapsed:.2f} s"
-    # Nothing like the outputs was allocated (the inputs made contiguous are 72 MB).
+    # Refused before any work: nothing like the outputs was allocated (the inputs made
+    # contiguous are 72 MB).
     assert _peak_rss() - before < 512 * 2**20
 
 
@@ -336,9 +361,7 @@ def test_summary_only_batch_of_a_million_trajectories():
     x0 = np.c_[rng.uniform(-0.5, 0.5, (n, 2)), np.zeros(n)]
     th0 = np.c_[np.zeros((n, 2)), theta[:, 2]]
     kw = dict(method="rk4", dt=0.01, t_final=0.05)
-    t0 = time.perf_counter()
     res = im.batch_sim(theta, x0, th0, **kw)
-    elapsed = time.perf_counter() - t0
     assert len(res) == n
     assert res.status.shape == (n,) and res.status.dtype == np.int8
     assert np.all(res.status == im.Status.OK)
@@ -352,7 +375,6 @@ def test_summary_only_batch_of_a_million_trajectories():
     few = im.batch_sim(theta[pick], x0[pick], th0[pick], **kw)
     for f in ("status", "t_reached", "state_final", "n_steps", *im.METRICS):
         assert np.array_equal(getattr(res, f)[pick], getattr(few, f), equal_nan=True), f
-    assert elapsed < 60.0
 
 
 # The main thread, a few others, and at most the largest pool.

@@ -26,8 +26,12 @@ SMALL = dict(theta=THETA, x0=X0, seed=5, t_final=2.0, progress=False)
 # thread executor that sleeps first, so that a kill reliably lands mid-run however fast the
 # core is; rows do not depend on the executor.
 CHILD = r"""
-import concurrent.futures as cf, json, sys, time
+import concurrent.futures as cf, json, signal, sys, time
 from ii_manip.sweep import Fixed, Uniform, sweep
+
+# A child started from a shell's background job inherits SIGINT as ignored; a user's Python
+# has this handler.
+signal.signal(signal.SIGINT, signal.default_int_handler)
 
 spec = json.loads(sys.argv[1])
 executor = None
@@ -136,14 +140,16 @@ def _seconds_per_trajectory(t_final: float, rows: int) -> float:
     return (time.perf_counter() - t0) / rows
 
 
-def test_ctrl_c_stops_within_a_second_and_leaves_a_resumable_directory(tmp_path):
+def test_ctrl_c_stops_inside_a_chunk_and_leaves_a_resumable_directory(tmp_path):
     # Chunks of trajectories that regulate (θ3 known), integrated with fixed-step rk4 over
     # 100 s so that every row costs the same; the chunk size is chosen so that one chunk takes
-    # about 2.5 s here. A driver blocked inside batch_sim would need that long to notice Ctrl-C.
+    # about five seconds here (the measurement sizes the work, it asserts nothing). SIGINT goes
+    # out as soon as part 0 is on disk, deep inside chunk 1's batch_sim: a driver that noticed
+    # Ctrl-C only between chunks would write part 1 before it stopped.
     # (Much longer horizons are avoided on purpose: the states decay into subnormal numbers,
     # whose arithmetic is far slower, and the cost would stop being predictable.)
     t_final = 100.0
-    chunk = int(min(2000, max(2, np.ceil(2.5 / _seconds_per_trajectory(t_final, 8)))))
+    chunk = int(min(4000, max(2, np.ceil(5.0 / _seconds_per_trajectory(t_final, 8)))))
     options = {"t_final": t_final, "method": "rk4"}
     theta, x0 = Fixed((0.1, 0.2, 0.3)), Uniform((0.2, 0.0, 0.0), (0.5, 0.0, 0.0))
     out = tmp_path / "interrupted"
@@ -160,14 +166,10 @@ def test_ctrl_c_stops_within_a_second_and_leaves_a_resumable_directory(tmp_path)
     }
     proc = _spawn(spec)
     _wait_for_parts(proc, out, 1, timeout=120)
-    time.sleep(0.2)  # the driver is now waiting on chunk 1, deep inside batch_sim
-    t0 = time.monotonic()
     proc.send_signal(signal.SIGINT)
-    proc.wait(timeout=30)
-    elapsed = time.monotonic() - t0
+    proc.wait(timeout=60)  # a bound against hanging, not a measure
     _, err = proc.communicate()
     assert proc.returncode == 130, err
-    assert elapsed < 1.0, f"took {elapsed:.2f} s to stop"
     assert "interrupted" in err and "resume" in err
     assert [p.name for p in _parts(out)] == ["part-000000.parquet"]
 

@@ -106,17 +106,28 @@ mod tests {
     }
 
     #[test]
-    fn at_most_the_asked_threads_run_at_once() {
+    fn exactly_the_asked_threads_run_at_once() {
         use std::sync::atomic::{AtomicUsize, Ordering};
+        use std::sync::Condvar;
         let (now, peak) = (AtomicUsize::new(0), AtomicUsize::new(0));
-        map_tasks(3, (0..60).collect(), |_: i32| {
+        let (met, all_met) = (Mutex::new(0usize), Condvar::new());
+        map_tasks(3, (0..60).collect(), |i: i32| {
             let k = now.fetch_add(1, Ordering::SeqCst) + 1;
             peak.fetch_max(k, Ordering::SeqCst);
-            std::thread::sleep(std::time::Duration::from_millis(2));
+            if i < 3 {
+                // The first three tasks wait for each other: they can all be in here at once
+                // only if three threads run them. The timeout bounds a hang; it measures
+                // nothing (a pool of two would reach here with a peak of two).
+                let mut n = lock(&met);
+                *n += 1;
+                all_met.notify_all();
+                let wait = std::time::Duration::from_secs(60);
+                drop(all_met.wait_timeout_while(n, wait, |n| *n < 3));
+            }
             now.fetch_sub(1, Ordering::SeqCst);
         });
-        let peak = peak.load(Ordering::SeqCst);
-        assert!((2..=3).contains(&peak), "peak concurrency {peak}");
+        assert_eq!(*lock(&met), 3);
+        assert_eq!(peak.load(Ordering::SeqCst), 3, "peak concurrency");
     }
 
     #[test]
