@@ -390,8 +390,20 @@ EXT_GAINS = (
     im.IIExtGains(1e308, 1e308, 1e308, 1e308, 1e308, 1e308),
     im.IIExtGains(TINY, TINY, TINY, TINY, TINY, TINY),
 )
-#: Each controller's gains pool.
-GAINS_OF = {"ii": II_GAINS, "ii_paper": II_GAINS, "bs": BS_GAINS, "ii_ext": EXT_GAINS}
+#: Each gains class's pool; a gains class of the registry missing here is a KeyError at
+#: import, so no controller's gains can be left out of the oracle.
+POOL_OF_CLASS = {im.IIGains: II_GAINS, im.BSGains: BS_GAINS, im.IIExtGains: EXT_GAINS}
+#: Each controller's gains pool, from the controller registry.
+GAINS_OF = {name: POOL_OF_CLASS[entry.gains] for name, entry in REGISTRY.items()}
+#: Every gains class of the registry.
+GAINS_CLASSES = tuple(dict.fromkeys(entry.gains for entry in REGISTRY.values()))
+ALL_GAINS = tuple(g for pool in POOL_OF_CLASS.values() for g in pool)
+
+
+def controllers_taking(gains: Any) -> tuple[str, ...]:
+    """The controllers whose gains class ``gains`` is an instance of (the registry's rule:
+    one gains object applies to the controllers of its kind)."""
+    return tuple(name for name, entry in REGISTRY.items() if isinstance(gains, entry.gains))
 
 
 def plant_arg(draw, corrupt: bool) -> Arg:
@@ -405,7 +417,7 @@ def gains_arg(draw, controller: Arg, corrupt: bool) -> Arg:
     first, but a gains error would be correct too)."""
     name = controller.value if controller.kind == GOOD else None
     if corrupt and name is not None:
-        wrong = tuple(g for pool in GAINS_OF.values() if pool is not GAINS_OF[name] for g in pool)
+        wrong = tuple(g for g in ALL_GAINS if name not in controllers_taking(g))
         pool = (*wrong, {"delta": 1.0}, (1.0, 1.0, 1.0), 1.0, "ii")
         return Arg(draw(st.sampled_from(pool)), BAD)
     if corrupt:
@@ -413,12 +425,12 @@ def gains_arg(draw, controller: Arg, corrupt: bool) -> Arg:
     if draw(st.booleans()):
         return Arg(None)
     if name is None:
-        return Arg(draw(st.sampled_from(II_GAINS + BS_GAINS + EXT_GAINS)), MAYBE)
+        return Arg(draw(st.sampled_from(ALL_GAINS)), MAYBE)
     return Arg(draw(st.sampled_from(GAINS_OF[str(name)])))
 
 
 def _gains_max(value: Any) -> float:
-    if isinstance(value, (im.IIGains, im.BSGains, im.IIExtGains)):
+    if isinstance(value, GAINS_CLASSES):
         return max(abs(v) for v in value.as_tuple())
     return 0.0
 
@@ -1044,9 +1056,9 @@ def sweep_case(draw) -> Call:
         ctrls = list(ctrls)
     first = Arg(ctrls[0] if ctrls else None, a["controllers"].kind)
     g = gains_arg(draw, first, "gains" in bad)
-    if isinstance(g.value, (im.IIGains, im.BSGains)) and a["controllers"].kind == GOOD:
+    if isinstance(g.value, GAINS_CLASSES) and a["controllers"].kind == GOOD:
         # One gains object applies to the controllers of its kind and must fit one of them.
-        kinds = ("bs",) if isinstance(g.value, im.BSGains) else ("ii", "ii_paper")
+        kinds = controllers_taking(g.value)
         g.kind = GOOD if any(c in kinds for c in ctrls) else BAD
     a["gains"] = g
     _cap_work(draw, call)
