@@ -8,7 +8,7 @@ help:
 	@echo "make test         every test: cargo test + pytest (the README's test command)"
 	@echo "make test-rust    cargo test of the core only"
 	@echo "make test-python  pytest only (against the installed package)"
-	@echo "make lint         rustfmt --check, clippy -D warnings, ruff"
+	@echo "make lint         rustfmt --check, clippy -D warnings, ruff, mypy, stubtest"
 	@echo "make fmt          rustfmt and ruff format"
 	@echo "make bench        Criterion benches and the peer comparison"
 	@echo "make figures      regenerate the figures under docs/"
@@ -27,15 +27,19 @@ test-rust:
 test-python:
 	$(PYTHON) -m pytest
 
+# The gates CI runs before the tests (.ci/run); the Python tools come from the `lint` extra
+# (pip install '.[lint]'), and mypy and stubtest read the installed package.
 lint:
 	cargo fmt --all -- --check
-	cargo clippy --workspace --all-targets -- -D warnings
-	ruff check python tests benches
-	ruff format --check python tests benches
+	cargo clippy --workspace --all-targets --locked -- -D warnings
+	$(PYTHON) -m ruff check python tests benches scripts
+	$(PYTHON) -m ruff format --check python tests benches scripts
+	$(PYTHON) -m mypy
+	$(PYTHON) -m mypy.stubtest ii_manip._ii_core
 
 fmt:
 	cargo fmt --all
-	ruff format python tests benches
+	$(PYTHON) -m ruff format python tests benches scripts
 
 bench: bench-rust bench-peers
 
