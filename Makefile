@@ -1,7 +1,7 @@
 # Developer commands for ii_manip. `make help` lists them.
 PYTHON ?= python3
 
-.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures dist check-dist clean
+.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures docs dist check-dist clean
 
 help:
 	@echo "make dev          editable install (rebuilds the Rust extension)"
@@ -12,6 +12,7 @@ help:
 	@echo "make fmt          rustfmt and ruff format"
 	@echo "make bench        Criterion benches and the peer comparison"
 	@echo "make figures      regenerate the figures under docs/"
+	@echo "make docs         the documentation site, running the examples (needs '.[docs]')"
 	@echo "make dist         the abi3 wheel and the sdist, into dist/ (needs maturin)"
 	@echo "make check-dist   list the sdist and check both artifacts (scripts/check_dist.py)"
 
@@ -48,6 +49,12 @@ bench-peers:
 figures:
 	bash scripts/make_figures.sh
 
+# The documentation site, into docs/_build/html, from docs/ and the examples/ gallery (every
+# example is run). Warnings are errors, and --keep-going reports all of them before failing.
+SPHINXOPTS ?=
+docs:
+	$(PYTHON) -m sphinx -b html -W --keep-going $(SPHINXOPTS) docs docs/_build/html
+
 # One wheel for every CPython >= 3.9 (abi3), checked by maturin against the manylinux_2_34
 # policy (glibc 2.34 symbols at most, no libraries outside it), and the sdist.
 MATURIN ?= $(PYTHON) -m maturin
@@ -65,3 +72,4 @@ check-dist:
 clean:
 	cargo clean
 	rm -rf build dist .pytest_cache .hypothesis
+	rm -rf docs/_build docs/generated docs/auto_examples docs/sg_execution_times.rst
