@@ -43,6 +43,21 @@ exclude_patterns = ["_build", "generated"]
 myst_enable_extensions = ["dollarmath"]
 myst_heading_anchors = 3
 
+# A reference that does not resolve is a warning, so an error under make docs. The docstrings
+# also name a few objects that are not public (not in ii_manip.__all__, so not on this site);
+# only those are let through. Names of the standard library and of scipy are written as
+# literals: the build runs offline, without intersphinx.
+nitpicky = True
+nitpick_ignore = [
+    ("py:class", "Distribution"),
+    ("py:class", "SweepConfigError"),
+    ("py:data", "NORMAL_REACH"),
+    ("py:data", "OUTPUT_FIELDS"),
+    ("py:data", "ii_manip.controllers.REGISTRY"),
+    ("py:func", "distribution_from_dict"),
+    ("py:func", "format_summary"),
+]
+
 # autodoc + numpydoc: signatures from the code, sections from the numpy-style docstrings.
 autodoc_default_options = {"member-order": "bysource"}
 autodoc_typehints = "none"

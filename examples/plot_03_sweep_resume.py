@@ -9,7 +9,7 @@ directory, so a sweep stopped by Ctrl-C (or a crash) loses only the chunks in pr
 the resumed sweep is exactly the one that would have run without the interruption.
 
 This page interrupts a sweep for real: the executor below (any
-:class:`concurrent.futures.Executor` will do for ``sweep``) raises ``SIGINT`` in the main
+``concurrent.futures.Executor`` will do for ``sweep``) raises ``SIGINT`` in the main
 thread once three chunks have finished, exactly what Ctrl-C at the terminal does.
 """
 

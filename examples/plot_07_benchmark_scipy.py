@@ -2,7 +2,7 @@
 Speed against a scipy loop
 ==========================
 
-What a user without a compiled simulator writes: one :func:`scipy.integrate.solve_ivp` call per
+What a user without a compiled simulator writes: one ``scipy.integrate.solve_ivp`` call per
 trajectory, the closed-loop right-hand side in plain Python. Both sides integrate the same
 ``"ii"`` loop over 20 s with Dormand–Prince 5(4) (scipy's ``RK45``) at rtol 1e-6, atol 1e-9, on
 the same rows; :func:`ii_manip.batch_sim` runs them on every core of the machine that builds
