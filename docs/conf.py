@@ -177,7 +177,18 @@ def check_public_names(app, env) -> None:
         )
 
 
+def check_gallery_figures(app, env) -> None:
+    """Every example made at least one figure (when the gallery ran: not under plot_gallery=0)."""
+    if not app.config.sphinx_gallery_conf.get("plot_gallery"):
+        return
+    images = HERE / "auto_examples" / "images"
+    for script in sorted((HERE / ".." / "examples").glob("plot_*.py")):
+        if not list(images.glob(f"sphx_glr_{script.stem}_[0-9][0-9][0-9].png")):
+            logger.warning("examples/%s made no figure", script.name)
+
+
 def setup(app) -> None:
     write_cli_page()
     app.connect("include-read", readme_for_site)
     app.connect("env-check-consistency", check_public_names)
+    app.connect("env-check-consistency", check_gallery_figures)
