@@ -8,6 +8,7 @@ command line. Two checks run at build time and fail a ``-W`` build: every name o
 
 from __future__ import annotations
 
+import inspect
 import os
 import re
 import subprocess
@@ -187,8 +188,19 @@ def check_gallery_figures(app, env) -> None:
             logger.warning("examples/%s made no figure", script.name)
 
 
+def drop_type_docstrings(app, what, name, obj, options, lines) -> None:
+    """A constant (``CONTROLLERS``, ``METRICS``, ...) has no docstring of its own; autodoc would
+    show its type's (``tuple``'s). The API pages describe each constant beside its entry."""
+    if what == "data" and not isinstance(obj, type):
+        own = inspect.cleandoc(type(obj).__doc__ or "")
+        if own and "\n".join(lines).strip() == own.strip():
+            lines.clear()
+
+
 def setup(app) -> None:
     write_cli_page()
     app.connect("include-read", readme_for_site)
+    # Before numpydoc (priority 500) rewrites the lines.
+    app.connect("autodoc-process-docstring", drop_type_docstrings, priority=100)
     app.connect("env-check-consistency", check_public_names)
     app.connect("env-check-consistency", check_gallery_figures)
