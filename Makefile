@@ -33,14 +33,14 @@ test-python:
 lint:
 	cargo fmt --all -- --check
 	cargo clippy --workspace --all-targets --locked -- -D warnings
-	$(PYTHON) -m ruff check python tests benches scripts
-	$(PYTHON) -m ruff format --check python tests benches scripts
+	$(PYTHON) -m ruff check python tests benches scripts examples docs/conf.py
+	$(PYTHON) -m ruff format --check python tests benches scripts examples docs/conf.py
 	$(PYTHON) -m mypy
 	$(PYTHON) -m mypy.stubtest ii_manip._ii_core
 
 fmt:
 	cargo fmt --all
-	$(PYTHON) -m ruff format python tests benches scripts
+	$(PYTHON) -m ruff format python tests benches scripts examples docs/conf.py
 
 bench: bench-rust bench-peers
 
