@@ -1,6 +1,6 @@
 #!/usr/bin/env python3
 """Check the artifacts of ``make dist``: the sdist holds what a build needs and nothing else,
-and the wheel is one abi3, manylinux wheel holding the package only.
+and the wheel is one abi3 manylinux2014 wheel holding the package only.
 
 Usage: ``python scripts/check_dist.py [DIST_DIR]`` (default ``dist``). It prints the sdist's
 files, then every problem found, and exits with status 1 if there is any.
@@ -15,7 +15,6 @@ be in it, so that a new module cannot be left out unnoticed.
 
 from __future__ import annotations
 
-import re
 import subprocess
 import sys
 import tarfile
@@ -66,8 +65,9 @@ SDIST_REQUIRED = (
 #: The git-tracked files under these directories must all be in the sdist (when allowed).
 SDIST_TRACKED = ("crates", "python/ii_manip")
 
-#: The wheel's tags: CPython's stable ABI from 3.9 on, a manylinux platform.
-WHEEL_TAGS = re.compile(r"-cp39-abi3-manylinux[^-]*\.whl$")
+#: The wheel's tags: CPython's stable ABI from 3.9 on, on x86-64 Linux with glibc 2.17 or later
+#: (manylinux2014, under its PEP 600 name and its legacy alias, as maturin writes them).
+WHEEL_TAGS = "cp39-abi3-manylinux_2_17_x86_64.manylinux2014_x86_64"
 
 
 def _match(parts: list[str], pattern: list[str]) -> bool:
@@ -122,8 +122,8 @@ def tracked_files() -> list[str]:
 def check_wheel(wheel: Path) -> list[str]:
     """Problems of ``wheel``: its tags, and files outside the package and its dist-info."""
     problems = []
-    if not WHEEL_TAGS.search(wheel.name):
-        problems.append(f"{wheel.name}: tags are not cp39-abi3-manylinux*")
+    if not wheel.name.endswith(f"-{WHEEL_TAGS}.whl"):
+        problems.append(f"{wheel.name}: tags are not {WHEEL_TAGS}")
     with zipfile.ZipFile(wheel) as zf:
         names = zf.namelist()
     dist_info = next((n.split("/")[0] for n in names if ".dist-info/" in n), "")

@@ -42,7 +42,7 @@ GOOD_SDIST = [
     "python/ii_manip/sweep/runner.py",
 ]
 
-GOOD_WHEEL = "ii_manip-0.1.0-cp39-abi3-manylinux_2_34_x86_64.whl"
+GOOD_WHEEL = "ii_manip-0.1.0-cp39-abi3-manylinux_2_17_x86_64.manylinux2014_x86_64.whl"
 
 
 def _sdist(path: Path, files: list[str]) -> Path:
@@ -122,8 +122,20 @@ def test_main_passes_good_artifacts_and_fails_on_a_stray_file(
 @pytest.mark.parametrize(
     ("name", "files", "problem"),
     [
-        ("ii_manip-0.1.0-cp311-cp311-manylinux_2_34_x86_64.whl", WHEEL_FILES, "tags"),
+        (
+            "ii_manip-0.1.0-cp311-cp311-manylinux_2_17_x86_64.manylinux2014_x86_64.whl",
+            WHEEL_FILES,
+            "tags",
+        ),
         ("ii_manip-0.1.0-cp39-abi3-linux_x86_64.whl", WHEEL_FILES, "tags"),
+        # Built against a newer glibc than 2.17: pip refuses it on RHEL 8, Ubuntu 20.04, ...
+        ("ii_manip-0.1.0-cp39-abi3-manylinux_2_34_x86_64.whl", WHEEL_FILES, "tags"),
+        ("ii_manip-0.1.0-cp39-abi3-manylinux_2_28_x86_64.whl", WHEEL_FILES, "tags"),
+        (
+            "ii_manip-0.1.0-cp39-abi3-manylinux_2_17_aarch64.manylinux2014_aarch64.whl",
+            WHEEL_FILES,
+            "tags",
+        ),
         (GOOD_WHEEL, [*WHEEL_FILES, "tests/test_cli.py"], "unexpected file tests/test_cli.py"),
         (GOOD_WHEEL, WHEEL_FILES[:1] + WHEEL_FILES[2:], "missing ii_manip/_ii_core.abi3.so"),
         (GOOD_WHEEL, WHEEL_FILES[:-1], "missing ii_manip-0.1.0.dist-info/licenses/LICENSE"),
