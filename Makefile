@@ -1,7 +1,7 @@
 # Developer commands for ii_manip. `make help` lists them.
 PYTHON ?= python3
 
-.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures dist check-dist clean
+.PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures dist dist-tools check-dist clean
 
 help:
 	@echo "make dev          editable install (rebuilds the Rust extension)"
@@ -12,7 +12,8 @@ help:
 	@echo "make fmt          rustfmt and ruff format"
 	@echo "make bench        Criterion benches and the peer comparison"
 	@echo "make figures      regenerate the figures under docs/"
-	@echo "make dist         the abi3 wheel and the sdist, into dist/ (needs maturin)"
+	@echo "make dist         the abi3 manylinux2014 wheel and the sdist, into dist/"
+	@echo "make dist-tools   install the pinned tools of make dist (maturin, ziglang, auditwheel)"
 	@echo "make check-dist   list the sdist and check both artifacts (scripts/check_dist.py)"
 
 dev:
@@ -48,14 +49,33 @@ bench-peers:
 figures:
 	bash scripts/make_figures.sh
 
-# One wheel for every CPython >= 3.9 (abi3), checked by maturin against the manylinux_2_34
-# policy (glibc 2.34 symbols at most, no libraries outside it), and the sdist.
+# One wheel for every CPython >= 3.9 (abi3) on any x86-64 Linux with glibc 2.17 or later
+# (manylinux2014), and the sdist.
+#
+# Why zig: a wheel runs only where the glibc is at least as new as the one it was linked
+# against, and a native link here uses the build host's glibc (2.36 on Debian 12), which would
+# tag the wheel manylinux_2_34 or later. The usual remedy, building inside the manylinux2014
+# container, needs a container engine, which neither the developers' machines nor CI have.
+# `maturin build --zig` links through zig's linker instead, against the glibc 2.17 symbol
+# lists that zig ships, so the same build runs on any Linux host with Rust and pip; the Rust
+# code and its runtime SIMD dispatch (AVX-512, AVX2, portable) are compiled as before.
+# maturin then checks the wheel against the manylinux2014 policy (--auditwheel check: no
+# symbol newer than glibc 2.17, no library outside the policy's list), and
+# scripts/check_dist.py checks its tags and contents. .ci/dist also runs `auditwheel show`.
+#
+# The tools are pinned here and installed by `make dist-tools` (into $(PYTHON)'s environment):
+# maturin 1.16.0 (the build-system range of pyproject.toml), ziglang 0.15.2 (the zig that
+# links this crate with the machine's Rust 1.95) and auditwheel 6.8.2.
 MATURIN ?= $(PYTHON) -m maturin
-MANYLINUX ?= manylinux_2_34
+MANYLINUX ?= manylinux2014
+DIST_TOOLS = maturin==1.16.0 ziglang==0.15.2 auditwheel==6.8.2
+
+dist-tools:
+	$(PYTHON) -m pip install --quiet $(DIST_TOOLS)
 
 dist:
 	rm -rf dist
-	$(MATURIN) build --release --locked --compatibility $(MANYLINUX) --auditwheel check --out dist
+	$(MATURIN) build --release --locked --zig --compatibility $(MANYLINUX) --auditwheel check --out dist
 	$(MATURIN) sdist --out dist
 	$(PYTHON) scripts/check_dist.py dist
 
