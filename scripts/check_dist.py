@@ -65,9 +65,21 @@ SDIST_REQUIRED = (
 #: The git-tracked files under these directories must all be in the sdist (when allowed).
 SDIST_TRACKED = ("crates", "python/ii_manip")
 
-#: The wheel's tags: CPython's stable ABI from 3.9 on, on x86-64 Linux with glibc 2.17 or later
-#: (manylinux2014, under its PEP 600 name and its legacy alias, as maturin writes them).
+#: The wheel's tags: CPython's stable ABI from 3.9 on, on x86-64 Linux with glibc 2.17 or later:
+#: manylinux2014, under its legacy name and its PEP 600 one (a compressed tag set, whose order
+#: does not matter; maturin writes the legacy name first).
+WHEEL_PYTHON_ABI = ("cp39", "abi3")
+WHEEL_PLATFORMS = frozenset({"manylinux_2_17_x86_64", "manylinux2014_x86_64"})
 WHEEL_TAGS = "cp39-abi3-manylinux_2_17_x86_64.manylinux2014_x86_64"
+
+
+def wheel_tags_ok(name: str) -> bool:
+    """Whether the wheel file ``name`` has the tags of :data:`WHEEL_TAGS` (in any order)."""
+    parts = name.removesuffix(".whl").split("-") if name.endswith(".whl") else []
+    if len(parts) < 5:
+        return False
+    python, abi, platform = parts[-3:]
+    return (python, abi) == WHEEL_PYTHON_ABI and set(platform.split(".")) == WHEEL_PLATFORMS
 
 
 def _match(parts: list[str], pattern: list[str]) -> bool:
@@ -122,7 +134,7 @@ def tracked_files() -> list[str]:
 def check_wheel(wheel: Path) -> list[str]:
     """Problems of ``wheel``: its tags, and files outside the package and its dist-info."""
     problems = []
-    if not wheel.name.endswith(f"-{WHEEL_TAGS}.whl"):
+    if not wheel_tags_ok(wheel.name):
         problems.append(f"{wheel.name}: tags are not {WHEEL_TAGS}")
     with zipfile.ZipFile(wheel) as zf:
         names = zf.namelist()

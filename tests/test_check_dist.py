@@ -42,7 +42,7 @@ GOOD_SDIST = [
     "python/ii_manip/sweep/runner.py",
 ]
 
-GOOD_WHEEL = "ii_manip-0.1.0-cp39-abi3-manylinux_2_17_x86_64.manylinux2014_x86_64.whl"
+GOOD_WHEEL = "ii_manip-0.1.0-cp39-abi3-manylinux2014_x86_64.manylinux_2_17_x86_64.whl"
 
 
 def _sdist(path: Path, files: list[str]) -> Path:
@@ -144,3 +144,27 @@ def test_main_passes_good_artifacts_and_fails_on_a_stray_file(
 def test_wheel_problems_are_flagged(check_dist, tmp_path, name, files, problem):
     problems = check_dist.check_wheel(_wheel(tmp_path / name, files))
     assert len(problems) == 1 and problem in problems[0]
+
+
+@pytest.mark.parametrize(
+    "platform",
+    [
+        "manylinux2014_x86_64.manylinux_2_17_x86_64",
+        "manylinux_2_17_x86_64.manylinux2014_x86_64",
+    ],
+)
+def test_the_manylinux2014_tag_set_passes_in_either_order(check_dist, platform):
+    assert check_dist.wheel_tags_ok(f"ii_manip-0.1.0-cp39-abi3-{platform}.whl")
+
+
+@pytest.mark.parametrize(
+    "name",
+    [
+        "ii_manip-0.1.0-cp39-abi3-manylinux2014_x86_64.whl",
+        "ii_manip-0.1.0-cp39-abi3-manylinux_2_17_x86_64.manylinux_2_34_x86_64.whl",
+        "ii_manip-0.1.0-cp39-abi3-manylinux2014_x86_64.manylinux_2_17_x86_64.tar.gz",
+        "manylinux2014_x86_64.manylinux_2_17_x86_64.whl",
+    ],
+)
+def test_a_partial_or_widened_tag_set_fails(check_dist, name):
+    assert not check_dist.wheel_tags_ok(name)
