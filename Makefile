@@ -64,8 +64,9 @@ figures:
 # scripts/check_dist.py checks its tags and contents. .ci/dist also runs `auditwheel show`.
 #
 # The tools are pinned here and installed by `make dist-tools` (into $(PYTHON)'s environment):
-# maturin 1.16.0 (the build-system range of pyproject.toml), ziglang 0.15.2 (the zig that
-# links this crate with the machine's Rust 1.95) and auditwheel 6.8.2.
+# maturin 1.16.0 (within pyproject.toml's build-system range), ziglang 0.15.2 (the zig this
+# build was checked with, under Rust 1.95: its wheel fits manylinux_2_17 by auditwheel) and
+# auditwheel 6.8.2. A build from scratch takes about 12 CPU-minutes (deps, crates, fat LTO).
 MATURIN ?= $(PYTHON) -m maturin
 MANYLINUX ?= manylinux2014
 DIST_TOOLS = maturin==1.16.0 ziglang==0.15.2 auditwheel==6.8.2
