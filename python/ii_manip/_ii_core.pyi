@@ -17,6 +17,7 @@ CONTROLLER_STATE_DIM: Mapping[str, int]
 METHODS: tuple[str, ...]
 STATUS_NAMES: tuple[str, ...]
 OUTPUT_FIELDS: tuple[str, ...]
+METRICS: tuple[str, ...]
 __version__: str
 
 def batch_sim(
@@ -67,6 +68,13 @@ def lyapunov(
 def initial_state(
     x0: Sequence[float],
     theta_hat0: Sequence[float],
+    *,
+    controller: _Controller,
+    gains: Sequence[float] | None,
+    plant: tuple[float, float, float, float, float, float],
+) -> npt.NDArray[np.float64]: ...
+def estimate(
+    states: npt.NDArray[np.float64],
     *,
     controller: _Controller,
     gains: Sequence[float] | None,

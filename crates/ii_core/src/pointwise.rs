@@ -1,4 +1,5 @@
-//! Single-state building blocks (right-hand side, control, Lyapunov function), computed by the
+//! Single-state building blocks (right-hand side, control, Lyapunov function, estimate of θ),
+//! computed by the
 //! same code the integrators call, for tests and for users who analyse the laws directly.
 //!
 //! A state is `(x1, x2, x3, θ̂1, θ̂2, θ̂3)` followed by the controller's own states: its length
@@ -116,4 +117,44 @@ pub fn initial_state(
         .initial_state(&k, x0, theta_hat0)
         .as_slice()
         .to_vec()))
+}
+
+/// The controller's estimate of θ at each of the states `states`, laid out row after row
+/// (`states.len()` a multiple of the controller's `state_dim`): θ̂ + β(x) for I&I, θ̂ for
+/// backstepping, the same function the metric `est_error` is computed from. Three values per
+/// state, row after row. A non-finite value in a state is refused, naming its row.
+pub fn estimate(
+    spec: &ControllerSpec,
+    plant: &PlantParams,
+    states: &[f64],
+) -> Result<Vec<f64>, CoreError> {
+    let info = spec.info();
+    let dim = info.state_dim;
+    if states.len() % dim != 0 {
+        return Err(CoreError::arg(
+            "states",
+            format!(
+                "controller {:?} has a state of {dim} values; got {} values, not a multiple",
+                info.name,
+                states.len()
+            ),
+        ));
+    }
+    spec.validate()?;
+    let k = plant.constants()?;
+    for (row, s) in states.chunks_exact(dim).enumerate() {
+        if let Some(i) = s.iter().position(|x| !x.is_finite()) {
+            return Err(CoreError::arg(
+                "states",
+                format!("states[{row}, {i}] = {} is not finite", s[i]),
+            ));
+        }
+    }
+    with_controller!(*spec, |c| {
+        let mut out = Vec::with_capacity(states.len() / dim * 3);
+        for s in states.chunks_exact(dim) {
+            out.extend_from_slice(c.estimate(&k, &state_of(&c, s)).as_slice());
+        }
+        Ok(out)
+    })
 }

@@ -9,9 +9,12 @@ use ii_core::batch::{
     run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec, METHODS, OUTPUT_FIELDS,
 };
 use ii_core::controller::CONTROLLERS;
+use ii_core::observe::METRICS;
 use ii_core::{pointwise, Cancel, ControllerSpec, CoreError, PlantParams, Status};
 use numpy::ndarray::Array;
-use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1, PyReadonlyArray2};
+use numpy::{
+    IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
+};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
@@ -287,6 +290,29 @@ fn initial_state<'py>(
     Ok(PyArray1::from_slice(py, &s))
 }
 
+#[pyfunction]
+#[pyo3(signature = (states, *, controller, gains, plant))]
+fn estimate<'py>(
+    py: Python<'py>,
+    states: PyReadonlyArray2<'py, f64>,
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let dim = spec.info().state_dim;
+    let (rows, cols) = (states.shape()[0], states.shape()[1]);
+    if cols != dim {
+        return Err(PyValueError::new_err(format!(
+            "states: controller {controller:?} has a state of {dim} values, got {cols} columns"
+        )));
+    }
+    let flat = slice("states", &states)?;
+    let est = guarded(|| pointwise::estimate(&spec, &PlantParams::from_array(plant), flat))?;
+    let est = Array::from_shape_vec((rows, 3), est).expect("shape");
+    Ok(est.into_pyarray(py))
+}
+
 /// Test hook: a panic inside a worker thread must surface as RuntimeError, not abort.
 #[pyfunction]
 fn _panic_in_worker(py: Python<'_>) -> PyResult<()> {
@@ -310,6 +336,7 @@ fn add_registries(m: &Bound<'_, PyModule>) -> PyResult<()> {
     let statuses: Vec<&str> = Status::ALL.iter().map(|s| s.name()).collect();
     m.add("STATUS_NAMES", PyTuple::new(py, statuses)?)?;
     m.add("OUTPUT_FIELDS", PyTuple::new(py, OUTPUT_FIELDS)?)?;
+    m.add("METRICS", PyTuple::new(py, METRICS)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }
@@ -321,6 +348,7 @@ fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(control, m)?)?;
     m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
     m.add_function(wrap_pyfunction!(initial_state, m)?)?;
+    m.add_function(wrap_pyfunction!(estimate, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_worker, m)?)?;
     m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
     add_registries(m)

@@ -13,7 +13,19 @@ mod cubic;
 pub(crate) use cubic::THIRD;
 use cubic::{hull, monotone, Cubic, CROSSING_TOL, ROOT_TOL};
 
-/// The summary of one trajectory (one row of the batch outputs).
+/// The per-trajectory metrics of the model specification §6, in its order: the fields of
+/// [`RowSummary`] after the step counters, and the names the bindings export.
+pub const METRICS: [&str; 7] = [
+    "settling_time",
+    "overshoot",
+    "iae",
+    "ise",
+    "u_energy",
+    "u_peak",
+    "est_error",
+];
+
+/// The summary of one trajectory (one row of the batch outputs); its metrics are [`METRICS`].
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct RowSummary<const N: usize> {
     pub status: Status,
