@@ -16,8 +16,10 @@ from pathlib import Path
 import ii_manip as im
 import numpy as np
 import pytest
-from ii_manip import reproduce
-from ii_manip.cli import COMMANDS, CSV_COLUMNS, Command, build_parser, main
+from ii_manip.cli import COMMANDS, Command, build_parser, main
+from ii_manip.cli import reproduce as reproduce_command
+from ii_manip.names import csv_columns
+from ii_manip.studies import paper
 from matplotlib import image as mpimg
 
 SIM = ["simulate", "--controller", "ii", "--theta", "0.1", "0.2", "0.3", "--x0", "0.5", "0", "0"]
@@ -121,11 +123,30 @@ def test_simulate_csv_columns_and_rows_match_the_options(tmp_path, capsys, t_fin
     assert main(args) == 0
     assert f"wrote {path}" in capsys.readouterr().out
     header, data = _read_csv(path)
-    assert header == list(CSV_COLUMNS)
-    assert data.shape == (rows, len(CSV_COLUMNS))
+    assert header == list(csv_columns("ii"))
+    assert data.shape == (rows, len(csv_columns("ii")))
     t = data[:, 0]
     assert t[0] == 0.0 and t[-1] == float(t_final)
     assert np.all(np.diff(t) > 0.0) and np.all(np.diff(t) <= 0.01 + 1e-12)
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_simulate_csv_names_every_column_of_every_controller(tmp_path, capsys, controller):
+    path = tmp_path / f"{controller}.csv"
+    args = ["simulate", "--controller", controller, "--theta", "0.1", "0.2", "0.3"]
+    args += ["--x0", "0.5", "0", "0", "--theta-hat0", "0", "0", "0.3", "--t-final", "0.5"]
+    assert main([*args, "--csv", str(path)]) == 0
+    capsys.readouterr()
+    header, data = _read_csv(path)
+    dim = im.controllers.REGISTRY[controller].state_dim
+    assert len(header) == data.shape[1] == dim + 2, (header, data.shape)
+    assert header[0] == "t" and header[-1] == "u"
+    assert header[1:7] == ["x1", "x2", "x3", "th1_hat", "th2_hat", "th3_hat"]
+    assert len(set(header)) == len(header)
+    options = paper.simulation_options(controller, 0.5)
+    traj = im.simulate([0.1, 0.2, 0.3], [0.5, 0.0, 0.0], [0.0, 0.0, 0.3], **options)
+    np.testing.assert_array_equal(data[:, 1 : 1 + dim], traj.states)
+    np.testing.assert_array_equal(data[:, -1], traj.u)
 
 
 def test_simulate_csv_holds_the_trajectory_of_the_api(tmp_path, capsys):
@@ -137,7 +158,7 @@ def test_simulate_csv_holds_the_trajectory_of_the_api(tmp_path, capsys):
         np.array([0.1, 0.2, 0.3]),
         np.array([0.5, 0.0, 0.0]),
         np.zeros(3),
-        **reproduce.simulation_options("bs", 2.0),
+        **paper.simulation_options("bs", 2.0),
     )
     np.testing.assert_array_equal(data[:, 0], traj.t)
     np.testing.assert_array_equal(data[:, 1:7], traj.states)
@@ -264,7 +285,9 @@ def test_one_registry_entry_adds_a_command(capsys):
 
 
 def test_registry_accepts_a_module_name():
-    # "ii_manip.reproduce" is registered by name: its add_parser and run define the command.
-    assert "ii_manip.reproduce" in COMMANDS
-    args = build_parser(("ii_manip.reproduce",)).parse_args(["reproduce", "--out", "x"])
-    assert args._run is reproduce.run and args.out == Path("x")
+    # ".reproduce" (ii_manip.cli.reproduce) is registered by name: its add_parser and run
+    # define the command; an absolute name works as well.
+    assert ".reproduce" in COMMANDS
+    for name in (".reproduce", "ii_manip.cli.reproduce"):
+        args = build_parser((name,)).parse_args(["reproduce", "--out", "x"])
+        assert args._run is reproduce_command.run and args.out == Path("x")

@@ -11,8 +11,8 @@ import ii_manip as im
 import numpy as np
 import pytest
 from ii_manip import _ii_core, status
+from ii_manip.plotting.roa import STATUS_COLORS
 from ii_manip.simulate import _FIELDS
-from ii_manip.sweep.roa import STATUS_COLORS
 
 ROOT = Path(__file__).resolve().parents[1]
 THETA = np.array([0.1, 0.2, 0.3])
@@ -69,6 +69,21 @@ def test_batch_outputs_come_in_the_order_of_output_fields():
     assert _FIELDS == {*fields, "t"}
 
 
+# --------------------------------------------------------------------------------------- metrics
+
+
+def test_metrics_are_the_cores_list_everywhere():
+    from ii_manip.studies.paper import METRIC_FIELDS
+    from ii_manip.sweep.result import METRICS as SWEEP_METRICS
+
+    fields = list(_ii_core.OUTPUT_FIELDS)
+    start = fields.index(_ii_core.METRICS[0])
+    assert tuple(fields[start : start + len(_ii_core.METRICS)]) == _ii_core.METRICS
+    assert im.METRICS == SWEEP_METRICS == METRIC_FIELDS == _ii_core.METRICS
+    res = im.batch_sim(THETA, X0, controller="ii", t_final=0.2)
+    assert tuple(res.metrics()) == _ii_core.METRICS
+
+
 # --------------------------------------------------------------------------------------- version
 
 
@@ -81,6 +96,13 @@ def _workspace_version() -> str:
 def test_core_version_is_the_workspaces():
     assert _ii_core.__version__ == _workspace_version()
     assert metadata.version("ii_manip") == _workspace_version()
+
+
+def test_pyproject_takes_its_version_from_cargo():
+    text = (ROOT / "pyproject.toml").read_text()
+    project = text[text.index("[project]") : text.index("\n[", text.index("[project]") + 1)]
+    assert re.search(r'^dynamic\s*=\s*\[[^]]*"version"', project, re.MULTILINE)
+    assert not re.search(r"^version\s*=", project, re.MULTILINE)
 
 
 def test_package_version_is_the_cores(capsys):

@@ -10,8 +10,8 @@ import numpy as np
 import pytest
 from ii_manip import _ii_core, controllers
 from ii_manip.controllers import REGISTRY, flat_gain_names
-from ii_manip.plots import Series
-from ii_manip.reproduce import CONTROLLER_LABELS, default_gains, parameter_estimates
+from ii_manip.plotting.trajectories import Series
+from ii_manip.studies.paper import CONTROLLER_LABELS, default_gains, parameter_estimates
 from ii_manip.sweep.config import batch_kwargs, build_config
 
 STATE = np.array([0.3, -0.2, 0.1, 0.05, 0.1, 0.2])
@@ -168,3 +168,62 @@ def test_labels_and_styles_tell_the_controllers_apart():
         series = Series(c, entry.label, empty, empty, empty, empty)
         assert series.style == dict(entry.style)
     assert Series("nope", "x", empty, empty, empty, empty).style == {"linewidth": 1.9}
+
+
+def test_reports_refuse_a_controller_they_cannot_estimate_for():
+    # No fallback to theta_hat: a name that is no controller of the core is an error.
+    with pytest.raises(ValueError, match=r"^controller: "):
+        parameter_estimates(STATE, "nope")
+
+
+# ---------------------------------------------------------------- the core's estimate of theta
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_estimate_is_what_est_error_measures(controller):
+    theta = np.array([0.1, 0.2, 0.3])
+    res = im.batch_sim(theta, [0.5, 0.0, 0.0], [0.0, 0.0, 0.3], controller=controller, t_final=1.0)
+    est = im.estimate(res.state_final, controller=controller)
+    assert est.shape == (1, 3)
+    np.testing.assert_allclose(np.linalg.norm(est[0] - theta), res.est_error[0], rtol=1e-12)
+
+
+@pytest.mark.parametrize("controller", im.CONTROLLERS)
+def test_estimate_keeps_the_leading_axes(controller):
+    dim = REGISTRY[controller].state_dim
+    rng = np.random.default_rng(7)
+    states = rng.uniform(-1.0, 1.0, size=(2, 3, dim))
+    est = im.estimate(states, controller=controller)
+    assert est.shape == (2, 3, 3)
+    for i in range(2):
+        for j in range(3):
+            np.testing.assert_array_equal(
+                est[i, j], im.estimate(states[i, j], controller=controller)
+            )
+    # theta_hat plus beta(x): backstepping's estimate is theta_hat itself.
+    if controller == "bs":
+        np.testing.assert_array_equal(est, states[..., 3:6])
+
+
+def test_estimate_takes_the_gains_and_the_plant():
+    state = np.array([0.5, -0.4, 0.3, 0.1, 0.2, 0.3, 1.5])
+    base = im.estimate(state, controller="ii_ext")
+    gains = im.IIExtGains(k1=2.0)
+    assert im.estimate(state, controller="ii_ext", gains=gains)[0] != base[0]
+    lighter = im.PlantParams(M=0.1)
+    assert im.estimate(state, controller="ii_ext", plant=lighter)[2] != base[2]
+
+
+@pytest.mark.parametrize(
+    ("state", "controller", "match"),
+    [
+        ([0.0] * 6, "nope", r"^controller: "),
+        ([0.0] * 6, "ii_ext", r"^state: .*7 values"),
+        ([[0.0] * 7], "ii", r"^state: .*6 values"),
+        ([0.0, np.nan, 0.0, 0.0, 0.0, 0.0], "ii", r"^states: states\[0, 1\] = NaN"),
+        ([[0.0] * 6, [0.0, 0.0, np.inf, 0.0, 0.0, 0.0]], "bs", r"^states: states\[1, 2\] = inf"),
+    ],
+)
+def test_estimate_refuses_bad_states_naming_them(state, controller, match):
+    with pytest.raises(ValueError, match=match):
+        im.estimate(state, controller=controller)

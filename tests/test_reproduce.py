@@ -24,10 +24,11 @@ from pathlib import Path
 import ii_manip as im
 import numpy as np
 import pytest
-from ii_manip import reproduce
 from ii_manip.cli import main
 from ii_manip.controllers import REGISTRY
 from ii_manip.scenarios import SCENARIO_A, SCENARIO_B, SCENARIOS
+from ii_manip.simulate import default_grid
+from ii_manip.studies import paper
 from matplotlib import image as mpimg
 from states import full_state
 
@@ -189,7 +190,7 @@ def test_metrics_json_numbers_equal_batch_sim(metrics, controller):
             atol=st["atol"],
             max_steps=st["max_steps"],
             diverge_above=st["diverge_above"],
-            t_eval=reproduce.sample_times(sc["t_final"], st["sample_dt"]),
+            t_eval=default_grid(sc["t_final"], st["sample_dt"]),
             plant=im.PlantParams(**st["plant"]),
             gains=_gains_from_json(controller, st["gains"][controller]),
         )
@@ -212,9 +213,9 @@ def test_metrics_json_numbers_equal_batch_sim(metrics, controller):
 def _assert_record_equals_row(rec: dict, res, key: str) -> None:
     assert rec["status_code"] == int(res.status[0])
     assert rec["t_reached"] == float(res.t_reached[0])
-    for name in reproduce.METRIC_FIELDS:
+    for name in paper.METRIC_FIELDS:
         assert rec[name] == _none_for_nan(getattr(res, name)[0]), (key, name)
-    for name in reproduce.COUNT_FIELDS:
+    for name in paper.COUNT_FIELDS:
         assert rec[name] == int(getattr(res, name)[0]), (key, name)
     assert rec["state_final"] == [_none_for_nan(v) for v in res.state_final[0]]
 
@@ -225,7 +226,7 @@ def test_report_has_metrics_tables_claims_and_figures(reproduced, metrics):
     for key, sc in metrics["scenarios"].items():
         assert f"## Scenario {key}" in report
         for controller, rec in sc["runs"].items():
-            row = "| " + " | ".join(reproduce.metric_row(controller, rec)) + " |"
+            row = "| " + " | ".join(paper.metric_row(controller, rec)) + " |"
             assert row in report, (key, controller)
     assert "| the paper says | this simulation shows | verdict |" in report
     for claim in metrics["claims"]:
@@ -245,12 +246,12 @@ def _records(metrics: dict) -> dict:
 
 
 def _verdicts(records: dict) -> dict:
-    return {c.key: c.verdict for c in reproduce.evaluate_claims(records)}
+    return {c.key: c.verdict for c in paper.evaluate_claims(records)}
 
 
 def test_claims_in_metrics_json_follow_from_its_records(metrics):
     assert len(metrics["claims"]) >= 5
-    recomputed = [dataclasses.asdict(c) for c in reproduce.evaluate_claims(_records(metrics))]
+    recomputed = [dataclasses.asdict(c) for c in paper.evaluate_claims(_records(metrics))]
     assert recomputed == metrics["claims"]
     for claim in metrics["claims"]:
         assert claim["verdict"] in VERDICTS
@@ -349,7 +350,7 @@ def test_stability_verdict(metrics, ii_ok, bs_ok, expected):
 
 
 def _run(scenario, controller: str):
-    options = reproduce.simulation_options(controller, scenario.t_final)
+    options = paper.simulation_options(controller, scenario.t_final)
     options.pop("t_eval")
     return im.batch_sim(
         np.array([scenario.theta]),
@@ -372,7 +373,7 @@ def test_ii_response_rings_at_the_target_pendulum_frequency(metrics, controller)
         np.array(SCENARIO_A.theta),
         np.array(SCENARIO_A.x0),
         np.array(SCENARIO_A.theta_hat0),
-        **reproduce.simulation_options(controller, SCENARIO_A.t_final),
+        **paper.simulation_options(controller, SCENARIO_A.t_final),
     )
     x, t = traj.states[:, 0], traj.t
     k = np.nonzero(np.sign(x[1:]) != np.sign(x[:-1]))[0]

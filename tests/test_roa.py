@@ -5,8 +5,8 @@ from __future__ import annotations
 import ii_manip as im
 import numpy as np
 import pytest
+from ii_manip.plotting.roa import STATUS_COLORS
 from ii_manip.sweep import RoaResult, plot_roa, roa
-from ii_manip.sweep.roa import STATUS_COLORS
 
 THETA = np.array([0.1, 0.2, 0.3])
 OPTS = dict(t_final=3.0)

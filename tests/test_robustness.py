@@ -16,9 +16,10 @@ import types
 import ii_manip as im
 import numpy as np
 import pytest
-from ii_manip import reproduce, robustness
 from ii_manip.cli import main
+from ii_manip.cli import reproduce as reproduce_command
 from ii_manip.controllers import REGISTRY
+from ii_manip.studies import reproduce, robustness
 from ii_manip.sweep import Uniform
 from matplotlib import image as mpimg
 from matplotlib.colors import to_rgb
@@ -139,7 +140,7 @@ def test_compare_uses_the_intervals(law, bs, expected):
     ],
 )
 def test_combine(verdicts, expected):
-    assert robustness.combine(verdicts) == expected
+    assert robustness.comparisons(verdicts) == expected
 
 
 def _constructed_study(intervals: dict) -> dict:
@@ -351,7 +352,7 @@ def test_reproduce_default_runs_at_least_ten_thousand_samples_per_cell():
 
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
-    reproduce.add_parser(sub)
+    reproduce_command.add_parser(sub)
     assert parser.parse_args(["reproduce"]).robustness_n >= 10_000
     assert parser.parse_args(["reproduce", "--robustness-n", "0"]).robustness_n == 0
     with pytest.raises(SystemExit), contextlib.redirect_stderr(io.StringIO()):

@@ -315,7 +315,7 @@ def _parse(argv):
 
 
 def test_cli_sweep_flags_reach_the_sweep(monkeypatch):
-    from ii_manip.sweep import cli, runner
+    from ii_manip.cli import sweep as cli_sweep
 
     seen = {}
 
@@ -323,15 +323,15 @@ def test_cli_sweep_flags_reach_the_sweep(monkeypatch):
         seen.update(kwargs)
         raise KeyboardInterrupt  # stop before anything runs; the CLI returns 130
 
-    monkeypatch.setattr(runner, "sweep", fake_sweep)
+    monkeypatch.setattr(cli_sweep, "sweep", fake_sweep)
     argv = ["sweep", "--n", "4", "--plant-tolerance", "10", "--u-max", "inf"]
     argv += ["--disturbance", "-0.1", "0.2", "3", "--no-progress"]
     args = _parse(argv)
-    assert cli.run_sweep(args) == 130
+    assert cli_sweep.run(args) == 130
     assert seen["plant_factor"] == Uniform((0.9,) * 6, (1.1,) * 6)
     assert seen["u_max"] == math.inf and seen["disturbance"] == [-0.1, 0.2, 3.0]
     seen.clear()
-    assert cli.run_sweep(_parse(["sweep", "--n", "4", "--no-progress"])) == 130
+    assert cli_sweep.run(_parse(["sweep", "--n", "4", "--no-progress"])) == 130
     assert not {"plant_factor", "u_max", "disturbance"} & set(seen)
     roa_args = _parse(["roa", "--plant-factor", "1", "1.1", "0.9", "1", "1", "1.2", "--u-max", "4"])
     assert roa_args.plant_factor == [1.0, 1.1, 0.9, 1.0, 1.0, 1.2] and roa_args.u_max == 4.0

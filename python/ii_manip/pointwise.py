@@ -1,5 +1,5 @@
-"""The closed-loop right-hand side, the control, the Lyapunov functions and the initial state at
-one state.
+"""The closed-loop right-hand side, the control, the Lyapunov functions, the initial state and
+the estimate of theta at one state.
 
 These call the same Rust code the integrators use, so tests and analyses of the laws see
 exactly what is simulated. A state is ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``
@@ -17,7 +17,7 @@ from . import _ii_core, _validate
 from .controllers import REGISTRY
 from .params import Gains, PlantParams
 
-__all__ = ["closed_loop_rhs", "control", "initial_state", "lyapunov"]
+__all__ = ["closed_loop_rhs", "control", "estimate", "initial_state", "lyapunov"]
 
 
 def _common(controller: Any, gains: Any, plant: Any) -> dict:
@@ -155,3 +155,55 @@ def initial_state(
     x = _validate.vector("x0", x0, 3)
     th = _validate.vector("theta_hat0", theta_hat0, 3)
     return _ii_core.initial_state(x, th, **_common(controller, gains, plant))
+
+
+def estimate(
+    state: Any,
+    *,
+    controller: str = "ii",
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
+) -> np.ndarray:
+    """The controller's estimate of theta at one state or at many.
+
+    The estimate each law converges to theta with: ``theta_hat + beta(x)`` for the I&I laws
+    (``beta = (k1*x1**3, k2*x2**3, 0)`` for "ii" and "ii_paper", and for "ii_ext" also
+    ``beta3 = gamma3*M0*x3**3*x4/3``), ``theta_hat`` for "bs". The metric ``est_error`` is the
+    distance of this estimate from theta at the end of a run.
+
+    Parameters
+    ----------
+    state : array_like, shape (..., 6), or (..., 7) for "ii_ext"
+        Closed-loop states, the last axis as in :func:`closed_loop_rhs`; every value finite.
+    controller, plant, gains
+        As in :func:`ii_manip.batch_sim`.
+
+    Returns
+    -------
+    ndarray, shape (..., 3)
+        The estimate of (theta1, theta2, theta3) at each state.
+
+    Raises
+    ------
+    ValueError
+        For an unknown controller, a last axis of the wrong length, or a non-finite value
+        (the message names its place).
+
+    Examples
+    --------
+    >>> import ii_manip
+    >>> ii_manip.estimate([1.0, 2.0, 0.0, 0.1, 0.2, 0.3], controller="ii").tolist()
+    [1.1, 8.2, 0.3]
+    >>> ii_manip.estimate([[1.0, 2.0, 0.0, 0.1, 0.2, 0.3]] * 2, controller="bs").shape
+    (2, 3)
+    """
+    common = _common(controller, gains, plant)
+    dim = REGISTRY[common["controller"]].state_dim
+    states = _validate.real_array("state", state)
+    if states.ndim == 0 or states.shape[-1] != dim:
+        raise ValueError(
+            f"state: controller {common['controller']!r} has a state of {dim} values; "
+            f"expected shape (..., {dim}), got {states.shape}"
+        )
+    rows = np.ascontiguousarray(states.reshape(-1, dim))
+    return _ii_core.estimate(rows, **common).reshape(*states.shape[:-1], 3)

@@ -7,14 +7,13 @@ from typing import Any
 
 import numpy as np
 
-from . import _ii_core, _validate
+from . import _ii_core, _memory, _validate
+from .names import METRICS
 from .params import Gains, PlantParams
+from .solver import DEFAULT, DEFAULT_T_FINAL
 from .status import Status
 
-__all__ = ["batch_sim", "simulate", "BatchResult", "Trajectory", "METRICS"]
-
-METRICS = ("settling_time", "overshoot", "iae", "ise", "u_energy", "u_peak", "est_error")
-"""Names of the per-trajectory metrics, in the order of the model specification."""
+__all__ = ["batch_sim", "simulate", "default_grid", "BatchResult", "Trajectory", "METRICS"]
 
 
 @dataclass(frozen=True)
@@ -126,17 +125,17 @@ def batch_sim(
     theta_hat0: Any = None,
     *,
     controller: str = "ii",
-    t_final: float = 20.0,
-    method: str = "dopri5",
-    rtol: float = 1e-6,
-    atol: float = 1e-9,
-    dt: float = 1e-3,
-    max_steps: int | None = None,
-    min_step: float = 0.0,
+    t_final: float = DEFAULT_T_FINAL,
+    method: str = DEFAULT.method,
+    rtol: float = DEFAULT.rtol,
+    atol: float = DEFAULT.atol,
+    dt: float = DEFAULT.dt,
+    max_steps: int | None = DEFAULT.max_steps,
+    min_step: float = DEFAULT.min_step,
     t_eval: Any = None,
     plant: PlantParams | None = None,
     gains: Gains | None = None,
-    diverge_above: float = 1e4,
+    diverge_above: float = DEFAULT.diverge_above,
     num_threads: int | None = None,
     u_max: Any = None,
     plant_true: Any = None,
@@ -294,18 +293,6 @@ def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
     return np.append(t, t_final)
 
 
-def _available_memory() -> int | None:
-    """``MemAvailable`` in bytes where the system reports it (Linux), else None."""
-    try:
-        with open("/proc/meminfo") as f:
-            for line in f:
-                if line.startswith("MemAvailable:"):
-                    return int(line.split()[1]) * 1024
-    except (OSError, ValueError, IndexError):
-        pass
-    return None
-
-
 def _checked_default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
     """:func:`default_grid`, refused with a ValueError when it and its outputs cannot fit.
 
@@ -314,15 +301,13 @@ def _checked_default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
     """
     points = t_final / spacing + 2.0
     # Per output time: the time itself, six states and the control, 8 bytes each.
-    need = points * 8.0 * 8
-    available = _available_memory()
-    if points > 2.0**62 or (available is not None and need > available):
-        have = "" if available is None else f" but only {available / 2**30:.3f} GiB is available"
-        raise ValueError(
-            f"t_final: with the default t_eval (a {spacing} s grid on [0, t_final]), "
-            f"t_final = {t_final!r} needs {points:.4g} output times ({need / 2**30:.4g} GiB)"
-            f"{have}; pass a coarser t_eval"
-        )
+    _memory.refuse_beyond(
+        points * 8.0 * 8,
+        f"t_final: with the default t_eval (a {spacing} s grid on [0, t_final]), "
+        f"t_final = {t_final!r} needs {points:.4g} output times ({{need}}){{have}}; "
+        "pass a coarser t_eval",
+        limit=2.0**62 * 8.0 * 8,
+    )
     try:
         return default_grid(t_final, spacing)
     except (MemoryError, ValueError):
@@ -366,7 +351,7 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
         else _validate.vector("theta_hat0", theta_hat0, 3),
     }
     if options.get("t_eval") is None:
-        t_final = _validate.real("t_final", options.get("t_final", 20.0), positive=True)
+        t_final = _validate.real("t_final", options.get("t_final", DEFAULT_T_FINAL), positive=True)
         options["t_eval"] = _checked_default_grid(t_final)
     res = batch_sim([vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options)
     return Trajectory(

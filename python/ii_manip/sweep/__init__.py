@@ -13,10 +13,11 @@ thread count.
 """
 
 from .distributions import Distribution, Fixed, Normal, Uniform
-from .result import SweepResult, format_summary, wilson_interval
+from .result import SweepResult
 from .roa import RoaResult, plot_roa, roa
 from .runner import replay, sweep
 from .store import SweepConfigError
+from .summary import format_summary, wilson_interval
 
 __all__ = [
     "sweep",

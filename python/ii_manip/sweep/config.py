@@ -21,7 +21,11 @@ from typing import Any
 
 import numpy as np
 
+from .._validate import CONTROLLERS, METHODS
 from ..controllers import REGISTRY
+from ..names import PLANT_FIELDS
+from ..params import PlantParams
+from ..solver import DEFAULT, DEFAULT_T_FINAL
 from .distributions import (
     Distribution,
     as_distribution,
@@ -49,20 +53,9 @@ __all__ = [
 FORMAT = "ii_manip.sweep/1"
 
 #: batch_sim keyword options a sweep forwards, with batch_sim's defaults (see the API contract).
-BATCH_OPTIONS: dict[str, Any] = {
-    "t_final": 20.0,
-    "method": "dopri5",
-    "rtol": 1e-6,
-    "atol": 1e-9,
-    "dt": 1e-3,
-    "max_steps": None,
-    "min_step": 0.0,
-    "diverge_above": 1e4,
-}
+BATCH_OPTIONS: dict[str, Any] = {"t_final": DEFAULT_T_FINAL, **DEFAULT.options()}
 #: Options accepted and passed through but not part of the configuration (no effect on rows).
 RUNTIME_OPTIONS = ("num_threads",)
-#: The physical plant parameters, in the order of ``plant_factor`` and of ``plant_true`` rows.
-PLANT_FIELDS = ("D", "M", "B", "Km", "H", "N")
 #: The optional conditions of a sweep, in the order of their configuration entries and columns.
 CONDITIONS = tuple(CONDITION_STREAMS)
 
@@ -163,16 +156,14 @@ def build_config(
     **options: Any,
 ) -> dict[str, Any]:
     """Validate the arguments of :func:`ii_manip.sweep` and return the configuration dict."""
-    import ii_manip as im
-
     n = _positive_int("n", n)
     controllers = _controller_names(controllers)
     if not controllers:
         raise ValueError("controllers must name at least one controller")
     for c in controllers:
-        if c not in im.CONTROLLERS:
+        if c not in CONTROLLERS:
             raise ValueError(
-                f"controllers: unknown controller {c!r}, expected one of {im.CONTROLLERS}"
+                f"controllers: unknown controller {c!r}, expected one of {CONTROLLERS}"
             )
     if len(set(controllers)) != len(controllers):
         raise ValueError(f"controllers: duplicates in {controllers}")
@@ -189,9 +180,9 @@ def build_config(
             raise TypeError(f"unexpected keyword argument {key!r}")
     opts = dict(BATCH_OPTIONS)
     opts.update({key: _plain_option(key, value) for key, value in options.items()})
-    if opts["method"] not in im.METHODS:
-        raise ValueError(f"method must be one of {im.METHODS}, got {opts['method']!r}")
-    if plant is not None and not isinstance(plant, im.PlantParams):
+    if opts["method"] not in METHODS:
+        raise ValueError(f"method must be one of {METHODS}, got {opts['method']!r}")
+    if plant is not None and not isinstance(plant, PlantParams):
         raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
     opts["plant"] = None if plant is None else _plain(dataclasses.asdict(plant))
     opts["gains"] = _gains_config(controllers, gains)
@@ -298,10 +289,8 @@ def decode_conditions(config: dict[str, Any]) -> dict[str, Distribution | float]
 
 def plant_vector(config: dict[str, Any]) -> np.ndarray:
     """The nominal plant's (D, M, B, Km, H, N) of a configuration (defaults when None)."""
-    import ii_manip as im
-
     plant = config["options"].get("plant")
-    params = im.PlantParams() if plant is None else im.PlantParams(**plant)
+    params = PlantParams() if plant is None else PlantParams(**plant)
     return np.array([getattr(params, name) for name in PLANT_FIELDS], dtype=np.float64)
 
 
@@ -364,14 +353,12 @@ def batch_kwargs(
     conditions : the rows' conditions as :func:`~ii_manip.sweep.sampling.sample_conditions`
         draws them (instead of ``indices``)
     """
-    import ii_manip as im
-
     opts = dict(config["options"])
     plant = opts.pop("plant")
     gains = opts.pop("gains").get(controller)
     kwargs: dict[str, Any] = dict(opts)
     kwargs["controller"] = controller
-    kwargs["plant"] = None if plant is None else im.PlantParams(**plant)
+    kwargs["plant"] = None if plant is None else PlantParams(**plant)
     # The gains classes turn the JSON lists of their tuple fields back into tuples.
     kwargs["gains"] = None if gains is None else REGISTRY[controller].gains(**gains)
     laws = decode_conditions(config)

@@ -10,14 +10,14 @@ bound, disturbance) are in the table only when the sweep has them.
 
 from __future__ import annotations
 
-import math
 import os
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
 
-from .. import _ii_core
+from ..names import METRICS, STATUS_NAMES
+from .summary import format_summary, summary_frame, summary_records, wilson_interval
 
 __all__ = [
     "SweepResult",
@@ -28,10 +28,9 @@ __all__ = [
     "OUTPUT_FIELDS",
     "STATUS_NAMES",
     "format_summary",
+    "summary_frame",
 ]
 
-#: Per-trajectory metrics of batch_sim (the model specification, section 6).
-METRICS = ("settling_time", "overshoot", "iae", "ise", "u_energy", "u_peak", "est_error")
 #: Scalar outputs of batch_sim kept per row, with their dtypes (state_final is split in the six
 #: states every controller has; a controller's own states, such as "ii_ext"'s x4 = u, are not kept).
 OUTPUT_FIELDS: dict[str, Any] = {
@@ -90,29 +89,6 @@ def table_columns(config: dict[str, Any]) -> tuple[str, ...]:
 
 
 #: The status names in code order, as the compiled core lists them.
-STATUS_NAMES: tuple[str, ...] = _ii_core.STATUS_NAMES
-_Z95 = 1.959963984540054  # standard normal 97.5% quantile
-_QUANTILES = (0.05, 0.5, 0.95)
-
-
-def wilson_interval(successes: int, n: int, z: float = _Z95) -> tuple[float, float]:
-    """Wilson score interval for a binomial proportion (95% for the default ``z``).
-
-    Returns ``(nan, nan)`` when ``n == 0``.
-    """
-    if n <= 0:
-        return (math.nan, math.nan)
-    p = successes / n
-    z2 = z * z
-    denom = 1.0 + z2 / n
-    center = (p + z2 / (2 * n)) / denom
-    half = z / denom * math.sqrt(p * (1 - p) / n + z2 / (4 * n * n))
-    # At k = 0 and k = n the bounds are exactly 0 and 1; rounding would miss them by an ulp.
-    low = 0.0 if successes == 0 else max(0.0, center - half)
-    high = 1.0 if successes == n else min(1.0, center + half)
-    return (low, high)
-
-
 class SweepResult:
     """Per-sample summaries of a sweep: one row per sample and controller.
 
@@ -299,7 +275,7 @@ class SweepResult:
         codes = [self.controllers.index(c) for c in ctrls]
         cols["controller"] = np.repeat(np.asarray(codes, dtype=np.int8), m)
         cols["sample"] = np.tile(self.sample, len(ctrls))
-        for _input, names, arr in self._input_arrays():
+        for _input, names, arr in self.input_arrays():
             for j, name in enumerate(names):
                 cols[name] = np.tile(arr[:, j], len(ctrls))
         for name, dt in OUTPUT_FIELDS.items():
@@ -308,14 +284,14 @@ class SweepResult:
             cols[fname] = np.concatenate([self.outputs[c]["state_final"][:, j] for c in ctrls])
         return {name: cols[name] for name in table_columns(self.config)}
 
-    def _input_arrays(self) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
+    def input_arrays(self) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
         """(input, column names, (m, k) values) of every input and condition of the sweep."""
         out = [(attr, names, getattr(self, attr)) for attr, names in INPUT_COLUMNS.items()]
         for cond, arr in self.conditions.items():
             out.append((cond, CONDITION_COLUMNS[cond], arr.reshape(len(arr), -1)))
         return out
 
-    def to_pandas(self):
+    def to_pandas(self) -> Any:
         """The long table as a pandas DataFrame (``controller`` is categorical)."""
         import pandas as pd
 
@@ -358,7 +334,7 @@ class SweepResult:
         return True
 
     # ------------------------------------------------------------------ statistics
-    def summary(self):
+    def summary(self) -> Any:
         """Per-controller statistics as a pandas DataFrame indexed by controller.
 
         Columns: ``n``; ``ok`` (status OK) and ``success_rate`` with its 95% Wilson interval
@@ -376,40 +352,9 @@ class SweepResult:
         Counts are ``int`` and statistics ``float``, as ``summary().to_dict("index")`` gives
         them; :func:`format_summary` takes either form.
         """
-        rows: dict[str, dict[str, Any]] = {}
-        for c in self.controllers:
-            out = self.outputs[c]
-            status = out["status"]
-            n = int(status.size)
-            ok_mask = status == 0
-            ok = int(ok_mask.sum())
-            low, high = wilson_interval(ok, n)
-            row: dict[str, Any] = {
-                "n": n,
-                "ok": ok,
-                "success_rate": ok / n if n else math.nan,
-                "ci_low": low,
-                "ci_high": high,
-                "settled": int(np.count_nonzero(ok_mask & np.isfinite(out["settling_time"]))),
-            }
-            for code, name in enumerate(STATUS_NAMES[1:], start=1):
-                row[name] = int(np.count_nonzero(status == code))
-            for m in METRICS:
-                values = out[m][ok_mask]
-                values = values[np.isfinite(values)]
-                row[f"{m}_count"] = int(values.size)
-                if values.size:
-                    row[f"{m}_mean"] = float(np.mean(values))
-                    q = np.quantile(values, _QUANTILES)
-                else:
-                    row[f"{m}_mean"] = math.nan
-                    q = [math.nan] * len(_QUANTILES)
-                for level, value in zip(("q05", "q50", "q95"), q):
-                    row[f"{m}_{level}"] = float(value)
-            rows[c] = row
-        return rows
+        return summary_records(self.controllers, self.outputs)
 
-    def plot(self, *, bins: int = 30, figure=None):
+    def plot(self, *, bins: int = 30, figure: Any = None) -> Any:
         """Summary figure: metric histograms (successful runs) and success rate per input.
 
         The second row shows, for every component of θ, x(0) and θ̂(0) that varies over the
@@ -421,162 +366,6 @@ class SweepResult:
         -------
         matplotlib.figure.Figure
         """
-        from matplotlib.figure import Figure
+        from ..plotting.sweep import plot_summary
 
-        hist_metrics = ("settling_time", "overshoot", "iae", "u_peak", "u_energy", "est_error")
-        varying = []
-        conditions = []
-        for attr, names, arr in self._input_arrays():
-            for j, name in enumerate(names):
-                # ptp of a constant infinite bound is NaN, which is not > 0: no panel.
-                if arr.size and np.ptp(arr[:, j]) > 0:
-                    (conditions if attr in CONDITION_COLUMNS else varying).append((name, arr[:, j]))
-        ncols = max(len(hist_metrics), len(varying), 1)
-        extra_rows = -(-len(conditions) // ncols)
-        fig = (
-            figure
-            if figure is not None
-            else Figure(figsize=(3.2 * ncols, 3.2 * (2 + extra_rows)), layout="constrained")
-        )
-        axes = fig.subplots(2 + extra_rows, ncols, squeeze=False)
-        for k, m in enumerate(hist_metrics):
-            ax = axes[0, k]
-            for c in self.controllers:
-                out = self.outputs[c]
-                v = out[m][(out["status"] == 0) & np.isfinite(out[m])]
-                if v.size:
-                    ax.hist(v, bins=bins, histtype="step", label=c)
-            ax.set_title(m)
-            ax.set_xlabel(m)
-        axes[0, 0].set_ylabel("successful runs")
-        for ax in axes[0]:
-            if ax.get_legend_handles_labels()[0]:
-                ax.legend(fontsize="small")
-                break
-        for k in range(len(hist_metrics), ncols):
-            axes[0, k].set_visible(False)
-        for k, (name, values) in enumerate(varying):
-            self._success_panel(axes[1, k], name, values, bins)
-        if varying:
-            axes[1, 0].set_ylabel("success rate")
-        for k in range(len(varying), ncols):
-            axes[1, k].set_visible(False)
-        for k in range(extra_rows * ncols):
-            ax = axes[2 + k // ncols, k % ncols]
-            if k < len(conditions):
-                self._success_panel(ax, *conditions[k], bins)
-                if k % ncols == 0:
-                    ax.set_ylabel("success rate")
-            else:
-                ax.set_visible(False)
-        title = (
-            f"sweep: {self.n_samples:,} samples, seed {self.config['seed']}, "
-            f"t_final {self.config['options']['t_final']} s, {self.config['options']['method']}"
-        )
-        described = describe_conditions(self.config)
-        fig.suptitle(title if not described else f"{title}\n{described}")
-        return fig
-
-    def _success_panel(self, ax, name: str, values: np.ndarray, bins: int) -> None:
-        """Success rate of every controller in equal-width bins of one input component."""
-        edges = np.linspace(values.min(), values.max(), min(bins, 20) + 1)
-        which = np.clip(np.searchsorted(edges, values, side="right") - 1, 0, len(edges) - 2)
-        centers = 0.5 * (edges[:-1] + edges[1:])
-        counts = np.bincount(which, minlength=len(centers))
-        for c in self.controllers:
-            ok = np.bincount(which, weights=self.outputs[c]["status"] == 0, minlength=len(centers))
-            with np.errstate(invalid="ignore", divide="ignore"):
-                ax.plot(centers, ok / counts, marker=".", label=c)
-        ax.set_ylim(-0.02, 1.02)
-        ax.set_xlabel(name)
-        ax.set_title(f"success vs {name}")
-
-
-def _vector_text(values: Sequence[float]) -> str:
-    return "(" + ", ".join(f"{v:g}" for v in values) + ")"
-
-
-def _law_text(law: Any, unit: str = "") -> str:
-    """A short description of a distribution's configuration dict (or of a number).
-
-    Constants read "= value", distributions "uniform on [low, high]" or "normal, mean ..., std
-    ...", with common values written once.
-    """
-    if not isinstance(law, dict):
-        return f"= {law:g}{unit}"
-    kind = law["kind"]
-    if kind == "fixed":
-        values = law["value"]
-        return f"= {values[0]:g}{unit}" if len(values) == 1 else f"= {_vector_text(values)}"
-    a, b = (law["low"], law["high"]) if kind == "uniform" else (law["mean"], law["std"])
-    if len(set(a)) == 1 and len(set(b)) == 1:
-        a_text, b_text = f"{a[0]:g}", f"{b[0]:g}"
-    else:
-        a_text, b_text = _vector_text(a), _vector_text(b)
-    if kind == "uniform":
-        return f"uniform on [{a_text}, {b_text}]{unit}"
-    return f"normal, mean {a_text}, std {b_text}{unit}"
-
-
-def describe_conditions(config: dict[str, Any]) -> str:
-    """One line naming a sweep's conditions ("" for a sweep without any)."""
-    parts = []
-    if "plant_factor" in config:
-        parts.append(f"plant factors (D, M, B, Km, H, N) {_law_text(config['plant_factor'])}")
-    if "u_max" in config:
-        parts.append(f"u_max {_law_text(config['u_max'], ' V')}")
-    if "disturbance" in config:
-        parts.append(f"disturbance (d0, d1, omega) {_law_text(config['disturbance'])}")
-    return "; ".join(parts)
-
-
-def summary_frame(records: dict[str, dict[str, Any]]):
-    """The :meth:`SweepResult.summary` frame of :meth:`SweepResult.summary_records`' dict."""
-    import pandas as pd
-
-    return pd.DataFrame(list(records.values()), index=pd.Index(list(records), name="controller"))
-
-
-def format_summary(summary, metrics: Sequence[str] = METRICS) -> str:
-    """Plain-text tables of a :meth:`SweepResult.summary` frame (for the CLI).
-
-    ``summary`` may also be the ``{controller: row}`` dict of
-    :meth:`SweepResult.summary_records`, which spares the import of pandas.
-    """
-    lines = []
-    head = ["controller", "n", "ok", "success", "95% CI", "settled", *STATUS_NAMES[1:]]
-    body = []
-    records = summary if isinstance(summary, dict) else summary.to_dict("index")
-    for c, row in records.items():
-        body.append(
-            [
-                str(c),
-                f"{int(row['n']):,}",
-                f"{int(row['ok']):,}",
-                f"{100 * row['success_rate']:.2f}%",
-                f"[{100 * row['ci_low']:.2f}%, {100 * row['ci_high']:.2f}%]",
-                f"{int(row['settled']):,}",
-                *(f"{int(row[s]):,}" for s in STATUS_NAMES[1:]),
-            ]
-        )
-    lines.extend(_table(head, body))
-    lines.append("")
-    head = ["metric (successful runs)", "controller", "count", "mean", "q05", "q50", "q95"]
-    body = []
-    for m in metrics:
-        for c, row in records.items():
-            body.append(
-                [m, str(c), f"{int(row[m + '_count']):,}"]
-                + [f"{row[f'{m}_{s}']:.4g}" for s in ("mean", "q05", "q50", "q95")]
-            )
-    lines.extend(_table(head, body))
-    return "\n".join(lines)
-
-
-def _table(head: list[str], body: list[list[str]]) -> list[str]:
-    widths = [max(len(r[i]) for r in [head, *body]) for i in range(len(head))]
-    # First column left-aligned (names), the others right-aligned (numbers).
-    fmt = "  ".join(f"{{:{'<' if i == 0 else '>'}{w}}}" for i, w in enumerate(widths))
-    out = [fmt.format(*head), "  ".join("-" * w for w in widths)]
-    out.extend(fmt.format(*r) for r in body)
-    return out
+        return plot_summary(self, bins=bins, figure=figure)

@@ -16,23 +16,17 @@ from typing import Any
 
 import numpy as np
 
-from .config import BATCH_OPTIONS, PLANT_FIELDS, _gains_config, _u_max_config, batch_kwargs
+from .._validate import CONTROLLERS
+from ..formatting import map_conditions
+from ..names import PLANT_FIELDS
+from ..params import PlantParams
+from ..simulate import batch_sim
+from .config import BATCH_OPTIONS, _gains_config, _u_max_config, batch_kwargs
 from .distributions import THETA_HAT0_MODES, Distribution
 from .execution import run_tasks
 from .progress import ProgressBar
-from .result import STATUS_NAMES
 
-__all__ = ["roa", "RoaResult", "plot_roa", "STATUS_COLORS"]
-
-#: Colour of each failure status (and of OK runs that never settled) in region maps.
-STATUS_COLORS = {
-    "OK, not settled": "#bdbdbd",
-    "DIVERGED": "#d62728",
-    "NONFINITE": "#000000",
-    "MAX_STEPS": "#ff7f0e",
-    "STEP_TOO_SMALL": "#9467bd",
-    "SINGULAR_INPUT": "#e377c2",
-}
+__all__ = ["roa", "RoaResult", "plot_roa", "describe_map_conditions"]
 
 
 @dataclasses.dataclass(frozen=True)
@@ -93,13 +87,13 @@ class RoaResult:
         g1, g2 = np.meshgrid(self.x1, self.x2)
         return np.column_stack([g1.ravel(), g2.ravel(), np.full(g1.size, self.x3)])
 
-    def plot(self, ax=None, *, vmax: float | None = None, colorbar: bool = True):
+    def plot(self, ax: Any = None, *, vmax: float | None = None, colorbar: bool = True) -> Any:
         """Draw the map on ``ax`` (a new figure if None); return the axes."""
-        if ax is None:
-            from matplotlib.figure import Figure
+        from ..plotting.roa import draw_map, new_axes
 
-            ax = Figure(figsize=(5.5, 4.5), layout="constrained").subplots()
-        _draw_map(ax, self, vmax=vmax, colorbar=colorbar)
+        if ax is None:
+            ax = new_axes()
+        draw_map(ax, self, vmax=vmax, colorbar=colorbar)
         return ax
 
 
@@ -125,9 +119,7 @@ def _axis(bounds: Sequence[float], count: int, name: str) -> np.ndarray:
 
 
 def _plant_vector(plant: dict[str, float] | None) -> np.ndarray:
-    import ii_manip as im
-
-    params = im.PlantParams() if plant is None else im.PlantParams(**plant)
+    params = PlantParams() if plant is None else PlantParams(**plant)
     return np.array([getattr(params, name) for name in PLANT_FIELDS], dtype=np.float64)
 
 
@@ -171,13 +163,11 @@ def _conditions(plant_factor: Any, u_max: Any, disturbance: Any) -> dict[str, An
 
 def _condition_kwargs(spec: dict[str, Any]) -> dict[str, Any]:
     """``batch_sim``'s plant_true, u_max and disturbance of a map specification."""
-    import ii_manip as im
-
     cond = spec["conditions"]
     kwargs: dict[str, Any] = {}
     if "plant_factor" in cond:
         true = _plant_vector(spec["options"].get("plant")) * np.asarray(cond["plant_factor"])
-        kwargs["plant_true"] = im.PlantParams(**dict(zip(PLANT_FIELDS, true.tolist())))
+        kwargs["plant_true"] = PlantParams(**dict(zip(PLANT_FIELDS, true.tolist())))
     if "u_max" in cond:
         kwargs["u_max"] = float(cond["u_max"])
     if "disturbance" in cond:
@@ -195,14 +185,12 @@ class _RowsTask:
 
 def _run_rows(task: _RowsTask) -> dict[str, np.ndarray]:
     """Simulate grid rows ``start:stop`` (module level so executors can pickle it)."""
-    import ii_manip as im
-
     spec = task.spec
     x1 = _axis(spec["x1_range"], spec["nx"], "x1_range")
     x2 = _axis(spec["x2_range"], spec["ny"], "x2_range")[task.start : task.stop]
     g1, g2 = np.meshgrid(x1, x2)
     x0 = np.column_stack([g1.ravel(), g2.ravel(), np.full(g1.size, spec["x3"])])
-    res = im.batch_sim(
+    res = batch_sim(
         np.asarray(spec["theta"]),
         x0,
         np.asarray(spec["theta_hat0"]),
@@ -265,10 +253,8 @@ def roa(
     -------
     RoaResult
     """
-    import ii_manip as im
-
-    if controller not in im.CONTROLLERS:
-        raise ValueError(f"controller must be one of {im.CONTROLLERS}, got {controller!r}")
+    if controller not in CONTROLLERS:
+        raise ValueError(f"controller must be one of {CONTROLLERS}, got {controller!r}")
     th = np.asarray(theta, dtype=float)
     if th.shape != (3,):
         raise ValueError(f"theta must have shape (3,), got {th.shape}")
@@ -285,7 +271,7 @@ def roa(
         if key not in BATCH_OPTIONS:
             raise TypeError(f"unexpected keyword argument {key!r}")
     opts = {**BATCH_OPTIONS, **options}
-    if plant is not None and not isinstance(plant, im.PlantParams):
+    if plant is not None and not isinstance(plant, PlantParams):
         raise TypeError(f"plant must be a PlantParams or None, got {type(plant).__name__}")
     opts["plant"] = None if plant is None else dataclasses.asdict(plant)
     opts["gains"] = _gains_config((controller,), gains)
@@ -348,113 +334,18 @@ def roa(
     )
 
 
-def _fmt_vec(v: np.ndarray) -> str:
-    return "(" + ", ".join(f"{x:g}" for x in v) + ")"
-
-
-def _draw_map(ax, result: RoaResult, *, vmax: float | None, colorbar: bool) -> None:
-    from matplotlib.colors import ListedColormap, to_rgba
-    from matplotlib.patches import Patch
-
-    extent = (
-        result.x1[0] - 0.5 * (result.x1[1] - result.x1[0]),
-        result.x1[-1] + 0.5 * (result.x1[1] - result.x1[0]),
-        result.x2[0] - 0.5 * (result.x2[1] - result.x2[0]),
-        result.x2[-1] + 0.5 * (result.x2[1] - result.x2[0]),
-    )
-    ok = result.status == 0
-    settled = ok & np.isfinite(result.settling_time)
-    t = np.ma.masked_where(~settled, result.settling_time)
-    top = vmax if vmax is not None else (float(t.max()) if settled.any() else 1.0)
-    top = top if top > 0 else 1.0  # all settled at t = 0: keep a valid colour scale
-    image = ax.imshow(
-        t,
-        origin="lower",
-        extent=extent,
-        aspect="auto",
-        cmap="viridis",
-        vmin=0.0,
-        vmax=top,
-        interpolation="nearest",
-    )
-    # Every non-settled cell gets the flat colour of its class, drawn over the settling map.
-    category = np.full(result.status.shape, -1)
-    labels = list(STATUS_COLORS)
-    category[ok & ~settled] = 0
-    for code, name in enumerate(STATUS_NAMES[1:], start=1):
-        category[result.status == code] = labels.index(name)
-    overlay = np.ma.masked_where(category < 0, category)
-    cmap = ListedColormap([to_rgba(STATUS_COLORS[k]) for k in labels])
-    ax.imshow(
-        overlay,
-        origin="lower",
-        extent=extent,
-        aspect="auto",
-        cmap=cmap,
-        vmin=-0.5,
-        vmax=len(labels) - 0.5,
-        interpolation="nearest",
-    )
-    present = [k for i, k in enumerate(labels) if np.any(category == i)]
-    if present:
-        ax.legend(
-            handles=[Patch(color=STATUS_COLORS[k], label=k) for k in present],
-            loc="upper right",
-            fontsize="x-small",
-            framealpha=0.8,
-        )
-    if colorbar:
-        ax.figure.colorbar(image, ax=ax, label="settling time [s]")
-    ax.set_xlabel("x1(0) [rad]")
-    ax.set_ylabel("x2(0) [rad/s]")
-    ax.set_title(
-        f"{result.controller}: {100 * result.success_fraction:.1f}% OK, "
-        f"{100 * result.settled_fraction:.1f}% settled"
-    )
-
-
-def plot_roa(results: Sequence[RoaResult], *, figure=None):
+def plot_roa(results: Sequence[RoaResult], *, figure: Any = None) -> Any:
     """Side-by-side region maps sharing one settling-time scale, inputs in the title.
 
     Returns
     -------
     matplotlib.figure.Figure
     """
-    from matplotlib.figure import Figure
+    from ..plotting.roa import plot_roa as draw
 
-    if not results:
-        raise ValueError("plot_roa needs at least one RoaResult")
-    fig = (
-        figure
-        if figure is not None
-        else Figure(figsize=(5.5 * len(results), 4.8), layout="constrained")
-    )
-    axes = fig.subplots(1, len(results), squeeze=False)[0]
-    finite = [r.settling_time[(r.status == 0) & np.isfinite(r.settling_time)] for r in results]
-    finite = [f for f in finite if f.size]
-    vmax = max(float(f.max()) for f in finite) if finite else 1.0
-    for ax, r in zip(axes, results):
-        _draw_map(ax, r, vmax=vmax, colorbar=r is results[-1])
-    first = results[0]
-    mode = "" if first.theta_hat0_mode == "given" else f" ({first.theta_hat0_mode})"
-    opts = first.options
-    title = (
-        f"Region of attraction: θ = {_fmt_vec(first.theta)}, "
-        f"θ̂(0) = {_fmt_vec(first.theta_hat0)}{mode}, x3(0) = {first.x3:g}, "
-        f"t_final = {opts['t_final']:g} s, {opts['method']}"
-    )
-    described = describe_map_conditions(first)
-    fig.suptitle(title if not described else f"{title}\n{described}")
-    return fig
+    return draw(results, figure=figure)
 
 
 def describe_map_conditions(result: RoaResult) -> str:
     """One line naming a map's conditions ("" for a map without any)."""
-    parts = []
-    if result.plant_factor is not None:
-        parts.append(f"plant factors (D, M, B, Km, H, N) = {_fmt_vec(result.plant_factor)}")
-    if result.u_max is not None:
-        parts.append(f"u_max = {result.u_max:g} V")
-    if result.disturbance is not None:
-        parts.append(f"disturbance (d0, d1, omega) = {_fmt_vec(result.disturbance)}")
-    return ", ".join(parts)
+    return map_conditions(result.plant_factor, result.u_max, result.disturbance)

@@ -15,6 +15,9 @@ from typing import Any
 
 import numpy as np
 
+from .._ii_core import __version__
+from .._memory import refuse_beyond
+from ..simulate import batch_sim, simulate
 from .config import batch_kwargs, build_config, decode_conditions, decode_inputs
 from .distributions import Uniform
 from .execution import run_tasks
@@ -40,12 +43,6 @@ class ChunkTask:
     stop: int
     config: dict[str, Any]
     num_threads: int | None = None
-
-
-def _version() -> str:
-    import ii_manip as im
-
-    return im.__version__
 
 
 #: Bytes of summaries per sample and controller (outputs, final state, and the sample's share
@@ -82,16 +79,12 @@ def _check_memory(n: int, n_controllers: int, n_condition_columns: int = 0) -> N
     Without this a huge ``n`` fails inside numpy (MemoryError) or, with enough address space,
     starts a run that can never finish or be held.
     """
-    from ..simulate import _available_memory
-
     need = float(n) * (n_controllers * _BYTES_PER_ROW + 8 * n_condition_columns)
-    available = _available_memory()
-    if need > 2.0**62 or (available is not None and need > available):
-        have = "" if available is None else f" but only {available / 2**30:.3f} GiB is available"
-        raise ValueError(
-            f"n: {n} samples under {n_controllers} controller(s) need about "
-            f"{need / 2**30:.4g} GiB of summaries{have}; split the sweep into smaller ones"
-        )
+    refuse_beyond(
+        need,
+        f"n: {n} samples under {n_controllers} controller(s) need about "
+        "{need} of summaries{have}; split the sweep into smaller ones",
+    )
 
 
 def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
@@ -99,8 +92,6 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
 
     This is the function executors run; it must stay importable at module level.
     """
-    import ii_manip as im
-
     config = task.config
     theta_d, x0_d, th_hat_d = decode_inputs(config)
     idx = np.arange(task.start, task.stop, dtype=np.int64)
@@ -131,7 +122,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
             cols[col], blocks = column(np.float64)
             blocks[:] = values[:, j]
     results = [
-        im.batch_sim(
+        batch_sim(
             theta,
             x0,
             th_hat,
@@ -253,7 +244,7 @@ def sweep(
     directory = None
     done: set[int] = set()
     if out is not None:
-        directory = open_store(out, config, resume=resume, version=_version())
+        directory = open_store(out, config, resume=resume, version=__version__)
         if resume:
             done = finished_chunks(directory, config)
             for c in sorted(done):
@@ -331,8 +322,6 @@ def replay(
     -------
     ii_manip.Trajectory
     """
-    import ii_manip as im
-
     if isinstance(seed_or_result, SweepResult):
         config = seed_or_result.config
     elif isinstance(seed_or_result, (str, os.PathLike)):
@@ -381,4 +370,4 @@ def replay(
     kwargs.update(options)
     if t_eval is not None:
         kwargs["t_eval"] = t_eval
-    return im.simulate(th[0], x[0], th_hat[0], **kwargs)
+    return simulate(th[0], x[0], th_hat[0], **kwargs)

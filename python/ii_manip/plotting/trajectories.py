@@ -1,60 +1,35 @@
-"""Matplotlib figures of closed-loop trajectories (Agg backend: no display needed).
+"""Figures of closed-loop trajectories: the paper's Figures 2 and 3, the escape figure of
+scenario B and the one-run figure of ``ii-manip simulate --plot``.
 
 The figures take plain arrays wrapped in :class:`Series`, so this module knows nothing about the
-simulator but each controller's line style (from :mod:`ii_manip.controllers`);
-:mod:`ii_manip.reproduce` and the command line build the series. Sizes and fonts are chosen to
-be readable at 100 % zoom: 8 x 9 in at 100 dpi for a single column of panels, fonts of 10-12 pt,
-every axis labelled with its quantity and unit.
+simulator but each controller's line style (:mod:`.style`); the studies and the command line
+build the series. Sizes and fonts are chosen to be readable at 100 % zoom: 8 x 9 in at 100 dpi
+for a single column of panels, fonts of 10-12 pt, every axis labelled with its quantity and
+unit.
 """
 
 from __future__ import annotations
 
-from collections.abc import Mapping, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from pathlib import Path
+from typing import Any
 
-import matplotlib
 import numpy as np
 
-# Select the backend before pyplot is imported anywhere: the figures are only ever written to
-# files, and a headless machine has no display for an interactive backend.
-matplotlib.use("Agg")
-import matplotlib.pyplot as plt  # noqa: E402
-from matplotlib.figure import Figure  # noqa: E402
-
-from .controllers import REGISTRY  # noqa: E402
-
-#: Resolution of every saved figure [dots per inch].
-DPI = 100
-#: Size of a one-column figure of stacked panels [in]; 800 x 900 pixels at DPI.
-COLUMN_SIZE = (8.0, 9.0)
-#: Size of the two-column figures (scenario B, ``simulate --plot``) [in].
-WIDE_SIZE = (12.0, 10.0)
-
-_RC = {
-    "font.size": 11,
-    "axes.titlesize": 12,
-    "axes.labelsize": 11,
-    "xtick.labelsize": 10,
-    "ytick.labelsize": 10,
-    "legend.fontsize": 10,
-    "figure.titlesize": 13,
-    "axes.grid": True,
-    "grid.alpha": 0.3,
-}
-
-STATE_LABELS = (
-    r"$x_1 = q$ [rad]",
-    r"$x_2 = \dot q$ [rad/s]",
-    r"$x_3 = \tau$ [N m]",
+from .style import (
+    COLUMN_SIZE,
+    PARAMETER_UNITS,
+    RC,
+    STATE_LABELS,
+    TIME_LABEL,
+    TRUE_STYLE,
+    WIDE_SIZE,
+    Figure,
+    line_style,
+    plt,
 )
-# theta1*x1^2 is an angular rate, theta2*x2^2 an angular acceleration, theta3*x3^2 is
-# dimensionless: hence the units of the three parameters.
-PARAMETER_UNITS = ("1/(rad s)", "1/rad", r"1/(N m)$^2$")
-TIME_LABEL = "t [s]"
 
-_DEFAULT_STYLE = {"linewidth": 1.9}
-_TRUE_STYLE = {"color": "black", "linestyle": "--", "linewidth": 1.3}
+__all__ = ["Series", "figure_states", "figure_estimates", "figure_escape", "figure_trajectory"]
 
 
 @dataclass(frozen=True)
@@ -65,7 +40,7 @@ class Series:
     ----------
     key : str
         Controller name (one of ``ii_manip.CONTROLLERS``); selects the colour and line style
-        of its entry in :data:`ii_manip.controllers.REGISTRY`.
+        of its entry in the controller registry.
     label : str
         Legend text.
     t : ndarray, shape (T,)
@@ -100,22 +75,9 @@ class Series:
     final_estimates: np.ndarray | None = None
 
     @property
-    def style(self) -> dict:
+    def style(self) -> dict[str, Any]:
         """Line properties of this controller (a plain line for a key that is none)."""
-        entry = REGISTRY.get(self.key)
-        return dict(entry.style if entry is not None else _DEFAULT_STYLE)
-
-
-def save(fig: Figure, path: Path | str) -> Path:
-    """Write `fig` as PNG at :data:`DPI` and close it.
-
-    The PNG carries no software-version metadata, so regenerating a figure with the same
-    results gives the same file.
-    """
-    path = Path(path)
-    fig.savefig(path, dpi=DPI, format="png", metadata={"Software": None})
-    plt.close(fig)
-    return path
+        return line_style(self.key)
 
 
 def _with_final(series: Series, values: np.ndarray, final: np.ndarray | None):
@@ -145,7 +107,7 @@ def figure_states(
     t_final : float
         Right end of the time axis [s].
     """
-    with plt.rc_context(_RC):
+    with plt.rc_context(RC):
         fig, axes = plt.subplots(3, 1, sharex=True, figsize=COLUMN_SIZE, layout="constrained")
         for i, ax in enumerate(axes):
             for s in series:
@@ -180,12 +142,12 @@ def figure_estimates(
     The estimate drawn is whatever each series carries: th_hat + beta(x) for I&I, th_hat for
     backstepping.
     """
-    with plt.rc_context(_RC):
+    with plt.rc_context(RC):
         fig, axes = plt.subplots(3, 1, sharex=True, figsize=COLUMN_SIZE, layout="constrained")
         for i, ax in enumerate(axes):
             for s in series:
                 ax.plot(s.t, s.estimates[:, i], label=s.label, **s.style)
-            ax.axhline(theta[i], label="true value", **_TRUE_STYLE)
+            ax.axhline(theta[i], label="true value", **TRUE_STYLE)
             ax.set_ylabel(f"estimate of $\\theta_{i + 1}$ [{PARAMETER_UNITS[i]}]")
         axes[-1].set_xlabel(TIME_LABEL)
         axes[-1].set_xlim(0.0, t_final)
@@ -217,7 +179,7 @@ def figure_escape(
     escapes = [s.escape_time for s in series if s.escape_time is not None]
     t_zoom = min(t_final, 2.0 * max(escapes)) if escapes else min(t_final, 2.0)
     labels = (*STATE_LABELS, f"estimate of $\\theta_3$ [{PARAMETER_UNITS[2]}]")
-    with plt.rc_context(_RC):
+    with plt.rc_context(RC):
         fig, axes = plt.subplots(4, 2, sharex="col", figsize=WIDE_SIZE, layout="constrained")
         for row in range(4):
             for col, t_end in enumerate((t_final, t_zoom)):
@@ -251,7 +213,7 @@ def figure_escape(
                         ax.set_yscale("symlog", linthresh=1.0)
                     ax.axhline(0.0, color="0.4", linewidth=0.8)
                 else:
-                    ax.axhline(theta[2], label="true value", **_TRUE_STYLE)
+                    ax.axhline(theta[2], label="true value", **TRUE_STYLE)
                 ax.set_xlim(0.0, t_end)
                 if col == 0:
                     ax.set_ylabel(labels[row])
@@ -289,7 +251,7 @@ def figure_trajectory(
         Right end of the time axis [s]; default: the last sample.
     """
     t_end = float(series.t[-1]) if t_final is None else t_final
-    with plt.rc_context(_RC):
+    with plt.rc_context(RC):
         fig, axes = plt.subplots(4, 2, sharex=True, figsize=WIDE_SIZE, layout="constrained")
         left = [series.states[:, 0], series.states[:, 1], series.states[:, 2], series.u]
         for ax, y, label in zip(axes[:, 0], left, (*STATE_LABELS, "u [V]")):
@@ -299,7 +261,7 @@ def figure_trajectory(
         for i in range(3):
             ax = axes[i, 1]
             ax.plot(series.t, series.estimates[:, i], label=series.label, **series.style)
-            ax.axhline(theta[i], label="true value", **_TRUE_STYLE)
+            ax.axhline(theta[i], label="true value", **TRUE_STYLE)
             ax.set_ylabel(f"estimate of $\\theta_{i + 1}$ [{PARAMETER_UNITS[i]}]")
         ax = axes[3, 1]
         positive = None if lyapunov is None else lyapunov[np.isfinite(lyapunov) & (lyapunov > 0)]
@@ -329,8 +291,3 @@ def figure_trajectory(
         fig.suptitle(title)
         fig.legend(*axes[0, 1].get_legend_handles_labels(), loc="outside lower center", ncols=2)
     return fig
-
-
-def figures_to_files(figures: Mapping[str, Figure], out_dir: Path) -> list[Path]:
-    """Save each figure under `out_dir` with its mapping key as file name; return the paths."""
-    return [save(fig, Path(out_dir) / name) for name, fig in figures.items()]

@@ -1,0 +1,66 @@
+"""The robustness study's figure: success rate with its 95 % Wilson interval per condition and
+controller, one panel per theta3 mode."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from .style import RC, Figure, color, label, plt, save
+
+__all__ = ["figure_success"]
+
+Panel = tuple[str, Mapping[str, Sequence[Mapping[str, Any]]]]
+
+
+def figure_success(
+    panels: Sequence[Panel], conditions: Sequence[str], title: str, path: Path
+) -> Path:
+    """Write the figure to `path` and return it.
+
+    Parameters
+    ----------
+    panels : sequence of (title, {controller: records})
+        One panel per theta3 mode; each controller's records (``success_rate``, ``ci_low``,
+        ``ci_high``) in the order of `conditions`.
+    conditions : sequence of str
+        The conditions' titles, the x axis.
+    title : str
+        Figure title.
+    path : Path
+        Where to write the PNG.
+    """
+    with plt.rc_context(RC):
+        fig = Figure(figsize=(12.0, 8.0), layout="constrained")
+        axes = fig.subplots(len(panels), 1, sharex=True, squeeze=False)[:, 0]
+        x = np.arange(len(conditions), dtype=float)
+        n_ctrl = max((len(recs) for _, recs in panels), default=0)
+        width = 0.8 / max(n_ctrl, 1)
+        for ax, (panel_title, by_controller) in zip(axes, panels):
+            for j, (c, recs) in enumerate(by_controller.items()):
+                rate = np.array([100.0 * r["success_rate"] for r in recs])
+                low = np.array([100.0 * r["ci_low"] for r in recs])
+                high = np.array([100.0 * r["ci_high"] for r in recs])
+                ax.errorbar(
+                    x + (j - (len(by_controller) - 1) / 2) * width,
+                    rate,
+                    yerr=np.vstack([rate - low, high - rate]),
+                    fmt="o",
+                    color=color(c),
+                    markersize=7,
+                    capsize=4,
+                    elinewidth=1.6,
+                    label=label(c),
+                )
+            ax.set_ylim(-3.0, 103.0)
+            ax.set_ylabel("success rate [%]")
+            ax.set_title(panel_title)
+        axes[-1].set_xticks(x, list(conditions))
+        axes[-1].set_xlabel("condition")
+        handles, labels = axes[0].get_legend_handles_labels()
+        fig.legend(handles, labels, loc="outside lower center", ncols=n_ctrl)
+        fig.suptitle(title)
+    return save(fig, path)

@@ -1,0 +1,134 @@
+"""The robustness study's conditions and theta3 modes, its sample count and seed, and the floor
+on the step of the controllers that need one."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+from ...sweep import Uniform
+
+__all__ = [
+    "CONDITIONS",
+    "Condition",
+    "DEFAULT_N",
+    "FIGURE_FILE",
+    "II_LAWS",
+    "LOAD",
+    "MODES",
+    "REFERENCE",
+    "SEED",
+    "STEP_FLOOR",
+    "mode_of",
+]
+
+#: Samples per cell (condition, theta3 mode) in ``ii-manip reproduce``.
+DEFAULT_N = 10_000
+#: Seed of every cell: the same draws of theta and x0 under every condition.
+SEED = 0
+#: The figure written next to the report.
+FIGURE_FILE = "robustness.png"
+
+#: The voltage limits [V]: a common 12 V supply, and a weak 5 V one.
+U_MAX_HIGH, U_MAX_LOW = 12.0, 5.0
+#: Relative tolerance of the six physical parameters in the mismatch condition.
+TOLERANCE = 0.10
+#: Load torque (d0 [N m], d1 [N m], omega [rad/s]); docs/conditions.md gives the reasons:
+#: d0 is a tenth of the gravity torque N = 10 N m (a static tilt of arcsin(0.1) = 0.1 rad for
+#: an arm that does not push back), d1 half of it, and omega = 2 rad/s lies below the natural
+#: frequency sqrt(N0) = 3.16 rad/s of the damped pendulum the I&I laws leave the arm as.
+LOAD = (1.0, 0.5, 2.0)
+
+#: The I&I laws whose claim is judged (the paper's printed law first) and the reference.
+II_LAWS = ("ii_paper", "ii")
+REFERENCE = "bs"
+
+
+@dataclass(frozen=True)
+class Condition:
+    """One stress condition of the study.
+
+    Attributes
+    ----------
+    key : str
+        Identifier in ``metrics.json`` and the figure.
+    title : str
+        Short name in tables.
+    description : str
+        What the condition models.
+    options : Mapping
+        Keyword arguments it adds to :func:`ii_manip.sweep` (``u_max``, ``plant_factor``,
+        ``disturbance``).
+    """
+
+    key: str
+    title: str
+    description: str
+    options: Mapping[str, Any] = field(default_factory=dict)
+
+
+_MISMATCH = Uniform((1.0 - TOLERANCE,) * 6, (1.0 + TOLERANCE,) * 6)
+
+CONDITIONS: tuple[Condition, ...] = (
+    Condition("ideal", "ideal plant", "the plant is the controllers' model, input unbounded"),
+    Condition(
+        "u12",
+        f"|u| <= {U_MAX_HIGH:g} V",
+        f"the plant receives the control clipped to +-{U_MAX_HIGH:g} V",
+        {"u_max": U_MAX_HIGH},
+    ),
+    Condition(
+        "u5",
+        f"|u| <= {U_MAX_LOW:g} V",
+        f"the plant receives the control clipped to +-{U_MAX_LOW:g} V",
+        {"u_max": U_MAX_LOW},
+    ),
+    Condition(
+        "mismatch",
+        f"+-{100 * TOLERANCE:g} % plant",
+        f"D, M, B, Km, H, N of the true plant each U[{1 - TOLERANCE:g}, {1 + TOLERANCE:g}] "
+        "times nominal, per sample; the controllers use the nominal values",
+        {"plant_factor": _MISMATCH},
+    ),
+    Condition(
+        "load",
+        "load torque",
+        f"tau_d = {LOAD[0]:g} + {LOAD[1]:g} sin({LOAD[2]:g} t) N m on the joint",
+        {"disturbance": LOAD},
+    ),
+    Condition(
+        "all",
+        "all at once",
+        f"the +-{U_MAX_HIGH:g} V limit, the +-{100 * TOLERANCE:g} % plant and the load torque",
+        {"u_max": U_MAX_HIGH, "plant_factor": _MISMATCH, "disturbance": LOAD},
+    ),
+)
+
+#: (key, theta_hat0 of the sweep, title): theta3 known to the controllers, or not.
+MODES: tuple[tuple[str, str, str], ...] = (
+    ("known", "theta3_known", "theta3 known"),
+    ("unknown", "zero", "theta3 unknown"),
+)
+
+
+def mode_of(key: str) -> tuple[str, str, str]:
+    """The entry of :data:`MODES` whose key is `key` (ValueError naming the known keys)."""
+    for m in MODES:
+        if m[0] == key:
+            return m
+    raise ValueError(f"mode: unknown {key!r} (expected one of {[m[0] for m in MODES]})")
+
+
+#: A floor on the step (``min_step`` of :func:`ii_manip.batch_sim`) per controller. Under a
+#: voltage limit "ii_ext" winds up: its own states x4 and vartheta3 blow up in finite time and
+#: Dormand-Prince crawls towards the blow-up (85 908 accepted steps for the last 4e-5 s of a
+#: run from (0.5, 0, 0) at 7.4 V) until the step budget ends it as MAX_STEPS. A floor of
+#: 1e-7 s, a millionth of the motor's electrical time constant M/H = 0.1 s, ends such runs at
+#: once as STEP_TOO_SMALL. Measured at 10^4 samples per cell: it changes the outcome of 6
+#: "ii_ext" runs in each "all" cell and of none elsewhere; at 12 V it cuts "ii_ext"'s time per
+#: 1000 runs from 2.95 s to 0.03 s (the whole study: 142 s on two idle cores). The other laws keep
+#: no floor: backstepping's projection chatters with steps below it in runs that succeed (a
+#: third of them under the ideal plant would fail), and one "ii_paper" run in the combined
+#: condition succeeds only without it.
+STEP_FLOOR: Mapping[str, float] = {"ii_ext": 1e-7}
