@@ -6,7 +6,7 @@ Nothing here knows about the simulator; every function takes plain values.
 from __future__ import annotations
 
 import math
-from collections.abc import Sequence
+from collections.abc import Iterable, Sequence
 from typing import Any
 
 __all__ = [
@@ -23,7 +23,7 @@ __all__ = [
 ]
 
 
-def vector(values: Sequence[float]) -> str:
+def vector(values: Iterable[float]) -> str:
     """``(1, 0.5, -2)``: the values in ``%g``, in parentheses."""
     return "(" + ", ".join(f"{v:g}" for v in values) + ")"
 

@@ -5,6 +5,7 @@ from __future__ import annotations
 import argparse
 import sys
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -162,7 +163,7 @@ def run(args: argparse.Namespace) -> int:
         fig.savefig(args.out, dpi=110)
         print(f"wrote {args.out}")
     if args.data is not None:
-        arrays: dict[str, np.ndarray] = {"x1": first.x1, "x2": first.x2}
+        arrays: dict[str, Any] = {"x1": first.x1, "x2": first.x2}
         for r in results:
             arrays[f"status_{r.controller}"] = r.status
             arrays[f"settling_time_{r.controller}"] = r.settling_time

@@ -46,7 +46,7 @@ COLUMN_SIZE = (8.0, 9.0)
 WIDE_SIZE = (12.0, 10.0)
 
 #: Fonts and grid of every figure (``plt.rc_context(RC)``).
-RC = {
+RC: dict[Any, Any] = {
     "font.size": 11,
     "axes.titlesize": 12,
     "axes.labelsize": 11,

@@ -27,8 +27,8 @@ def plot_summary(result: Any, *, bins: int = 30, figure: Any = None) -> Figure:
     matplotlib.figure.Figure
     """
     hist_metrics = ("settling_time", "overshoot", "iae", "u_peak", "u_energy", "est_error")
-    varying = []
-    conditions = []
+    varying: list[tuple[str, np.ndarray]] = []
+    conditions: list[tuple[str, np.ndarray]] = []
     for attr, names, arr in result.input_arrays():
         for j, name in enumerate(names):
             # ptp of a constant infinite bound is NaN, which is not > 0: no panel.

@@ -229,7 +229,7 @@ def figure_escape(
 
 def figure_trajectory(
     series: Series,
-    theta: Sequence[float],
+    theta: Any,
     title: str,
     lyapunov: np.ndarray | None = None,
     t_final: float | None = None,

@@ -123,8 +123,15 @@ def render_report(metrics: Mapping[str, Any]) -> str:
 
 def summary(metrics: Mapping[str, Any]) -> str:
     """The short terminal summary: status and key metrics per run, then the verdicts."""
-    headers = ("scenario", "controller", "status", "escape [s]", "settling [s]", "overshoot [%]")
-    headers += ("final est. error",)
+    headers = (
+        "scenario",
+        "controller",
+        "status",
+        "escape [s]",
+        "settling [s]",
+        "overshoot [%]",
+        "final est. error",
+    )
     claims = [(c["verdict"], c["paper"]) for c in metrics["claims"]]
     text = (
         text_table(headers, summary_rows(metrics))

@@ -66,6 +66,7 @@ def summary_records(
             values = out[m][ok_mask]
             values = values[np.isfinite(values)]
             row[f"{m}_count"] = int(values.size)
+            q: Any
             if values.size:
                 row[f"{m}_mean"] = float(np.mean(values))
                 q = np.quantile(values, _QUANTILES)

@@ -79,7 +79,7 @@ def run_cell(
     _, theta_hat0, _ = mode_of(mode)
     outputs: dict[str, Mapping[str, np.ndarray]] = {}
     for c in controllers:
-        floor = {"min_step": STEP_FLOOR[c]} if c in STEP_FLOOR else {}
+        floor: dict[str, Any] = {"min_step": STEP_FLOOR[c]} if c in STEP_FLOOR else {}
         result = sweep(
             n,
             controllers=(c,),
