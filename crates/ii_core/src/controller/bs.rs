@@ -41,6 +41,15 @@ impl BsGains {
         }
         finite("gains.theta3_min", self.theta3_min)
     }
+
+    /// The gains from plain numbers in the order of [`INFO`]'s names.
+    pub(super) fn from_values(g: &[f64]) -> Self {
+        BsGains {
+            c: [g[0], g[1], g[2]],
+            gamma: [g[3], g[4], g[5]],
+            theta3_min: g[6],
+        }
+    }
 }
 
 /// Backstepping's entry in [`super::CONTROLLERS`].

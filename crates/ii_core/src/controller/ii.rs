@@ -37,6 +37,15 @@ impl IiGains {
         positive("gains.k1", self.k1)?;
         positive("gains.k2", self.k2)
     }
+
+    /// The gains from plain numbers in the order of [`INFO_II`]'s names.
+    pub(super) fn from_values(g: &[f64]) -> Self {
+        IiGains {
+            delta: g[0],
+            k1: g[1],
+            k2: g[2],
+        }
+    }
 }
 
 const GAIN_NAMES: &[&str] = &["delta", "k1", "k2"];

@@ -4,9 +4,26 @@
 //!
 //! A controller is an immutable set of gains; all its memory (the estimates θ̂, and states of
 //! its own after them, such as "ii_ext"'s input x4 = u) lives in the state vector, whose length
-//! is part of the controller's type ([`Controller`]'s `N`). A new controller is a new file
-//! implementing [`Controller`], one entry in [`CONTROLLERS`] and one arm in [`ControllerSpec`]
-//! and [`crate::with_controller!`].
+//! is part of the controller's type ([`Controller`]'s `N`).
+//!
+//! A new controller needs, in this crate:
+//!
+//! 1. its own file in this directory, declared with `mod` and its types re-exported with
+//!    `pub use` below, holding
+//!    - its gains type: `Clone + Copy + Debug + PartialEq + Default`, with
+//!      `fn validate(&self) -> Result<(), CoreError>` (naming the gain it refuses) and
+//!      `pub(super) fn from_values(g: &[f64]) -> Self` (the gains in the order of its names);
+//!    - its entry, a `pub(super) const` [`ControllerInfo`] (name, gain names, defaults equal
+//!      to `Default`, state length);
+//!    - its controller type, implementing [`Controller`];
+//! 2. one entry in the table, [`crate::__controller_table!`]: the variant of
+//!    [`ControllerSpec`], the gains type, the entry and how to build the controller from the
+//!    gains.
+//!
+//! Everything else ([`CONTROLLERS`], [`ControllerSpec`], its `by_name`, `info`, `validate`,
+//! `from_values`, [`crate::with_controller!`], so the batch runners, the lanes and the
+//! pointwise functions) is generated from the table; the table's tests below and the lanes'
+//! tests (`tests/lanes.rs`) run over every entry of [`CONTROLLERS`].
 
 mod bs;
 mod ii;
@@ -120,64 +137,122 @@ pub struct ControllerInfo {
     pub state_dim: usize,
 }
 
-/// Every controller, in the order the bindings list them.
-pub const CONTROLLERS: &[ControllerInfo] =
-    &[ii::INFO_II, ii::INFO_II_PAPER, bs::INFO, ii_ext::INFO];
-
-/// Which controller to run, with its gains: the user's choice, matched once per batch.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub enum ControllerSpec {
-    /// Re-derived I&I law ("ii").
-    Ii(IiGains),
-    /// The I&I law as printed in the paper ("ii_paper").
-    IiPaper(IiGains),
-    /// Adaptive backstepping with tuning functions ("bs").
-    Bs(BsGains),
-    /// I&I that also adapts θ3, with the input as a state ("ii_ext").
-    IiExt(IiExtGains),
+/// The controller table, declared once: every controller's variant of [`ControllerSpec`], its
+/// gains type, its entry in [`CONTROLLERS`] and how its [`Controller`] is built from the gains.
+/// [`CONTROLLERS`], [`ControllerSpec`] with `by_name`, `info`, `validate` and `from_values`,
+/// and [`crate::with_controller!`] are all generated from these lines, in this order.
+///
+/// `__controller_table!(m! { args })` expands to `$crate::m! { { args } entries }`; a macro of
+/// the crate root that takes the entries is how a new use of the table is written.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __controller_table {
+    ($then:ident ! $args:tt) => {
+        $crate::$then! { $args
+            /// Re-derived I&I law ("ii").
+            Ii($crate::controller::IiGains) = $crate::controller::ii::INFO_II
+                => |g| $crate::controller::IiController::new(g, $crate::controller::IiLaw::Corrected);
+            /// The I&I law as printed in the paper ("ii_paper").
+            IiPaper($crate::controller::IiGains) = $crate::controller::ii::INFO_II_PAPER
+                => |g| $crate::controller::IiController::new(g, $crate::controller::IiLaw::Paper);
+            /// Adaptive backstepping with tuning functions ("bs").
+            Bs($crate::controller::BsGains) = $crate::controller::bs::INFO
+                => |g| $crate::controller::BsController::new(g);
+            /// I&I that also adapts θ3, with the input as a state ("ii_ext").
+            IiExt($crate::controller::IiExtGains) = $crate::controller::ii_ext::INFO
+                => |g| $crate::controller::IiExtController::new(g);
+        }
+    };
 }
 
-impl ControllerSpec {
-    /// The controller named `name` ("ii", "ii_paper" or "bs") with default gains.
-    pub fn by_name(name: &str) -> Result<Self, CoreError> {
-        match name {
-            "ii" => Ok(ControllerSpec::Ii(IiGains::default())),
-            "ii_paper" => Ok(ControllerSpec::IiPaper(IiGains::default())),
-            "bs" => Ok(ControllerSpec::Bs(BsGains::default())),
-            "ii_ext" => Ok(ControllerSpec::IiExt(IiExtGains::default())),
-            other => {
-                let names: Vec<String> = CONTROLLERS
-                    .iter()
-                    .map(|c| format!("{:?}", c.name))
-                    .collect();
-                Err(CoreError::arg(
-                    "controller",
-                    format!(
-                        "unknown controller {other:?}; expected one of {}",
-                        names.join(", ")
-                    ),
-                ))
+/// [`CONTROLLERS`] and [`ControllerSpec`] from the table's entries.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __define_controllers {
+    ({} $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path => |$x:ident| $new:expr; )*) => {
+        /// Every controller, in the order the bindings list them.
+        pub const CONTROLLERS: &[ControllerInfo] = &[$($info),*];
+
+        /// Which controller to run, with its gains: the user's choice, matched once per batch.
+        #[derive(Clone, Copy, Debug, PartialEq)]
+        pub enum ControllerSpec {
+            $( $(#[$doc])* $v($g), )*
+        }
+
+        impl ControllerSpec {
+            /// The controller named `name` (a name of [`CONTROLLERS`]) with default gains.
+            pub fn by_name(name: &str) -> Result<Self, CoreError> {
+                $( if name == ($info).name {
+                    return Ok(ControllerSpec::$v(<$g>::default()));
+                } )*
+                Err(unknown_controller(name))
+            }
+
+            /// The controller's entry in [`CONTROLLERS`].
+            pub fn info(&self) -> &'static ControllerInfo {
+                match self {
+                    $( ControllerSpec::$v(_) => &$info, )*
+                }
+            }
+
+            /// Whether the gains are admissible (each names the gain it refuses).
+            pub fn validate(&self) -> Result<(), CoreError> {
+                match self {
+                    $( ControllerSpec::$v(g) => g.validate(), )*
+                }
+            }
+
+            /// The controller `name` with gains given as plain numbers in the order of its
+            /// entry's `gains` in [`CONTROLLERS`]; `None` for the defaults.
+            pub fn from_values(name: &str, gains: Option<&[f64]>) -> Result<Self, CoreError> {
+                let spec = Self::by_name(name)?;
+                let Some(g) = gains else { return Ok(spec) };
+                let n = spec.info().gains.len();
+                if g.len() != n {
+                    return Err(CoreError::arg(
+                        "gains",
+                        format!("controller {name:?} takes {n} gain values, got {}", g.len()),
+                    ));
+                }
+                let spec = match spec {
+                    $( ControllerSpec::$v(_) => ControllerSpec::$v(<$g>::from_values(g)), )*
+                };
+                spec.validate()?;
+                Ok(spec)
             }
         }
-    }
+    };
+}
 
-    /// The controller's entry in [`CONTROLLERS`].
-    pub fn info(&self) -> &'static ControllerInfo {
-        match self {
-            ControllerSpec::Ii(_) => &ii::INFO_II,
-            ControllerSpec::IiPaper(_) => &ii::INFO_II_PAPER,
-            ControllerSpec::Bs(_) => &bs::INFO,
-            ControllerSpec::IiExt(_) => &ii_ext::INFO,
+/// The dispatch of [`crate::with_controller!`] from the table's entries.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __dispatch_controller {
+    ({ ($spec:expr) $c:ident ($body:expr) }
+     $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path => |$x:ident| $new:expr; )*) => {
+        match $spec {
+            $( $crate::ControllerSpec::$v($x) => {
+                let $c = $new;
+                $body
+            } )*
         }
-    }
+    };
+}
 
-    pub fn validate(&self) -> Result<(), CoreError> {
-        match self {
-            ControllerSpec::Ii(g) | ControllerSpec::IiPaper(g) => g.validate(),
-            ControllerSpec::Bs(g) => g.validate(),
-            ControllerSpec::IiExt(g) => g.validate(),
-        }
-    }
+crate::__controller_table!(__define_controllers! {});
+
+fn unknown_controller(name: &str) -> CoreError {
+    let names: Vec<String> = CONTROLLERS
+        .iter()
+        .map(|c| format!("{:?}", c.name))
+        .collect();
+    CoreError::arg(
+        "controller",
+        format!(
+            "unknown controller {name:?}; expected one of {}",
+            names.join(", ")
+        ),
+    )
 }
 
 /// Calls `f` with the concrete controller of `spec`, so that code generic over
@@ -185,76 +260,8 @@ impl ControllerSpec {
 #[macro_export]
 macro_rules! with_controller {
     ($spec:expr, |$c:ident| $body:expr) => {
-        match $spec {
-            $crate::ControllerSpec::Ii(g) => {
-                let $c =
-                    $crate::controller::IiController::new(g, $crate::controller::IiLaw::Corrected);
-                $body
-            }
-            $crate::ControllerSpec::IiPaper(g) => {
-                let $c = $crate::controller::IiController::new(g, $crate::controller::IiLaw::Paper);
-                $body
-            }
-            $crate::ControllerSpec::Bs(g) => {
-                let $c = $crate::controller::BsController::new(g);
-                $body
-            }
-            $crate::ControllerSpec::IiExt(g) => {
-                let $c = $crate::controller::IiExtController::new(g);
-                $body
-            }
-        }
+        $crate::__controller_table!(__dispatch_controller! { ($spec) $c ($body) })
     };
-}
-
-impl ControllerSpec {
-    /// The controller `name` with gains given as plain numbers in the order of its entry in
-    /// [`CONTROLLERS`]: `(delta, k1, k2)` for the I&I laws, `(c1, c2, c3, gamma1, gamma2,
-    /// gamma3, theta3_min)` for backstepping, `(delta, k1, k2, gamma3, kappa, c4)` for
-    /// "ii_ext"; `None` for the defaults.
-    pub fn from_values(name: &str, gains: Option<&[f64]>) -> Result<Self, CoreError> {
-        let spec = Self::by_name(name)?;
-        let Some(g) = gains else { return Ok(spec) };
-        let expect = |n: usize| {
-            if g.len() == n {
-                Ok(())
-            } else {
-                Err(CoreError::arg(
-                    "gains",
-                    format!("controller {name:?} takes {n} gain values, got {}", g.len()),
-                ))
-            }
-        };
-        let spec = match spec {
-            ControllerSpec::Ii(_) | ControllerSpec::IiPaper(_) => {
-                expect(3)?;
-                let ii = IiGains {
-                    delta: g[0],
-                    k1: g[1],
-                    k2: g[2],
-                };
-                if matches!(spec, ControllerSpec::Ii(_)) {
-                    ControllerSpec::Ii(ii)
-                } else {
-                    ControllerSpec::IiPaper(ii)
-                }
-            }
-            ControllerSpec::IiExt(_) => {
-                expect(ii_ext::INFO.gains.len())?;
-                ControllerSpec::IiExt(IiExtGains::from_values(g))
-            }
-            ControllerSpec::Bs(_) => {
-                expect(7)?;
-                ControllerSpec::Bs(BsGains {
-                    c: [g[0], g[1], g[2]],
-                    gamma: [g[3], g[4], g[5]],
-                    theta3_min: g[6],
-                })
-            }
-        };
-        spec.validate()?;
-        Ok(spec)
-    }
 }
 
 #[cfg(test)]
