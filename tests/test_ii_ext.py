@@ -166,6 +166,17 @@ def test_lyapunov_function_is_the_designed_one():
     assert got == pytest.approx(want, rel=1e-13)
 
 
+def test_lyapunov_function_with_the_smallest_gains_is_finite():
+    """Gains of 5e-324 make the weights 1/(12 kappa k1) ... infinite; U at the zero state is
+    still 0 (not inf * 0 = NaN), and a nonzero estimation error gives a number, not NaN."""
+    tiny = 5e-324
+    g = im.IIExtGains(tiny, tiny, tiny, tiny, tiny, tiny)
+    zero = np.zeros(7)
+    assert im.lyapunov(zero, [0.0, 0.0, 0.0], controller=EXT, gains=g) == 0.0
+    u = im.lyapunov(zero, [0.0, 0.0, 1e-300], controller=EXT, gains=g)
+    assert not math.isnan(u) and u > 0.0
+
+
 def test_initial_input_makes_the_input_error_zero():
     g = im.IIExtGains(gamma3=0.3)
     p = im.PlantParams()

@@ -233,7 +233,10 @@ impl Controller<STATE_DIM> for IiExtController {
     }
 
     /// U = ζ²/2 + e4²/2 + p1·z1²/2 + p2·z2²/2 + p3·z3²/2 with p1 = 1/(12κk1),
-    /// p2 = 1/(6κk2), p3 = (1/(2δ) + 1/(4κ))/γ3.
+    /// p2 = 1/(6κk2), p3 = (1/(2δ) + 1/(4κ))/γ3, each weighted term written as a square of z
+    /// divided by the square roots of the gains in turn: the weights themselves overflow for
+    /// gains near the smallest positive number (1/(12κk1) = ∞), and ∞·0 would make U NaN
+    /// where z = 0.
     fn lyapunov(&self, k: &Constants, s: &State<STATE_DIM>, theta: &Vec3) -> f64 {
         let IiExtGains {
             delta,
@@ -245,12 +248,16 @@ impl Controller<STATE_DIM> for IiExtController {
         } = self.gains;
         let (zeta, e4) = self.errors(k, s);
         let z = self.estimate(k, s) - theta;
-        let p = [
-            1.0 / (12.0 * kappa * k1),
-            1.0 / (6.0 * kappa * k2),
-            (0.5 / delta + 0.25 / kappa) / gamma3,
-        ];
-        0.5 * (zeta * zeta + e4 * e4 + p[0] * z[0] * z[0] + p[1] * z[1] * z[1] + p[2] * z[2] * z[2])
+        // (z/√a/√b)² = z²/(a·b), without forming a·b or its reciprocal.
+        let sq = |z: f64, a: f64, b: f64| {
+            let w = z / a.sqrt() / b.sqrt();
+            w * w
+        };
+        0.5 * (zeta * zeta + e4 * e4)
+            + sq(z[0], 24.0 * kappa, k1)
+            + sq(z[1], 12.0 * kappa, k2)
+            + sq(z[2], 4.0 * delta, gamma3)
+            + sq(z[2], 8.0 * kappa, gamma3)
     }
 
     /// ϑ = θ̂ + β(x).
@@ -290,5 +297,46 @@ impl Controller<STATE_DIM> for IiExtController {
             0.0
         };
         State::<7>::from([x1, x2, x3, theta_hat0[0], theta_hat0[1], theta_hat0[2], x4])
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::plant::PlantParams;
+
+    #[test]
+    fn lyapunov_with_the_smallest_gains_is_finite() {
+        let k = PlantParams::default().derive();
+        let tiny = 5e-324;
+        let c = IiExtController::new(IiExtGains::from_values(&[tiny; 6]));
+        let s = State::<STATE_DIM>::zeros();
+        assert_eq!(c.lyapunov(&k, &s, &Vec3::zeros()), 0.0);
+        let u = c.lyapunov(&k, &s, &Vec3::new(0.0, 0.0, 1e-300));
+        assert!(!u.is_nan(), "{u}");
+    }
+
+    #[test]
+    fn lyapunov_is_the_weighted_sum() {
+        let k = PlantParams::default().derive();
+        let g = IiExtGains::from_values(&[1.5, 0.7, 1.2, 0.3, 0.02, 4.0]);
+        let c = IiExtController::new(g);
+        let s = State::<STATE_DIM>::from([0.3, -0.2, 0.4, 0.1, 0.05, 0.2, 1.3]);
+        let theta = Vec3::new(0.1, 0.2, 0.3);
+        let (zeta, e4) = c.errors(&k, &s);
+        let z = c.estimate(&k, &s) - theta;
+        let p = [
+            1.0 / (12.0 * g.kappa * g.k1),
+            1.0 / (6.0 * g.kappa * g.k2),
+            (0.5 / g.delta + 0.25 / g.kappa) / g.gamma3,
+        ];
+        let want = 0.5
+            * (zeta * zeta
+                + e4 * e4
+                + p[0] * z[0] * z[0]
+                + p[1] * z[1] * z[1]
+                + p[2] * z[2] * z[2]);
+        let got = c.lyapunov(&k, &s, &theta);
+        assert!((got - want).abs() <= 1e-14 * want, "{got} vs {want}");
     }
 }
