@@ -358,19 +358,42 @@ def test_step_control_matches_an_independent_dormand_prince():
         assert abs(got[0] - want[0]) <= 2 and abs(got[1] - want[1]) <= 2, (i, got, want)
 
 
-def test_without_a_real_initial_input_the_start_is_the_static_law():
-    """x0 = (0, -0.5, 1), gamma3 = 1: no real x4 makes e4(0) = 0; the core starts from the
-    static law (alpha with theta_hat3(0) for vartheta3), a finite state."""
+def test_without_a_real_initial_input_the_start_is_of_least_e4_and_regular():
+    """x0 = (0, -0.5, 1), gamma3 = 1: no real x4 makes e4(0) = 0. The core starts from the x4
+    of least |e4(0)| among the inputs of positive gain 1 + vartheta3 x3^2, which keeps that gain
+    above half of 1 + theta_hat3 x3^2; the static law (alpha with theta_hat3(0) for vartheta3)
+    would make it negative, a singular start."""
     g = im.IIExtGains(gamma3=1.0)
     p = im.PlantParams()
     x0, th0 = [0.0, -0.5, 1.0], [0.0, 0.0, 0.0]
     s = im.initial_state(x0, th0, controller=EXT, gains=g, plant=p)
+    assert np.isfinite(s[6])
+    gain = lambda st: 1.0 + estimates(st, g, p)[2] * st[2] ** 2  # noqa: E731
+    assert gain(s) >= 0.5
     static = im.initial_state(x0, th0, controller=EXT, gains=im.IIExtGains(gamma3=1e-300), plant=p)
-    assert np.isfinite(s[6]) and s[6] == static[6]
+    assert gain(static) < 0.0  # what the static law would start from
     alpha, _ = alpha_zeta(s, g, p)
-    assert s[6] != pytest.approx(alpha)  # e4(0) != 0: there is no root
+    e4 = s[6] - alpha
+    assert e4 != pytest.approx(0.0)  # there is no root
+    for dx in (-1e-4, 1e-4, -0.01, 0.01):
+        t = s.copy()
+        t[6] += dx
+        assert gain(t) > 0.0 and abs(t[6] - alpha_zeta(t, g, p)[0]) > abs(e4)
     res = im.batch_sim([0.1, 0.2, 0.3], x0, th0, controller=EXT, gains=g, t_final=1.0)
     assert np.all(np.isfinite(res.state_final))
+    assert res.status[0] != im.Status.SINGULAR_INPUT
+
+
+def test_a_regular_start_without_a_real_initial_input_gets_a_finite_input():
+    """Default gains, theta = theta_hat(0) = 0, x0 = (0, 1, -1): the quadratic for x4(0) has no
+    real root (b^2 + 4an = 400 - 10240); the input at t = 0 is finite and the row runs."""
+    x0 = [0.0, 1.0, -1.0]
+    res = im.batch_sim([0.0, 0.0, 0.0], x0, [0.0, 0.0, 0.0], controller=EXT, t_eval=[0.0])
+    assert np.isfinite(res.u[0, 0])
+    assert res.status[0] != im.Status.SINGULAR_INPUT
+    s = im.initial_state(x0, [0.0, 0.0, 0.0], controller=EXT)
+    assert np.isfinite(im.control(s, controller=EXT))
+    np.testing.assert_array_equal(res.states[0, 0], s)
 
 
 @settings(max_examples=25, deadline=None)
