@@ -163,8 +163,9 @@ def test_sub_batch_equals_rows_of_full_batch(controller):
         "t_eval": np.linspace(0.0, 3.0, 16),
     }
     full = im.batch_sim(theta, x0, th0, **opts)
-    if controller != "bs":
-        # The random batch must exercise failures next to successes.
+    if controller not in ("bs", "ii_ext"):
+        # The random batch must exercise failures next to successes ("bs" and "ii_ext", which
+        # adapt theta3 and start regular, survive all of it).
         assert np.any(full.status != im.Status.OK) and np.any(full.status == im.Status.OK)
     for idx in ([3, 7, 11], slice(5, 13), [19, 0]):
         sub = im.batch_sim(theta[idx], x0[idx], th0[idx], num_threads=2, **opts)
