@@ -38,6 +38,7 @@ lint:
 	$(PYTHON) -m ruff format --check python tests benches scripts examples docs/conf.py
 	$(PYTHON) -m mypy
 	$(PYTHON) -m mypy.stubtest ii_manip._ii_core
+	$(PYTHON) -m pytest -q -p no:cacheprovider tests/test_layout.py
 
 fmt:
 	cargo fmt --all

@@ -10,6 +10,26 @@ import numpy.typing as npt
 _Controller = Literal["ii", "ii_paper", "bs", "ii_ext"]
 _Method = Literal["dopri5", "rk4"]
 
+# What the module exports, as pyo3 lists it (stubtest checks the two agree).
+__all__ = [
+    "batch_sim",
+    "closed_loop_rhs",
+    "control",
+    "lyapunov",
+    "initial_state",
+    "estimate",
+    "_panic_in_worker",
+    "SINGULAR_EPS",
+    "CONTROLLERS",
+    "CONTROLLER_GAINS",
+    "CONTROLLER_STATE_DIM",
+    "METHODS",
+    "STATUS_NAMES",
+    "OUTPUT_FIELDS",
+    "METRICS",
+    "__version__",
+]
+
 SINGULAR_EPS: float
 CONTROLLERS: tuple[str, ...]
 CONTROLLER_GAINS: Mapping[str, tuple[str, ...]]

@@ -9,13 +9,19 @@ from __future__ import annotations
 import math
 import numbers
 from collections.abc import Sequence
-from typing import Any
+from typing import TYPE_CHECKING, Any, cast
 
 import numpy as np
 
 from . import _ii_core
 from .controllers import REGISTRY
 from .params import PlantParams
+
+if TYPE_CHECKING:
+    from ._ii_core import _Controller, _Method
+
+#: The plant's six constants (D, M, B, Km, H, N), as the core takes them.
+Plant = tuple[float, float, float, float, float, float]
 
 #: The controllers' and the integration methods' names, as the compiled core lists them.
 CONTROLLERS: tuple[str, ...] = _ii_core.CONTROLLERS
@@ -77,12 +83,13 @@ def rows3(
 ) -> tuple[int, tuple[np.ndarray, ...]]:
     """Reads (N, 3) row arrays (a (3,) array broadcasts to all rows) with a common N."""
     # The common case, taken without copies or conversions (it matters for small batches).
+    n: int | None = None
     if all(_ready_rows(v) for _, v in inputs):
-        n = inputs[0][1].shape[0]
+        n = int(inputs[0][1].shape[0])
         if all(v.shape[0] == n for _, v in inputs):
             return n, tuple(v for _, v in inputs)
+        n = None
     arrays = []
-    n: int | None = None
     for name, value in inputs:
         arr = real_array(name, value)
         if arr.ndim == 1 and arr.shape[0] == 3:
@@ -107,7 +114,7 @@ def rows3(
     return n, out
 
 
-def vector(name: str, value: Any, length: int) -> list:
+def vector(name: str, value: Any, length: int) -> list[float]:
     """A 1-D real vector of exactly ``length`` values, as a Python list."""
     arr = real_array(name, value)
     if arr.shape != (length,):
@@ -145,20 +152,20 @@ def integer(name: str, value: Any, *, low: int, high: int) -> int:
     return i
 
 
-def controller(value: Any) -> str:
+def controller(value: Any) -> _Controller:
     if not isinstance(value, str):
         raise TypeError(f"controller: expected a string, got {type(value).__name__}")
     if value not in CONTROLLERS:
         raise ValueError(f"controller: unknown controller {value!r}; expected one of {CONTROLLERS}")
-    return value
+    return cast("_Controller", value)
 
 
-def method(value: Any) -> str:
+def method(value: Any) -> _Method:
     if not isinstance(value, str):
         raise TypeError(f"method: expected a string, got {type(value).__name__}")
     if value not in METHODS:
         raise ValueError(f"method: unknown method {value!r}; expected one of {METHODS}")
-    return value
+    return cast("_Method", value)
 
 
 def gains(ctrl: str, value: Any) -> list | None:
@@ -171,13 +178,13 @@ def gains(ctrl: str, value: Any) -> list | None:
             f"gains: controller {ctrl!r} takes {want.__name__} (or None), "
             f"got {type(value).__name__}"
         )
-    return list(value.as_tuple())
+    return list(cast(Any, value).as_tuple())
 
 
 _DEFAULT_PLANT = PlantParams().as_tuple()
 
 
-def plant(value: Any, name: str = "plant") -> tuple[float, ...]:
+def plant(value: Any, name: str = "plant") -> Plant:
     if value is None:
         return _DEFAULT_PLANT
     if not isinstance(value, PlantParams):

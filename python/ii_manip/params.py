@@ -110,7 +110,7 @@ class IIGains:
 
 def _triple(name: str, value: object) -> tuple[float, float, float]:
     try:
-        items = tuple(value)  # type: ignore[arg-type]
+        items: tuple[object, ...] = tuple(value)  # type: ignore[arg-type]
     except TypeError:
         raise TypeError(f"{name}: expected 3 numbers, got {type(value).__name__}") from None
     if len(items) != 3:

@@ -29,7 +29,7 @@ def _common(controller: Any, gains: Any, plant: Any) -> dict:
     }
 
 
-def _state(state: Any, controller: Any) -> np.ndarray:
+def _state(state: Any, controller: Any) -> list[float]:
     """``state`` checked against the length of ``controller``'s state."""
     dim = REGISTRY[_validate.controller(controller)].state_dim
     return _validate.vector("state", state, dim)

@@ -276,11 +276,9 @@ def batch_sim(
         plant_true=_validate.plant_true(plant_true, n),
         disturbance=_validate.disturbance(disturbance, n),
     )
-    out["t"] = t_arr
-    out.setdefault("states", None)
-    out.setdefault("u", None)
-    assert out["status"].shape == (n,) and out.keys() == _FIELDS
-    return BatchResult._from_fields(out)
+    fields: dict[str, np.ndarray | None] = {"states": None, "u": None, **out, "t": t_arr}
+    assert out["status"].shape == (n,) and fields.keys() == _FIELDS
+    return BatchResult._from_fields(fields)
 
 
 def default_grid(t_final: float, spacing: float = 0.01) -> np.ndarray:
@@ -354,6 +352,8 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
         t_final = _validate.real("t_final", options.get("t_final", DEFAULT_T_FINAL), positive=True)
         options["t_eval"] = _checked_default_grid(t_final)
     res = batch_sim([vectors["theta"]], [vectors["x0"]], [vectors["theta_hat0"]], **options)
+    # A t_eval is always given here, so the samples exist.
+    assert res.t is not None and res.states is not None and res.u is not None
     return Trajectory(
         status=Status(int(res.status[0])),
         t_reached=float(res.t_reached[0]),

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import sys
 import time
+from collections.abc import MutableMapping
 from functools import cache
 from typing import Any, TextIO
 
@@ -50,11 +51,14 @@ def _log_lines_class() -> type:
         )
 
         def __init__(self, *args: Any, **kwargs: Any) -> None:
-            self._shown: int | None = None
-            super().__init__(*args, bar_format=self._LINE, ascii="-#", leave=False, **kwargs)
+            self._shown: float | None = None
+            # tqdm's stubs overload __init__ on the iterable; the caller's arguments pass through.
+            super().__init__(  # type: ignore[call-overload]
+                *args, bar_format=self._LINE, ascii="-#", leave=False, **kwargs
+            )
 
         @property
-        def format_dict(self) -> dict[str, Any]:
+        def format_dict(self) -> MutableMapping[str, Any]:
             d = super().format_dict
             # Never cut to a terminal's width (tqdm reads COLUMNS where it finds no terminal).
             d["ncols"] = None
@@ -64,13 +68,12 @@ def _log_lines_class() -> type:
             d["rate_text"] = f"{fresh / elapsed:,.0f}" if elapsed > 0 else "0"
             return d
 
-        def display(self, msg: str | None = None, pos: int | None = None) -> bool:
+        def display(self, msg: str | None = None, pos: int | None = None) -> None:
             if msg == "":  # tqdm clearing the bar: there is nothing on the line to clear
-                return False
+                return
             self.fp.write((self.__str__() if msg is None else msg) + "\n")
             self.fp.flush()
             self._shown = self.n
-            return True
 
         def clear(self, nolock: bool = False) -> None:
             """Lines once written stay (tqdm.write would otherwise send a carriage return)."""

@@ -169,11 +169,11 @@ class SweepResult:
                     for j, name in enumerate(names):
                         target[sl, j] = columns[name][rows]
                 for cond, target in self.conditions.items():
-                    names = CONDITION_COLUMNS[cond]
+                    cond_names = CONDITION_COLUMNS[cond]
                     if target.ndim == 1:
-                        target[sl] = columns[names[0]][rows]
+                        target[sl] = columns[cond_names[0]][rows]
                     else:
-                        for j, name in enumerate(names):
+                        for j, name in enumerate(cond_names):
                             target[sl, j] = columns[name][rows]
             elif not np.array_equal(self.sample[sl], samples):
                 raise ValueError("chunk columns: controllers cover different samples")
@@ -286,7 +286,9 @@ class SweepResult:
 
     def input_arrays(self) -> list[tuple[str, tuple[str, ...], np.ndarray]]:
         """(input, column names, (m, k) values) of every input and condition of the sweep."""
-        out = [(attr, names, getattr(self, attr)) for attr, names in INPUT_COLUMNS.items()]
+        out: list[tuple[str, tuple[str, ...], np.ndarray]] = [
+            (attr, names, getattr(self, attr)) for attr, names in INPUT_COLUMNS.items()
+        ]
         for cond, arr in self.conditions.items():
             out.append((cond, CONDITION_COLUMNS[cond], arr.reshape(len(arr), -1)))
         return out
@@ -297,7 +299,10 @@ class SweepResult:
 
         cols = self.columns()
         df = pd.DataFrame(cols)
-        df["controller"] = pd.Categorical.from_codes(cols["controller"], list(self.controllers))
+        # pandas-stubs type from_codes's codes as integer arrays only; these are int8 codes.
+        df["controller"] = pd.Categorical.from_codes(  # type: ignore[call-overload]
+            cols["controller"], list(self.controllers)
+        )
         return df
 
     def to_parquet(self, path: str | os.PathLike[str]) -> None:

@@ -232,9 +232,9 @@ def sample_all(
     for name, law in (("theta", theta), ("x0", x0), ("theta_hat0", theta_hat0)):
         if isinstance(law, Distribution):
             laws[name] = law
-    for name, law in conditions.items():
-        if isinstance(law, Distribution):
-            laws[name] = law
+    for name, cond_law in conditions.items():
+        if isinstance(cond_law, Distribution):
+            laws[name] = cond_law
     streams = {**STREAMS, **CONDITION_STREAMS}
     draws = _uniform_blocks(seed, idx, tuple((streams[k], d.size) for k, d in laws.items()))
     values = {k: d.transform(u) for (k, d), u in zip(laws.items(), draws)}
@@ -247,11 +247,11 @@ def sample_all(
         if theta_hat0 == "theta3_known":
             th_hat[:, 2] = th[:, 2]
     out: dict[str, np.ndarray] = {}
-    for name, law in conditions.items():
-        if isinstance(law, Distribution):
+    for name, cond_law in conditions.items():
+        if isinstance(cond_law, Distribution):
             out[name] = values[name][:, 0] if name == "u_max" else values[name]
         else:
-            out[name] = np.full(idx.size, float(law))
+            out[name] = np.full(idx.size, float(cond_law))
     return th, values.get("x0"), th_hat, out
 
 
