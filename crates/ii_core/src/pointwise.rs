@@ -130,7 +130,7 @@ pub fn estimate(
 ) -> Result<Vec<f64>, CoreError> {
     let info = spec.info();
     let dim = info.state_dim;
-    if states.len() % dim != 0 {
+    if !states.len().is_multiple_of(dim) {
         return Err(CoreError::arg(
             "states",
             format!(
