@@ -4,7 +4,7 @@ PYTHON ?= python3
 .PHONY: help dev test test-rust test-python lint fmt bench bench-rust bench-peers figures docs dist dist-tools check-dist clean
 
 help:
-	@echo "make dev          editable install (rebuilds the Rust extension)"
+	@echo "make dev          editable install with the test and lint extras (rebuilds the extension)"
 	@echo "make test         every test: cargo test + pytest (the README's test command)"
 	@echo "make test-rust    cargo test of the core only"
 	@echo "make test-python  pytest only (against the installed package)"
@@ -18,7 +18,7 @@ help:
 	@echo "make check-dist   list the sdist and check both artifacts (scripts/check_dist.py)"
 
 dev:
-	$(PYTHON) -m pip install --no-build-isolation -e '.[test]'
+	$(PYTHON) -m pip install --no-build-isolation -e '.[test,lint]'
 
 test:
 	$(PYTHON) -m pip install '.[test]' && cargo test --release -p ii_core && $(PYTHON) -m pytest
