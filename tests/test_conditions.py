@@ -215,7 +215,10 @@ def test_reference_rhs_by_hand(controller: str) -> None:
     u_cmd = rm.control(s, controller)
     u_max = 0.5 * abs(u_cmd)
     cond = rm.Conditions(u_max=u_max, plant_true=true, disturbance=(d0, d1, omega))
-    ds, got_cmd, got_rec = rm.rhs_conditions(t, s, theta, controller, cond=cond)
+    # "ii_ext" without anti-windup: the state's x4 beyond the limit is the commanded input
+    # (with it, x4 never leaves the limit; tests/test_anti_windup.py)
+    gains = rm.IIExtGains(anti_windup=False) if controller == "ii_ext" else None
+    ds, got_cmd, got_rec = rm.rhs_conditions(t, s, theta, controller, gains=gains, cond=cond)
     u_rec = math.copysign(u_max, u_cmd)
     x1, x2, x3 = s[:3]
     tau_d = d0 + d1 * math.sin(omega * t)
@@ -230,7 +233,7 @@ def test_reference_rhs_by_hand(controller: str) -> None:
     assert got_cmd == u_cmd and got_rec == u_rec
     np.testing.assert_allclose(ds[:3], want, rtol=1e-14, atol=1e-14)
     # the controller's part uses the nominal plant and the commanded input
-    nominal = rm.rhs(s, theta, controller)
+    nominal = rm.rhs(s, theta, controller, gains=gains)
     np.testing.assert_array_equal(ds[3:], nominal[3:])
 
 

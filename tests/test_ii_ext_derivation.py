@@ -192,6 +192,66 @@ def test_z3_equation_needs_the_v_term_of_the_estimator() -> None:
 
 
 # --------------------------------------------------------------------------------------------
+# anti-windup: x4 confined to [-u_max, u_max] by projecting v
+# --------------------------------------------------------------------------------------------
+
+
+def projected(x4: Any, v: Any, u_max: Any) -> Any:
+    """The anti-windup's x4': 0 where x4 is at (or beyond) a limit and v pushes outward."""
+    return sp.Piecewise(
+        (0, sp.And(x4 >= u_max, v > 0)),
+        (0, sp.And(x4 <= -u_max, v < 0)),
+        (v, True),
+    )
+
+
+def test_z_equations_hold_with_the_projected_input_rate() -> None:
+    """x4' = sigma v (sigma = 1 inside the limit or inward, 0 where the projection holds x4),
+    used both as x4' and in th3_hat's cancelling term: z3' = -gamma3 phi3^2 z3 on every piece,
+    with phi3 = M0 x3^2 x4 the regressor of the voltage the plant receives (x4 itself)."""
+    m = sym()
+    sigma = sp.Symbol("sigma")
+    for piece in (0, 1):
+        zdot = m.z.jacobian(m.S) * m.loop(piece * m.v)
+        assert sp.simplify(zdot[0] + 3 * m.k1 * m.x1**4 * m.z[0]) == 0
+        assert sp.simplify(zdot[1] + 3 * m.k2 * m.x2**4 * m.z[1]) == 0
+        assert sp.simplify(zdot[2] + m.gm3 * m.phi3**2 * m.z[2]) == 0
+    # projecting x4' but keeping the unprojected v in th3_hat' breaks the identity by exactly
+    # (gamma3 M0 x3^3/3)(sigma - 1) v: the estimator must see the x4' the state gets
+    rhs = m.loop(sigma * m.v)
+    rhs[5] = m.omega_spec[2]
+    z3dot = (m.z.jacobian(m.S) * rhs)[2]
+    residual = m.gm3 * m.M0 * m.x3**3 / 3 * (sigma - 1) * m.v
+    assert sp.simplify(z3dot + m.gm3 * m.phi3**2 * m.z[2] - residual) == 0
+
+
+def test_projection_keeps_x4_within_the_limit() -> None:
+    """At x4 = u_max the projected x4' is <= 0 and at x4 = -u_max it is >= 0, whatever v is
+    (so |x4| <= u_max is invariant); inside the limit it is v itself."""
+    v, x4 = sp.symbols("v x4", real=True)
+    um = sp.Symbol("u_max", positive=True)
+    pos, neg = sp.Symbol("p", positive=True), sp.Symbol("q", negative=True)
+    at_upper, at_lower = projected(um, v, um), projected(-um, v, um)
+    assert at_upper.subs(v, pos) == 0 and at_upper.subs(v, neg) == neg
+    assert at_lower.subs(v, neg) == 0 and at_lower.subs(v, pos) == pos
+    inside = projected(um * sp.Rational(1, 3), v, um)
+    assert sp.simplify(inside - v) == 0
+    # beyond the limit (an integration error) it never pushes further out
+    assert projected(2 * um, pos, um) == 0 and projected(-2 * um, neg, um) == 0
+
+
+def test_lyapunov_bound_holds_where_the_limit_is_not_active() -> None:
+    """Where the projection passes v through, the closed loop is the unprojected one, so
+    U' <= -(delta/2) zeta^2 - c4 e4^2 holds as derived (the sum of squares above); where it
+    holds x4, U' gains e4 * (0 - v) from e4' and nothing else (z' does not change)."""
+    m = sym()
+    assert sp.simplify(projected(m.x4, m.v, sp.oo) - m.v) == 0
+    # with x4 held, z' is unchanged (shown above) and zeta' does not contain x4' at all
+    zeta_dot_v = sp.expand(sum(m.zeta.diff(si) * ri for si, ri in zip(m.S, m.rhs_v)))
+    assert zeta_dot_v.coeff(m.v) == 0
+
+
+# --------------------------------------------------------------------------------------------
 # alpha
 # --------------------------------------------------------------------------------------------
 

@@ -164,6 +164,12 @@ class IIExtGains:
         Nonlinear damping of the estimation errors' effect on ``zeta`` and ``e4 = x4 - alpha``.
     c4 : float
         Rate of the input error ``e4``.
+    anti_windup : bool
+        Where a row has a voltage limit (``u_max``), keep ``x4`` (the voltage the plant
+        receives) within it: where ``x4`` is at the limit and the law pushes outward,
+        ``x4' = 0``, and theta_hat3's update uses that same ``x4'``, so the estimation-error
+        identities hold under the limit; ``x4(0)`` is clipped to it. ``False`` is the law that
+        does not know the limit (it winds up). No effect without a limit.
     """
 
     delta: float = 1.0
@@ -172,13 +178,22 @@ class IIExtGains:
     gamma3: float = 0.1
     kappa: float = 0.001
     c4: float = 5.0
+    anti_windup: bool = True
 
     def __post_init__(self) -> None:
         for name in ("delta", "k1", "k2", "gamma3", "kappa", "c4"):
             object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
+        flag = self.anti_windup
+        if not isinstance(flag, (bool, np.bool_)):
+            raise ValueError(
+                f"gains.anti_windup: expected True or False, got {flag!r} ({type(flag).__name__})"
+            )
+        object.__setattr__(self, "anti_windup", bool(flag))
 
     def as_tuple(self) -> tuple[float, ...]:
-        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4)
+        """The gains as the core takes them, ``anti_windup`` as 1.0 (on) or 0.0 (off)."""
+        flag = 1.0 if self.anti_windup else 0.0
+        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4, flag)
 
 
 Gains = Union[IIGains, BSGains, IIExtGains]

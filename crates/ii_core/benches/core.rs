@@ -25,7 +25,7 @@ fn rhs(c: &mut Criterion) {
         let (name, spec) = (info.name, ControllerSpec::by_name(info.name).unwrap());
         with_controller!(spec, |ctrl| {
             // The controller's own states, if any, as it starts them.
-            let y = ctrl.initial_state(&k, &[0.3, -0.2, 0.1], &[0.05, 0.1, 0.3]);
+            let y = ctrl.initial_state(&k, &[0.3, -0.2, 0.1], &[0.05, 0.1, 0.3], f64::INFINITY);
             let sys = ClosedLoop::new(k, Vec3::new(0.1, 0.2, 0.3), ctrl);
             g.bench_function(name, |b| {
                 b.iter(|| sys.rhs_quad(0.0, black_box(&y)).unwrap())

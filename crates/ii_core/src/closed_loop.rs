@@ -47,7 +47,7 @@ impl<C> ClosedLoop<C> {
         C: Controller<N>,
     {
         let trig = Trig::new(s[0], C::COSINES);
-        let a = self.ctrl.act(&self.k, s, &trig)?;
+        let a = self.ctrl.act(&self.k, s, &trig, self.conditions.u_max)?;
         let th = &self.theta;
         let (dx, u) = self.conditions.plant_of(
             t,
@@ -72,7 +72,7 @@ impl<C> ClosedLoop<C> {
         let trig = Trig::new(s[0], C::COSINES);
         Ok(self
             .conditions
-            .saturate(self.ctrl.act(&self.k, s, &trig)?.u))
+            .saturate(self.ctrl.act(&self.k, s, &trig, self.conditions.u_max)?.u))
     }
 }
 

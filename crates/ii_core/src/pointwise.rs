@@ -114,7 +114,7 @@ pub fn initial_state(
     spec.validate()?;
     let k = plant.constants()?;
     with_controller!(*spec, |c| Ok(c
-        .initial_state(&k, x0, theta_hat0)
+        .initial_state(&k, x0, theta_hat0, f64::INFINITY)
         .as_slice()
         .to_vec()))
 }

@@ -82,7 +82,7 @@ fn scalar_row<I: Integrator>(
         let conditions = conditions.unwrap_or(Conditions::ideal(&k));
         let sys = ClosedLoop::with_conditions(k, Vec3::from(row.0), c, conditions);
         let n_t = spec.t_eval.len();
-        let y0 = c.initial_state(&k, &row.1, &row.2);
+        let y0 = c.initial_state(&k, &row.1, &row.2, conditions.u_max);
         let (mut s, mut u) = (vec![f64::NAN; y0.len() * n_t], vec![f64::NAN; n_t]);
         let summary = {
             let mut obs = TrajectoryObserver::new(
@@ -118,13 +118,20 @@ fn controllers() -> Vec<ControllerSpec> {
         gamma: [0.7, 1.6, 0.4],
         theta3_min: 0.05,
     }));
-    v.push(ControllerSpec::IiExt(IiExtGains {
+    let ext = IiExtGains {
         delta: 1.7,
         k1: 0.6,
         k2: 1.4,
         gamma3: 0.05,
         kappa: 0.03,
         c4: 2.5,
+        anti_windup: true,
+    };
+    v.push(ControllerSpec::IiExt(ext));
+    // The law that does not know the voltage limit.
+    v.push(ControllerSpec::IiExt(IiExtGains {
+        anti_windup: false,
+        ..ext
     }));
     v
 }

@@ -34,7 +34,7 @@ fn run_row<const N: usize, C: Controller<N>, I: Integrator>(
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
     let sys = ClosedLoop::with_conditions(*k, theta, ctrl, inputs.conditions(i, k));
-    let y0 = ctrl.initial_state(k, &x0, &th0);
+    let y0 = ctrl.initial_state(k, &x0, &th0, sys.conditions.u_max);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
     let out = integrator.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);

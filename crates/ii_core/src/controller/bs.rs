@@ -43,12 +43,12 @@ impl BsGains {
     }
 
     /// The gains from plain numbers in the order of [`INFO`]'s names.
-    pub(super) fn from_values(g: &[f64]) -> Self {
-        BsGains {
+    pub(super) fn from_values(g: &[f64]) -> Result<Self, CoreError> {
+        Ok(BsGains {
             c: [g[0], g[1], g[2]],
             gamma: [g[3], g[4], g[5]],
             theta3_min: g[6],
-        }
+        })
     }
 }
 
@@ -135,7 +135,7 @@ impl Controller<6> for BsController {
     /// Step 3 and the update law θ̂' = Γ·τ3, with the projection as a selection (a mask in
     /// the lanes): θ̂3' = 0 where θ̂3 ≤ θ3_min and (Γ·τ3)3 < 0.
     #[inline(always)]
-    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T, 6> {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>, _u_max: T) -> Law<T, 6> {
         let BsGains {
             c,
             gamma,

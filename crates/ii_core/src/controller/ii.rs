@@ -39,12 +39,12 @@ impl IiGains {
     }
 
     /// The gains from plain numbers in the order of [`INFO_II`]'s names.
-    pub(super) fn from_values(g: &[f64]) -> Self {
-        IiGains {
+    pub(super) fn from_values(g: &[f64]) -> Result<Self, CoreError> {
+        Ok(IiGains {
             delta: g[0],
             k1: g[1],
             k2: g[2],
-        }
+        })
     }
 }
 
@@ -100,7 +100,7 @@ impl Controller<6> for IiController {
 
     /// θ̂3' = 0: the I&I laws never adapt θ3.
     #[inline(always)]
-    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>) -> Law<T, 6> {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; 6], trig: &Trig<T>, _u_max: T) -> Law<T, 6> {
         let IiGains { delta, k1, k2 } = self.gains;
         let c = T::splat;
         let (x1, x2, x3) = (s[0], s[1], s[2]);

@@ -16,6 +16,15 @@
 //!
 //! The Lyapunov function U = ζ²/2 + e4²/2 + Σ pi·zi²/2 has U' ≤ −(δ/2)·ζ² − c4·e4² everywhere;
 //! as in the paper, x1 has no control of its own and its guarantee stays local.
+//!
+//! Anti-windup (the default, `anti_windup`): where the row has a voltage limit u_max, x4 (the
+//! voltage the plant receives) is kept in [−u_max, u_max] by projecting v: where x4 is at a
+//! limit (or beyond it) and v pushes outward, x4' = 0. θ̂3's update uses that same x4', so
+//! z3' = −γ3·φ3²·z3 still holds exactly (it holds for any x4' the controller knows), and x4 is
+//! the received voltage, so φ3 = M0·x3²·x4 is the true regressor under the limit; x4(0) is
+//! clipped to the limit. U' ≤ −(δ/2)·ζ² − c4·e4² holds where the limit is not active. Without
+//! anti-windup, x4 follows the commanded voltage past the limit while the plant receives the
+//! clipped one (the law of the ideal plant).
 
 use super::{Controller, ControllerInfo, Law};
 use crate::dual::Dual;
@@ -39,17 +48,28 @@ pub struct IiExtGains {
     pub kappa: f64,
     /// Rate of the input error e4 = x4 − α.
     pub c4: f64,
+    /// Whether x4 is confined to the row's voltage limit (see the module's doc).
+    pub anti_windup: bool,
 }
 
-const GAIN_NAMES: &[&str] = &["delta", "k1", "k2", "gamma3", "kappa", "c4"];
+const GAIN_NAMES: &[&str] = &["delta", "k1", "k2", "gamma3", "kappa", "c4", "anti_windup"];
 /// δ = k1 = k2 = 1 as for "ii"; γ3, κ and c4 chosen by measurement on the default sweep box
 /// (`benches/ii_ext_tuning.py`, the README's "ii_ext" section): larger γ3 learns θ3 better and
 /// makes the loop stiffer, κ ≥ 0.01 costs steps for nothing, c4 = 5 is cheaper than 2.
-const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0];
+/// `anti_windup` is a flag, 1 for on (the default) and 0 for off.
+const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0, 1.0];
 
 impl Default for IiExtGains {
     fn default() -> Self {
-        Self::from_values(GAIN_DEFAULTS)
+        IiExtGains {
+            delta: 1.0,
+            k1: 1.0,
+            k2: 1.0,
+            gamma3: 0.1,
+            kappa: 0.001,
+            c4: 5.0,
+            anti_windup: true,
+        }
     }
 }
 
@@ -63,16 +83,28 @@ impl IiExtGains {
         positive("gains.c4", self.c4)
     }
 
-    /// The gains from plain numbers in the order of [`INFO`]'s names.
-    pub(super) fn from_values(g: &[f64]) -> Self {
-        IiExtGains {
+    /// The gains from plain numbers in the order of [`INFO`]'s names; `anti_windup` must be
+    /// 0 or 1.
+    pub(super) fn from_values(g: &[f64]) -> Result<Self, CoreError> {
+        let anti_windup = match g[6] {
+            0.0 => false,
+            1.0 => true,
+            other => {
+                return Err(CoreError::arg(
+                    "gains.anti_windup",
+                    format!("gains.anti_windup: expected 0 (off) or 1 (on), got {other}"),
+                ))
+            }
+        };
+        Ok(IiExtGains {
             delta: g[0],
             k1: g[1],
             k2: g[2],
             gamma3: g[3],
             kappa: g[4],
             c4: g[5],
-        }
+            anti_windup,
+        })
     }
 }
 
@@ -157,6 +189,15 @@ impl IiExtController {
         s[5] + s[6] * x3 * x3 * x3 * T::splat(k.m0 / 3.0) * T::splat(self.gains.gamma3)
     }
 
+    /// v where x4 is inside [−u_max, u_max] or v points inward; 0 where x4 is at a limit (or
+    /// beyond it) and v pushes outward. A NaN v stays NaN; with u_max = ∞ it is v.
+    #[inline(always)]
+    fn project<T: Real>(x4: T, v: T, u_max: T) -> T {
+        let zero = T::splat(0.0);
+        let outward = (u_max.le(x4) & zero.lt(v)) | (x4.le(-u_max) & v.lt(zero));
+        T::select(outward, zero, v)
+    }
+
     /// The input gain `1 + ϑ3·x3²` from ϑ3.
     #[inline(always)]
     fn gain_of<T: Real>(est3: T, x3: T) -> T {
@@ -189,15 +230,23 @@ impl Controller<STATE_DIM> for IiExtController {
         Self::gain_of(self.est3(k, s), s[2])
     }
 
-    /// The plant receives u = x4; the law is v = x4' and the estimator.
+    /// The plant receives u = x4; the law is v = x4' (projected onto the voltage limit with
+    /// anti-windup) and the estimator.
     #[inline(always)]
-    fn law<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM], trig: &Trig<T>) -> Law<T, 7> {
+    fn law<T: Real>(
+        &self,
+        k: &Constants,
+        s: &[T; STATE_DIM],
+        trig: &Trig<T>,
+        u_max: T,
+    ) -> Law<T, 7> {
         let IiExtGains {
             k1,
             k2,
             gamma3,
             kappa,
             c4,
+            anti_windup,
             ..
         } = self.gains;
         let c = T::splat;
@@ -222,7 +271,12 @@ impl Controller<STATE_DIM> for IiExtController {
             - c(c4) * e4
             - c(k.m0) * gain * a.zeta
             - c(kappa) * e4 * damping;
-        // The second term cancels ∂β3/∂x4 · x4' in ϑ3'.
+        let v = if anti_windup {
+            Self::project(x4, v, u_max)
+        } else {
+            v
+        };
+        // The second term cancels ∂β3/∂x4 · x4' in ϑ3', with the x4' the state gets.
         let th3_dot = c(-gamma3) * phi3 * f3 - c(gamma3 * k.m0 / 3.0) * x3 * x3 * x3 * v;
         let zero = c(0.0);
         Law {
@@ -284,8 +338,15 @@ impl Controller<STATE_DIM> for IiExtController {
     /// negative there). e4 is then steered to zero like any other error. Where neither is
     /// finite, x4(0) is the static law, or 0 where that is not finite either (1 + θ̂3·x3² = 0,
     /// a singular start, or gains so large that α overflows): the initial state is always
-    /// finite, as the rows' final states promise.
-    fn initial_state(&self, k: &Constants, x0: &[f64; 3], theta_hat0: &[f64; 3]) -> State<7> {
+    /// finite, as the rows' final states promise. With anti-windup, x4(0) is then clipped to
+    /// [−u_max, u_max].
+    fn initial_state(
+        &self,
+        k: &Constants,
+        x0: &[f64; 3],
+        theta_hat0: &[f64; 3],
+        u_max: f64,
+    ) -> State<7> {
         let [x1, x2, x3] = *x0;
         let (sin_x1, cos_x1) = crate::real::sin_cos(x1);
         // n = α·M0·(1 + ϑ3·x3²), from α at ϑ3 = 0 (where the divisor is M0).
@@ -313,6 +374,11 @@ impl Controller<STATE_DIM> for IiExtController {
         } else {
             0.0
         };
+        let x4 = if self.gains.anti_windup {
+            x4.max(-u_max).min(u_max)
+        } else {
+            x4
+        };
         State::<7>::from([x1, x2, x3, theta_hat0[0], theta_hat0[1], theta_hat0[2], x4])
     }
 }
@@ -333,12 +399,14 @@ mod tests {
     fn without_a_real_root_the_start_is_regular_and_of_least_e4() {
         let k = PlantParams::default().derive();
         let c = IiExtController::new(IiExtGains::default());
-        let s = c.initial_state(&k, &[0.0, 1.0, -1.0], &[0.0; 3]);
+        let s = c.initial_state(&k, &[0.0, 1.0, -1.0], &[0.0; 3], f64::INFINITY);
         let sa: [f64; STATE_DIM] = s.into();
         let gain = c.input_gain(&k, &sa);
         assert!(gain >= 0.5, "input gain {gain} at the start");
         let trig = Trig::new(s[0], true);
-        let a = c.act(&k, &s, &trig).expect("a regular start");
+        let a = c
+            .act(&k, &s, &trig, f64::INFINITY)
+            .expect("a regular start");
         assert!(a.u.is_finite() && a.ds.iter().all(|v| v.is_finite()));
         // |e4| is least there among the inputs of positive gain (it has one sign on them).
         let e4 = e4_at(&c, &k, &s);
@@ -356,7 +424,7 @@ mod tests {
         let k = PlantParams::default().derive();
         let c = IiExtController::new(IiExtGains::default());
         for x0 in [[0.3, 0.2, -0.4], [-0.5, 0.1, 0.6], [0.2, -0.3, 0.0]] {
-            let s = c.initial_state(&k, &x0, &[0.1, 0.0, 0.2]);
+            let s = c.initial_state(&k, &x0, &[0.1, 0.0, 0.2], f64::INFINITY);
             let e4 = e4_at(&c, &k, &s);
             assert!(e4.abs() <= 1e-12 * s[6].abs().max(1.0), "{x0:?}: e4 = {e4}");
         }
@@ -366,7 +434,9 @@ mod tests {
     fn lyapunov_with_the_smallest_gains_is_finite() {
         let k = PlantParams::default().derive();
         let tiny = 5e-324;
-        let c = IiExtController::new(IiExtGains::from_values(&[tiny; 6]));
+        let mut g = [tiny; 7];
+        g[6] = 1.0;
+        let c = IiExtController::new(IiExtGains::from_values(&g).unwrap());
         let s = State::<STATE_DIM>::zeros();
         assert_eq!(c.lyapunov(&k, &s, &Vec3::zeros()), 0.0);
         let u = c.lyapunov(&k, &s, &Vec3::new(0.0, 0.0, 1e-300));
@@ -376,7 +446,7 @@ mod tests {
     #[test]
     fn lyapunov_is_the_weighted_sum() {
         let k = PlantParams::default().derive();
-        let g = IiExtGains::from_values(&[1.5, 0.7, 1.2, 0.3, 0.02, 4.0]);
+        let g = IiExtGains::from_values(&[1.5, 0.7, 1.2, 0.3, 0.02, 4.0, 1.0]).unwrap();
         let c = IiExtController::new(g);
         let s = State::<STATE_DIM>::from([0.3, -0.2, 0.4, 0.1, 0.05, 0.2, 1.3]);
         let theta = Vec3::new(0.1, 0.2, 0.3);

@@ -12,7 +12,8 @@
 //!    `pub use` below, holding
 //!    - its gains type: `Clone + Copy + Debug + PartialEq + Default`, with
 //!      `fn validate(&self) -> Result<(), CoreError>` (naming the gain it refuses) and
-//!      `pub(super) fn from_values(g: &[f64]) -> Self` (the gains in the order of its names);
+//!      `pub(super) fn from_values(g: &[f64]) -> Result<Self, CoreError>` (the gains in the
+//!      order of its names; an error names a value that fits no gain, such as a flag's);
 //!    - its entry, a `pub(super) const` [`ControllerInfo`] (name, gain names, defaults equal
 //!      to `Default`, state length);
 //!    - its controller type, implementing [`Controller`];
@@ -87,8 +88,10 @@ pub trait Controller<const N: usize>: Copy + Sync + Send {
     }
 
     /// The law and the estimator at `s`, over any [`Real`]: the scalar path and the lanes
-    /// run this same code, so a row's result does not depend on which computed it.
-    fn law<T: Real>(&self, k: &Constants, s: &[T; N], trig: &Trig<T>) -> Law<T, N>;
+    /// run this same code, so a row's result does not depend on which computed it. `u_max` is
+    /// the row's voltage limit (∞ for none), for a controller that knows it (most ignore it;
+    /// the plant clips the input in any case).
+    fn law<T: Real>(&self, k: &Constants, s: &[T; N], trig: &Trig<T>, u_max: T) -> Law<T, N>;
 
     /// The controller's Lyapunov function at `s` for true parameters `theta`.
     fn lyapunov(&self, k: &Constants, s: &State<N>, theta: &Vec3) -> f64;
@@ -96,9 +99,16 @@ pub trait Controller<const N: usize>: Copy + Sync + Send {
     /// The controller's estimate of θ at `s` (θ̂ + β(x) for I&I, θ̂ for backstepping).
     fn estimate(&self, k: &Constants, s: &State<N>) -> Vec3;
 
-    /// The closed loop's initial state for the plant's `x0` and the estimates `theta_hat0`:
-    /// those six, then the controller's own states (none unless a controller says otherwise).
-    fn initial_state(&self, _k: &Constants, x0: &[f64; 3], theta_hat0: &[f64; 3]) -> State<N> {
+    /// The closed loop's initial state for the plant's `x0` and the estimates `theta_hat0`
+    /// under the row's voltage limit `u_max` (∞ for none): those six, then the controller's
+    /// own states (none unless a controller says otherwise).
+    fn initial_state(
+        &self,
+        _k: &Constants,
+        x0: &[f64; 3],
+        theta_hat0: &[f64; 3],
+        _u_max: f64,
+    ) -> State<N> {
         let mut s = State::<N>::zeros();
         s[0] = x0[0];
         s[1] = x0[1];
@@ -109,10 +119,16 @@ pub trait Controller<const N: usize>: Copy + Sync + Send {
         s
     }
 
-    /// [`Controller::law`] at one state, or [`Singular`].
+    /// [`Controller::law`] at one state under the voltage limit `u_max`, or [`Singular`].
     #[inline(always)]
-    fn act(&self, k: &Constants, s: &State<N>, trig: &Trig) -> Result<Action<N>, Singular> {
-        let a = self.law(k, &(*s).into(), trig);
+    fn act(
+        &self,
+        k: &Constants,
+        s: &State<N>,
+        trig: &Trig,
+        u_max: f64,
+    ) -> Result<Action<N>, Singular> {
+        let a = self.law(k, &(*s).into(), trig, u_max);
         if a.gain <= SINGULAR_EPS {
             return Err(Singular);
         }
@@ -215,7 +231,7 @@ macro_rules! __define_controllers {
                     ));
                 }
                 let spec = match spec {
-                    $( ControllerSpec::$v(_) => ControllerSpec::$v(<$g>::from_values(g)), )*
+                    $( ControllerSpec::$v(_) => ControllerSpec::$v(<$g>::from_values(g)?), )*
                 };
                 spec.validate()?;
                 Ok(spec)

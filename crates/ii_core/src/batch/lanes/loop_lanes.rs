@@ -118,7 +118,8 @@ impl<V: LaneVector, C, const S: bool> LoopLanes<V, C, S> {
     {
         let x1 = s[0];
         let trig = Trig::new(x1, C::COSINES);
-        let a = self.ctrl.law(&self.k, s, &trig);
+        // ∞ in every lane of the ideal plant's loop (`S` false).
+        let a = self.ctrl.law(&self.k, s, &trig, self.conditions.u_max);
         let x = [s[0], s[1], s[2]];
         let (dx, u) = if S {
             self.conditions

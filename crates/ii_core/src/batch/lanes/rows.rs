@@ -53,8 +53,12 @@ impl<'a, C> Chunk<'a, '_, C> {
         let x = &self.inputs.x0[3 * i..3 * i + 3];
         let th = &self.inputs.theta_hat0[3 * i..3 * i + 3];
         let sys = &self.systems[r];
-        sys.ctrl
-            .initial_state(&sys.k, &[x[0], x[1], x[2]], &[th[0], th[1], th[2]])
+        sys.ctrl.initial_state(
+            &sys.k,
+            &[x[0], x[1], x[2]],
+            &[th[0], th[1], th[2]],
+            sys.conditions.u_max,
+        )
     }
 
     pub(super) fn finish<const N: usize>(
