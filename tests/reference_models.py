@@ -69,8 +69,9 @@ class IIExtGains:
 
     The defaults are the package's, chosen by measurement (``benches/ii_ext_tuning.py``).
     ``anti_windup``: under a voltage limit, x4 is confined to [-u_max, u_max] by projecting
-    v = x4' (x4 at a limit and v pushing outward: x4' = 0, and th3_hat' uses that same x4');
-    x4(0) is clipped to the limit (:func:`rhs_conditions`, :func:`simulate`).
+    v = x4' smoothly (:func:`anti_windup_rate`: 0 on the limit where v pushes outward), and
+    th3_hat' uses that same x4'; x4(0) is clipped to the limit (:func:`rhs_conditions`,
+    :func:`simulate`).
     """
 
     delta: float = 1.0
@@ -777,43 +778,40 @@ def anti_windup(controller: str, gains: Any, u_max: float) -> bool:
     return controller == "ii_ext" and gains.anti_windup and math.isfinite(u_max)
 
 
-def ii_ext_held(s: Sequence[float], plant: Any, gains: Any) -> list:
-    """The "ii_ext" controller's derivatives with x4 held (x4' = 0 in place of v): th3_hat'
-    drops its cancelling term -(gamma3 M0 x3^3/3) v along with v."""
-    tm = ii_ext_terms(s, plant, gains)
-    k = consts(plant)
-    h3_dot = -gains.gamma3 * k.M0 * float(s[2]) ** 2 * float(s[6]) * tm.f_hat[2]
-    return [tm.theta_hat_dot[0], tm.theta_hat_dot[1], h3_dot, 0.0]
+#: The anti-windup's layer below the limit, as a fraction of u_max (the core's AW_LAYER).
+AW_LAYER = 0.01
 
 
-def ii_ext_projected_piece(s: Sequence[float], plant: Any, gains: Any, u_max: float) -> str:
-    """Where x4 is at (or beyond) a limit and v pushes outward, the piece that holds x4 there
-    ("upper" or "lower"); "free" otherwise."""
-    x4, v = float(s[6]), ii_ext_terms(s, plant, gains).v
-    if x4 >= u_max and v > 0.0:
-        return "upper"
-    if x4 <= -u_max and v < 0.0:
-        return "lower"
-    return "free"
+def anti_windup_rate(x4: float, v: float, u_max: float) -> float:
+    """The anti-windup's x4' from the law's v: v, scaled by room/layer within the layer of
+    width AW_LAYER*u_max below the limit that v pushes towards (room: the distance to that
+    limit, negative beyond it)."""
+    room = u_max - x4 if v > 0.0 else u_max + x4
+    layer = AW_LAYER * u_max
+    return v * (room / layer) if room < layer else v
 
 
 def _controller_part(
-    s, controller: str, plant: Any, gains: Any, mode="projected", held: bool = False
+    s, controller: str, plant: Any, gains: Any, mode="projected", u_max: float = math.inf
 ) -> tuple:
     """The commanded u and the controller's own derivatives, all from the nominal plant.
 
-    The derivatives are the estimator (th_hat') and, for "ii_ext", x4' = v (or, ``held``, the
-    anti-windup's x4' = 0); none of them depends on what the plant actually receives or on the
-    true plant.
+    The derivatives are the estimator (th_hat') and, for "ii_ext", x4' = v (with anti-windup
+    under a finite ``u_max``, the projected rate of :func:`anti_windup_rate`, which th3_hat's
+    cancelling term -(gamma3 M0 x3^3/3) x4' uses too); none of them depends on what the plant
+    actually receives or on the true plant.
     """
     if controller == "bs":
         bt = bs_terms(s, plant, gains, mode=mode)
         return bt.u, list(bt.theta_hat_dot)
     if controller == "ii_ext":
-        if held:
-            return float(s[6]), ii_ext_held(s, plant, gains)
         tm = ii_ext_terms(s, plant, gains)
-        return float(s[6]), list(tm.theta_hat_dot) + [tm.v]
+        if not anti_windup(controller, gains, u_max):
+            return float(s[6]), list(tm.theta_hat_dot) + [tm.v]
+        rate = anti_windup_rate(float(s[6]), tm.v, u_max)
+        k = consts(plant)
+        h3_dot = tm.theta_hat_dot[2] + gains.gamma3 * k.M0 * float(s[2]) ** 3 / 3 * (tm.v - rate)
+        return float(s[6]), [tm.theta_hat_dot[0], tm.theta_hat_dot[1], h3_dot, rate]
     return control_ii(s, plant, gains, paper=controller == "ii_paper"), estimator_ii(
         s, plant, gains
     )
@@ -840,12 +838,7 @@ def rhs_conditions(
     """
     cond = Conditions() if cond is None else cond
     gains = default_gains(controller) if gains is None else gains
-    held = False
-    if anti_windup(controller, gains, cond.u_max):
-        # x4 never leaves the limit, so the received input is x4 on every piece; "upper" and
-        # "lower" are where the projection holds x4 at the limit
-        held = (piece or ii_ext_projected_piece(s, plant, gains, cond.u_max)) != "free"
-    u_cmd, ctrl = _controller_part(s, controller, plant, gains, mode, held)
+    u_cmd, ctrl = _controller_part(s, controller, plant, gains, mode, cond.u_max)
     if piece is None:
         u_rec = cond.saturate(u_cmd)
     elif piece == "free":
@@ -883,15 +876,6 @@ def _saturation_events(piece: str, u_max: float, n: int, controller: str, plant:
     def down(t: float, y: np.ndarray) -> float:
         return u_cmd(y) + u_max
 
-    if anti_windup(controller, gains, u_max) and piece != "free":
-        # x4 is held at the limit until v turns inward
-        def inward(t: float, y: np.ndarray) -> float:
-            return ii_ext_terms(y[:n], plant, gains).v
-
-        inward.direction = -1.0 if piece == "upper" else 1.0
-        inward.enter = "free"
-        inward.terminal = True
-        return [inward]
     if piece == "free":
         up.direction, up.enter = 1.0, "upper"
         down.direction, down.enter = -1.0, "lower"
@@ -1086,7 +1070,13 @@ def simulate(
             plant_true=plant_true,
             disturbance=(0.0, 0.0, 0.0) if disturbance is None else tuple(disturbance),
         )
-    saturating = cond is not None and math.isfinite(cond.u_max)
+    # with anti-windup x4 stays within the limit (to the integrator's error), so the received
+    # input is x4 and sat never switches
+    saturating = (
+        cond is not None
+        and math.isfinite(cond.u_max)
+        and not anti_windup(controller, gains, cond.u_max)
+    )
     if controller == "ii_ext":
         u0 = x0[3] if x0.size > 3 else ii_ext_initial_input(x0, th0, plant, gains)
         if cond is not None and anti_windup(controller, gains, cond.u_max):
@@ -1121,9 +1111,7 @@ def simulate(
     mode = _bs_mode(y[:6], plant, gains) if controller == "bs" else "projected"
     # the piece of sat likewise changes only at its own events
     piece = "free"
-    if saturating and anti_windup(controller, gains, cond.u_max):
-        piece = ii_ext_projected_piece(y[:n], plant, gains, cond.u_max)
-    elif saturating:
+    if saturating:
         piece = sat_piece(_controller_part(y[:n], controller, plant, gains)[0], cond.u_max)
     while True:
         n_seg += 1
@@ -1200,8 +1188,6 @@ def simulate(
             y[0] = 0.0  # the event is the zero of x1
         elif entered:
             piece = entered[0]
-            if anti_windup(controller, gains, cond.u_max) and piece != "free":
-                y[6] = cond.u_max if piece == "upper" else -cond.u_max  # on the limit exactly
         elif controller == "bs":
             mode = "free" if mode == "clamped" else "clamped"
 

@@ -1,6 +1,7 @@
 """ii_ext's anti-windup in the compiled core: x4 (the voltage the plant receives) confined to
-the row's voltage limit by projecting v = x4', the estimation-error identity kept under the
-limit, and the law without it (``anti_windup=False``) unchanged.
+the row's voltage limit by projecting v = x4' smoothly over a layer below the limit, the
+estimation-error identity kept under the limit, and the law without it (``anti_windup=False``)
+unchanged.
 
 The pointwise identity at states on the limit is checked in the core's own tests
 (``crates/ii_core/tests/anti_windup.rs``); the SymPy derivation of the projected loop is in
@@ -52,9 +53,9 @@ def test_without_a_limit_anti_windup_changes_no_bit():
 
 @pytest.mark.parametrize("u_max", [12.0, 5.0])
 def test_limited_rows_match_the_reference_with_the_projection(u_max):
-    """Rows that ride the limit, against the scipy reference (DOP853 with the projection's
-    switches as events) at rtol 1e-10: the core at rtol 1e-9 agrees to ~1e-5 of each state's
-    running peak."""
+    """Rows that ride the limit, against the scipy reference (DOP853 on the projected rate,
+    which is continuous, so no events) at rtol 1e-10: the core at rtol 1e-9 agrees to ~1e-5
+    of each state's running peak."""
     rows = [((0.1, 0.2, 0.3), (0.9, 0.0, 0.0)), ((0.25, 0.05, 0.2), (-0.8, 0.0, 0.0))]
     t_eval = np.linspace(0.0, 10.0, 201)
     for theta, x0 in rows:
@@ -67,7 +68,8 @@ def test_limited_rows_match_the_reference_with_the_projection(u_max):
         )
         assert ref.status == "ok" and im.Status(int(res.status[0])) == im.Status.OK
         got, want = res.states[0], ref.states
-        assert np.max(np.abs(want[:, 6])) == pytest.approx(u_max)  # the row rides the limit
+        # the row rides the limit: x4 enters the projection's layer below it
+        assert (1.0 - rm.AW_LAYER) * u_max <= np.max(np.abs(want[:, 6])) <= u_max
         peak = np.maximum.accumulate(np.maximum(np.abs(want), 1.0), axis=0)
         err = np.max(np.abs(got - want) / peak, axis=0)
         assert np.all(err <= 1e-5), (theta, x0, err)
@@ -104,10 +106,11 @@ def test_x4_within_the_limit_and_z3_shrinking_along_trajectories(theta, x1, u_ma
     res = im.batch_sim(theta, (x1, 0.0, 0.0), controller=EXT, u_max=u_max, t_eval=GRID)
     s = res.states[0]
     s = s[~np.isnan(s[:, 0])]
-    assert np.all(np.abs(s[:, 6]) <= u_max)
-    # the plant receives x4 itself
+    # the flow never leaves the limit; the integrator keeps that to its tolerance (rtol 1e-6)
+    assert np.all(np.abs(s[:, 6]) <= u_max * (1.0 + 1e-6))
+    # the plant receives x4 itself, clipped only where an integration error carried it past
     u = res.u[0, : s.shape[0]]
-    np.testing.assert_array_equal(u, s[:, 6])
+    np.testing.assert_array_equal(u, np.clip(s[:, 6], -u_max, u_max))
     # z3(t) = z3(0) exp(-gamma3 int phi3^2): one sign, |z3| not increasing (to the integration
     # error, rtol 1e-6 of the estimate's scale)
     z3 = z3_of(s, theta[2], im.IIExtGains())

@@ -196,13 +196,16 @@ def test_z3_equation_needs_the_v_term_of_the_estimator() -> None:
 # --------------------------------------------------------------------------------------------
 
 
+#: The layer below the limit, a fraction of u_max (the core's AW_LAYER).
+AW_LAYER = sp.Rational(1, 100)
+
+
 def projected(x4: Any, v: Any, u_max: Any) -> Any:
-    """The anti-windup's x4': 0 where x4 is at (or beyond) a limit and v pushes outward."""
-    return sp.Piecewise(
-        (0, sp.And(x4 >= u_max, v > 0)),
-        (0, sp.And(x4 <= -u_max, v < 0)),
-        (v, True),
-    )
+    """The anti-windup's x4': v scaled by room/layer within the layer of width AW_LAYER*u_max
+    below the limit v pushes towards (room: the distance to that limit), v elsewhere."""
+    layer = AW_LAYER * u_max
+    room = sp.Piecewise((u_max - x4, v > 0), (u_max + x4, True))
+    return sp.Piecewise((v * room / layer, room < layer), (v, True))
 
 
 def test_z_equations_hold_with_the_projected_input_rate() -> None:
@@ -227,26 +230,37 @@ def test_z_equations_hold_with_the_projected_input_rate() -> None:
 
 def test_projection_keeps_x4_within_the_limit() -> None:
     """At x4 = u_max the projected x4' is <= 0 and at x4 = -u_max it is >= 0, whatever v is
-    (so |x4| <= u_max is invariant); inside the limit it is v itself."""
-    v, x4 = sp.symbols("v x4", real=True)
+    (so |x4| <= u_max is invariant); it is continuous in x4 at the layer's edge and in v at 0,
+    so an explicit step control sees no switch; away from the layer it is v itself; beyond the
+    limit (an integration error) it points back."""
+    v = sp.Symbol("v", real=True)
     um = sp.Symbol("u_max", positive=True)
     pos, neg = sp.Symbol("p", positive=True), sp.Symbol("q", negative=True)
     at_upper, at_lower = projected(um, v, um), projected(-um, v, um)
-    assert at_upper.subs(v, pos) == 0 and at_upper.subs(v, neg) == neg
-    assert at_lower.subs(v, neg) == 0 and at_lower.subs(v, pos) == pos
+    assert at_upper.subs(v, pos) == 0 and sp.simplify(at_upper.subs(v, neg) - neg) == 0
+    assert at_lower.subs(v, neg) == 0 and sp.simplify(at_lower.subs(v, pos) - pos) == 0
     inside = projected(um * sp.Rational(1, 3), v, um)
-    assert sp.simplify(inside - v) == 0
-    # beyond the limit (an integration error) it never pushes further out
-    assert projected(2 * um, pos, um) == 0 and projected(-2 * um, neg, um) == 0
+    assert sp.simplify(inside.subs(v, pos) - pos) == 0
+    assert sp.simplify(inside.subs(v, neg) - neg) == 0
+    # continuity: at the layer's inner edge both pieces give v, and v -> 0 gives 0 everywhere
+    edge = um * (1 - AW_LAYER)
+    assert sp.simplify((pos * (um - edge) / (AW_LAYER * um)) - pos) == 0
+    for x4 in (um, edge, um * sp.Rational(995, 1000), -um * sp.Rational(995, 1000)):
+        assert sp.limit(projected(x4, v, um), v, 0, "+") == 0
+        assert sp.limit(projected(x4, v, um), v, 0, "-") == 0
+    # beyond the limit it points back, towards the limit
+    assert sp.simplify(projected(2 * um, pos, um)) == -100 * pos
+    assert sp.simplify(projected(-2 * um, neg, um)) == -100 * neg
 
 
 def test_lyapunov_bound_holds_where_the_limit_is_not_active() -> None:
     """Where the projection passes v through, the closed loop is the unprojected one, so
     U' <= -(delta/2) zeta^2 - c4 e4^2 holds as derived (the sum of squares above); where it
-    holds x4, U' gains e4 * (0 - v) from e4' and nothing else (z' does not change)."""
+    scales v by sigma = room/layer, U' gains e4 * (sigma - 1) * v from e4' and nothing else
+    (z' does not change)."""
     m = sym()
     assert sp.simplify(projected(m.x4, m.v, sp.oo) - m.v) == 0
-    # with x4 held, z' is unchanged (shown above) and zeta' does not contain x4' at all
+    # with x4' scaled, z' is unchanged (shown above) and zeta' does not contain x4' at all
     zeta_dot_v = sp.expand(sum(m.zeta.diff(si) * ri for si, ri in zip(m.S, m.rhs_v)))
     assert zeta_dot_v.coeff(m.v) == 0
 

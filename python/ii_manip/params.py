@@ -166,10 +166,11 @@ class IIExtGains:
         Rate of the input error ``e4``.
     anti_windup : bool
         Where a row has a voltage limit (``u_max``), keep ``x4`` (the voltage the plant
-        receives) within it: where ``x4`` is at the limit and the law pushes outward,
-        ``x4' = 0``, and theta_hat3's update uses that same ``x4'``, so the estimation-error
-        identities hold under the limit; ``x4(0)`` is clipped to it. ``False`` is the law that
-        does not know the limit (it winds up). No effect without a limit.
+        receives) within it: over the last 1 % below the limit the law pushes towards, ``x4'``
+        is the law's ``v`` scaled by the room left, so it is 0 on the limit, and theta_hat3's
+        update uses that same ``x4'``, so the estimation-error identities hold under the
+        limit; ``x4(0)`` is clipped to it. ``False`` is the law that does not know the limit
+        (it winds up). No effect without a limit.
     """
 
     delta: float = 1.0

@@ -1,11 +1,11 @@
-//! "ii_ext" with anti-windup under a voltage limit: the estimation-error identity at states on
-//! the limit (where the projection holds x4), and |x4| ≤ u_max along trajectories, where the
-//! input the plant receives is the controller's x4.
+//! "ii_ext" with anti-windup under a voltage limit: the estimation-error identity at states in
+//! the projection's layer and on the limit, x4' never pointing out of the limit there, and
+//! |x4| ≤ u_max along trajectories, where the input the plant receives is the controller's x4.
 
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::closed_loop::ClosedLoop;
 use ii_core::conditions::Conditions;
-use ii_core::controller::{Controller, IiExtController, IiExtGains};
+use ii_core::controller::{Controller, IiExtController, IiExtGains, AW_LAYER};
 use ii_core::plant::Trig;
 use ii_core::{ControllerSpec, PlantParams, State, Status, Vec3};
 use proptest::prelude::*;
@@ -21,25 +21,29 @@ fn limited(k: &ii_core::plant::Constants, u_max: f64) -> Conditions {
 proptest! {
     #![proptest_config(ProptestConfig::with_cases(400))]
 
-    /// z3' = −γ3·φ3²·z3 with φ3 = M0·x3²·x4 at states inside and on the limit, z3 = ϑ3 − θ3
-    /// differentiated along the closed loop's own derivative (the chain rule through
-    /// β3 = γ3·M0·x3³·x4/3); on the limit with v outward, x4' = 0.
+    /// z3' = −γ3·φ3²·z3 with φ3 = M0·x3²·x4 at states inside the limit, in its layer and on it,
+    /// z3 = ϑ3 − θ3 differentiated along the closed loop's own derivative (the chain rule
+    /// through β3 = γ3·M0·x3³·x4/3); x4' is v scaled by the room left within the layer, 0 on
+    /// the limit with v outward, and never outward there.
     #[test]
     fn z3_identity_holds_on_the_limit(
         x in (-1.0f64..1.0, -1.0f64..1.0, -0.6f64..0.6),
         th in (-0.3f64..0.3, -0.3f64..0.3, 0.0f64..0.5),
         theta in (0.0f64..0.3, 0.0f64..0.3, 0.0f64..0.3),
         u_max in 1.0f64..12.0,
-        side in 0usize..3,
+        side in 0usize..5,
         frac in -1.0f64..1.0,
         gamma3 in 0.01f64..0.5,
     ) {
         let k = PlantParams::default().constants().unwrap();
         let gains = IiExtGains { gamma3, ..IiExtGains::default() };
         let c = IiExtController::new(gains);
+        let layer = AW_LAYER * u_max;
         let x4 = match side {
             0 => u_max,
             1 => -u_max,
+            2 => u_max - 0.5 * (1.0 + frac) * layer,
+            3 => -u_max + 0.5 * (1.0 + frac) * layer,
             _ => frac * u_max,
         };
         let s = State::<7>::from([x.0, x.1, x.2, th.0, th.1, th.2, x4]);
@@ -51,11 +55,18 @@ proptest! {
         prop_assert_eq!(e.u, x4);
         let free = ClosedLoop::new(k, theta, c).eval(0.0, &s).unwrap().ds;
         let v = free[6];
-        let held = (x4 >= u_max && v > 0.0) || (x4 <= -u_max && v < 0.0);
-        if held {
-            prop_assert_eq!(ds[6], 0.0);
+        let room = if v > 0.0 { u_max - x4 } else { u_max + x4 };
+        if room < layer {
+            prop_assert_eq!(ds[6].to_bits(), (v * (room / layer)).to_bits());
         } else {
             prop_assert_eq!(ds[6].to_bits(), v.to_bits());
+        }
+        // on the limit x4' never points outward
+        if x4 == u_max {
+            prop_assert!(ds[6] <= 0.0, "x4' = {} at the upper limit", ds[6]);
+        }
+        if x4 == -u_max {
+            prop_assert!(ds[6] >= 0.0, "x4' = {} at the lower limit", ds[6]);
         }
         let (x3, m0) = (s[2], k.m0);
         let est3 = c.estimate(&k, &s)[2];
@@ -93,10 +104,15 @@ fn the_start_is_within_the_limit() {
 }
 
 /// |x4| ≤ u_max at every sample of trajectories that ride the limit, the received input u is
-/// x4 there, and without anti-windup x4 leaves the limit.
+/// x4 there, and without anti-windup x4 leaves the limit. On the limit x4' is 0 or inward
+/// (the property test above), so the exact flow never leaves it; the numerical solution
+/// keeps it to the integrator's tolerance: a step's error may carry x4 beyond by no more
+/// than rtol·u_max (measured: at most 6.6e-7 V at 5 V, 0 at 12 V), where the projection
+/// pulls it back. (A hard projection, x4' = 0 at the limit, left x4 up to 2.6e-3 V beyond.)
 #[test]
 fn x4_stays_within_the_limit_along_trajectories() {
     let n = 24;
+    let rtol = 1e-6;
     let mut theta = Vec::new();
     let mut x0 = Vec::new();
     for i in 0..n {
@@ -127,7 +143,7 @@ fn x4_stays_within_the_limit_along_trajectories() {
                 ..BatchSpec::new(
                     ControllerSpec::IiExt(gains),
                     MethodSpec::Dopri5 {
-                        rtol: 1e-6,
+                        rtol,
                         atol: 1e-9,
                         min_step: 0.0,
                     },
@@ -147,20 +163,24 @@ fn x4_stays_within_the_limit_along_trajectories() {
                     if x4.abs() > u_max {
                         beyond += 1;
                         excess = excess.max(x4.abs() - u_max);
-                    } else if anti_windup {
-                        assert_eq!(out.u[i * nt + j], x4, "row {i} sample {j}");
                     }
-                    if x4.abs() == u_max {
+                    if anti_windup {
+                        // the plant receives x4, clipped only where an integration error
+                        // carried it past the limit
+                        let want = x4.clamp(-u_max, u_max);
+                        assert_eq!(out.u[i * nt + j], want, "row {i} sample {j}");
+                    }
+                    if x4.abs() >= u_max * (1.0 - AW_LAYER) {
                         rode += 1;
                     }
                 }
             }
             if anti_windup {
-                assert_eq!(
-                    beyond, 0,
-                    "u_max {u_max}: samples with |x4| > u_max, by up to {excess:e} V"
+                assert!(
+                    excess <= rtol * u_max,
+                    "u_max {u_max}: {beyond} samples with |x4| > u_max, by up to {excess:e} V"
                 );
-                assert!(rode > 0, "u_max {u_max}: no sample on the limit");
+                assert!(rode > 0, "u_max {u_max}: no sample in the limit's layer");
                 let ok = out
                     .status
                     .iter()

@@ -18,13 +18,17 @@
 //! as in the paper, x1 has no control of its own and its guarantee stays local.
 //!
 //! Anti-windup (the default, `anti_windup`): where the row has a voltage limit u_max, x4 (the
-//! voltage the plant receives) is kept in [−u_max, u_max] by projecting v: where x4 is at a
-//! limit (or beyond it) and v pushes outward, x4' = 0. θ̂3's update uses that same x4', so
+//! voltage the plant receives) is kept in [−u_max, u_max] by projecting v smoothly: within a
+//! layer of width `AW_LAYER·u_max` below the limit that v pushes towards, x4' = v·room/layer,
+//! where room is the distance to that limit, so x4' = 0 on the limit and x4 approaches it
+//! without crossing (beyond it, x4' points back). θ̂3's update uses that same x4', so
 //! z3' = −γ3·φ3²·z3 still holds exactly (it holds for any x4' the controller knows), and x4 is
 //! the received voltage, so φ3 = M0·x3²·x4 is the true regressor under the limit; x4(0) is
-//! clipped to the limit. U' ≤ −(δ/2)·ζ² − c4·e4² holds where the limit is not active. Without
-//! anti-windup, x4 follows the commanded voltage past the limit while the plant receives the
-//! clipped one (the law of the ideal plant).
+//! clipped to the limit. U' ≤ −(δ/2)·ζ² − c4·e4² holds where the projection passes v through.
+//! A hard projection (x4' = 0 at the limit) would make x4' switch there, and the explicit step
+//! control both chatter on the switch and leave x4 wherever a step crossing it ended, beyond
+//! the limit. Without anti-windup, x4 follows the commanded voltage past the limit while the
+//! plant receives the clipped one (the law of the ideal plant).
 
 use super::{Controller, ControllerInfo, Law};
 use crate::dual::Dual;
@@ -58,6 +62,10 @@ const GAIN_NAMES: &[&str] = &["delta", "k1", "k2", "gamma3", "kappa", "c4", "ant
 /// makes the loop stiffer, κ ≥ 0.01 costs steps for nothing, c4 = 5 is cheaper than 2.
 /// `anti_windup` is a flag, 1 for on (the default) and 0 for off.
 const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0, 1.0];
+
+/// The anti-windup's layer, as a fraction of u_max: x4 slows down towards the limit over its
+/// last 1 %.
+pub const AW_LAYER: f64 = 0.01;
 
 impl Default for IiExtGains {
     fn default() -> Self {
@@ -189,13 +197,18 @@ impl IiExtController {
         s[5] + s[6] * x3 * x3 * x3 * T::splat(k.m0 / 3.0) * T::splat(self.gains.gamma3)
     }
 
-    /// v where x4 is inside [−u_max, u_max] or v points inward; 0 where x4 is at a limit (or
-    /// beyond it) and v pushes outward. A NaN v stays NaN; with u_max = ∞ it is v.
+    /// The anti-windup's x4' from the law's v: v itself where x4 is farther than the layer
+    /// `AW_LAYER·u_max` from the limit that v pushes towards (and wherever v points inward);
+    /// within the layer v scaled by the room left, `room/layer`, which reaches 0 on the limit
+    /// and turns negative beyond it (an integration error there is pulled back). Continuous in
+    /// x4 and v, so the step control sees no switch. A NaN v stays NaN; with u_max = ∞ it is
+    /// v bit for bit (the room is never less than the layer).
     #[inline(always)]
     fn project<T: Real>(x4: T, v: T, u_max: T) -> T {
         let zero = T::splat(0.0);
-        let outward = (u_max.le(x4) & zero.lt(v)) | (x4.le(-u_max) & v.lt(zero));
-        T::select(outward, zero, v)
+        let room = T::select(zero.lt(v), u_max - x4, u_max + x4);
+        let layer = u_max * T::splat(AW_LAYER);
+        T::select(room.lt(layer), v * (room / layer), v)
     }
 
     /// The input gain `1 + ϑ3·x3²` from ϑ3.

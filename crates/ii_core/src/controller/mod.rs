@@ -32,7 +32,7 @@ mod ii_ext;
 
 pub use bs::{BsController, BsGains};
 pub use ii::{IiController, IiGains, IiLaw};
-pub use ii_ext::{IiExtController, IiExtGains};
+pub use ii_ext::{IiExtController, IiExtGains, AW_LAYER};
 
 use crate::error::CoreError;
 use crate::plant::{Constants, Trig};
