@@ -6,7 +6,8 @@ at rtol 1e-6, atol 1e-9, t_final 20 s, for the ideal plant and |u| <= 12 V and 5
 ``anti_windup`` on and off: the share of rows that survive (status OK), the share regulated
 (OK and |x1(20)| within 2 % of |x1(0)| or 1e-3 rad, whichever is larger), the median and 99th
 percentile of right-hand-side evaluations per row, and the largest |x4| at 2001 samples of
-the surviving rows.
+the surviving rows (and, under a limit, how far beyond it, relative to u_max: the integration
+error the anti-windup's x4 can carry past the limit).
 
 Run: ``python benches/ii_ext_anti_windup.py [--n 200]``; prints a Markdown table.
 """
@@ -27,8 +28,11 @@ def main() -> None:
     args = ap.parse_args()
     theta, x0, th0 = sample_inputs(0, np.arange(args.n), DEFAULT_THETA, DEFAULT_X0, "zero")
     band = np.maximum(0.02 * np.abs(x0[:, 0]), 1e-3)
-    print("| limit | anti_windup | survive | regulated | RHS median | RHS p99 | max abs(x4) |")
-    print("|---|---|---|---|---|---|---|")
+    print(
+        "| limit | anti_windup | survive | regulated | RHS median | RHS p99 | max abs(x4) "
+        "| beyond the limit / u_max |"
+    )
+    print("|---|---|---|---|---|---|---|---|")
     for u_max in (None, 12.0, 5.0):
         for aw in (True, False):
             res = im.batch_sim(
@@ -47,9 +51,11 @@ def main() -> None:
             reg = ok & (np.abs(res.state_final[:, 0]) <= band)
             x4 = np.nanmax(np.abs(res.states[ok, :, 6])) if ok.any() else float("nan")
             limit = "none" if u_max is None else f"{u_max:g} V"
+            beyond = "-" if u_max is None else f"{max(x4 - u_max, 0.0) / u_max:.2g}"
             print(
                 f"| {limit} | {aw} | {ok.mean():.1%} | {reg.mean():.1%} | "
-                f"{np.median(res.n_rhs):.0f} | {np.percentile(res.n_rhs, 99):.0f} | {x4:.6g} |"
+                f"{np.median(res.n_rhs):.0f} | {np.percentile(res.n_rhs, 99):.0f} | {x4:.6g} "
+                f"| {beyond} |"
             )
 
 

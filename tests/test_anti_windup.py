@@ -76,7 +76,9 @@ def test_limited_rows_match_the_reference_with_the_projection(u_max):
 
 
 def test_the_unaware_law_is_kept_and_winds_up():
-    """anti_windup=False: x4 leaves the limit while the plant receives the clipped input."""
+    """anti_windup=False: x4 leaves the limit while the plant receives the clipped input, and
+    the run agrees with the reference's law without the projection until it blows up (the
+    core ends it MAX_STEPS at about t = 0.11 s, crawling towards the blow-up)."""
     res = im.batch_sim(
         (0.1, 0.2, 0.3), (0.9, 0.0, 0.0), controller=EXT, gains=OFF, u_max=5.0, t_eval=GRID
     )
@@ -84,16 +86,24 @@ def test_the_unaware_law_is_kept_and_winds_up():
     beyond = np.abs(x4) > 5.0
     assert beyond.any()
     np.testing.assert_array_equal(res.u[0, beyond], np.clip(x4[beyond], -5.0, 5.0))
+    early = np.linspace(0.0, 0.08, 33)
+    got = im.batch_sim(
+        (0.1, 0.2, 0.3), (0.9, 0.0, 0.0), controller=EXT, gains=OFF, u_max=5.0, t_eval=early,
+        t_final=0.08, rtol=1e-9, atol=1e-12,
+    )  # fmt: skip
     ref = rm.simulate(
         EXT,
         (0.1, 0.2, 0.3),
         (0.9, 0.0, 0.0),
-        t_final=2.0,
-        t_eval=GRID[GRID <= 2.0],
+        t_final=0.08,
+        t_eval=early,
         u_max=5.0,
+        rtol=1e-10,
+        atol=1e-12,
         gains=rm.IIExtGains(anti_windup=False),
     )
-    np.testing.assert_allclose(res.states[0, GRID <= 2.0], ref.states, rtol=1e-4, atol=1e-4)
+    assert np.max(np.abs(ref.states[:, 6])) > 5.0  # the reference winds up too
+    np.testing.assert_allclose(got.states[0], ref.states, rtol=1e-5, atol=1e-6)
 
 
 @settings(max_examples=20, deadline=None)
@@ -106,13 +116,24 @@ def test_x4_within_the_limit_and_z3_shrinking_along_trajectories(theta, x1, u_ma
     res = im.batch_sim(theta, (x1, 0.0, 0.0), controller=EXT, u_max=u_max, t_eval=GRID)
     s = res.states[0]
     s = s[~np.isnan(s[:, 0])]
-    # the flow never leaves the limit; the integrator keeps that to its tolerance (rtol 1e-6)
-    assert np.all(np.abs(s[:, 6]) <= u_max * (1.0 + 1e-6))
+    # The flow never leaves the limit (x4' is 0 or inward on it); the numerical solution keeps
+    # that to its integration error: Dormand-Prince's weights are not all positive
+    # (b5 = -2187/6784) and neither is its dense output's, so a step or a sample on the limit
+    # can land slightly beyond it. Allowed: 100 rtol (1e-6) of u_max; measured at most
+    # 2.5e-5 u_max over 10^3 rows of the default box (benches/ii_ext_anti_windup.py).
+    assert np.all(np.abs(s[:, 6]) <= u_max * (1.0 + 100 * 1e-6))
     # the plant receives x4 itself, clipped only where an integration error carried it past
     u = res.u[0, : s.shape[0]]
     np.testing.assert_array_equal(u, np.clip(s[:, 6], -u_max, u_max))
-    # z3(t) = z3(0) exp(-gamma3 int phi3^2): one sign, |z3| not increasing (to the integration
-    # error, rtol 1e-6 of the estimate's scale)
-    z3 = z3_of(s, theta[2], im.IIExtGains())
-    assert np.all(z3 * z3[0] >= -1e-9)
-    assert np.all(np.diff(np.abs(z3)) <= 1e-6 * max(abs(z3[0]), 1e-3))
+    # z3(t) = z3(0) exp(-gamma3 int phi3^2): one sign, |z3| not increasing, to the integration
+    # error of the terms z3 is made of (theta_hat3 and beta3 = gamma3 M0 x3^3 x4 / 3, each
+    # integrated to rtol 1e-6 of its size, which can be 10^4 times |z3|): ten times rtol of
+    # their largest size along the run
+    g = im.IIExtGains()
+    m0 = im.PlantParams().M0
+    beta3 = g.gamma3 * m0 * s[:, 2] ** 3 * s[:, 6] / 3.0
+    scale = max(float(np.max(np.abs(s[:, 5]) + np.abs(beta3))), theta[2], 1e-3)
+    tol = 10 * 1e-6 * scale
+    z3 = z3_of(s, theta[2], g)
+    assert np.all(z3 * np.sign(z3[0]) >= -tol)
+    assert np.all(np.diff(np.abs(z3)) <= tol)

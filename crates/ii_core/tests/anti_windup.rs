@@ -106,9 +106,11 @@ fn the_start_is_within_the_limit() {
 /// |x4| ≤ u_max at every sample of trajectories that ride the limit, the received input u is
 /// x4 there, and without anti-windup x4 leaves the limit. On the limit x4' is 0 or inward
 /// (the property test above), so the exact flow never leaves it; the numerical solution
-/// keeps it to the integrator's tolerance: a step's error may carry x4 beyond by no more
-/// than rtol·u_max (measured: at most 6.6e-7 V at 5 V, 0 at 12 V), where the projection
-/// pulls it back. (A hard projection, x4' = 0 at the limit, left x4 up to 2.6e-3 V beyond.)
+/// keeps it to its integration error: Dormand–Prince's weights are not all positive
+/// (b5 = −2187/6784), nor are its dense output's, so a step or a sample on the limit can land
+/// beyond it, and the projection then pulls x4 back. Allowed: 100·rtol·u_max (measured here:
+/// at most 6.6e-7 V at 5 V, none at 12 V; over 10³ rows of the default box at most
+/// 2.5e-5·u_max; a hard projection, x4' = 0 on the limit, left x4 up to 2.6e-3 V beyond).
 #[test]
 fn x4_stays_within_the_limit_along_trajectories() {
     let n = 24;
@@ -177,7 +179,7 @@ fn x4_stays_within_the_limit_along_trajectories() {
             }
             if anti_windup {
                 assert!(
-                    excess <= rtol * u_max,
+                    excess <= 100.0 * rtol * u_max,
                     "u_max {u_max}: {beyond} samples with |x4| > u_max, by up to {excess:e} V"
                 );
                 assert!(rode > 0, "u_max {u_max}: no sample in the limit's layer");
