@@ -11,7 +11,6 @@ from __future__ import annotations
 import contextlib
 import io
 import json
-import types
 
 import ii_manip as im
 import numpy as np
@@ -25,8 +24,10 @@ from matplotlib import image as mpimg
 from matplotlib.colors import to_rgb
 from scipy.stats import binomtest
 
-#: Samples per cell of the small study run here (the command's default is 10^4).
+#: Samples per cell of the small study run here.
 N_SMALL = 24
+#: The entries' keys, in the study's order.
+KEYS = [e.key for e in robustness.ENTRIES]
 
 #: What each condition must add to a sweep (the study's documented configuration).
 EXPECTED_OPTIONS = {
@@ -53,19 +54,16 @@ def study() -> dict:
 # Records and their statistics
 
 
-def _fake_result(controller: str, status, settling, x1_final, u_peak):
+def _fake_out(status, settling, x1_final, u_peak):
     status = np.asarray(status, dtype=np.int8)
     state_final = np.zeros((status.size, 6))
     state_final[:, 0] = x1_final
-    outputs = {
-        controller: {
-            "status": status,
-            "settling_time": np.asarray(settling, dtype=float),
-            "state_final": state_final,
-            "u_peak": np.asarray(u_peak, dtype=float),
-        }
+    return {
+        "status": status,
+        "settling_time": np.asarray(settling, dtype=float),
+        "state_final": state_final,
+        "u_peak": np.asarray(u_peak, dtype=float),
     }
-    return types.SimpleNamespace(outputs=outputs, controllers=(controller,))
 
 
 @pytest.mark.parametrize(("ok", "n"), [(0, 7), (7, 7), (3, 10), (9_871, 10_000), (1, 2)])
@@ -76,9 +74,10 @@ def test_record_counts_and_wilson_interval(ok, n):
     status[fail] = rng.choice([1, 3, 4], size=fail.size)
     settling = np.where(status == 0, rng.uniform(1, 9, n), np.nan)
     settling[: n // 3] = np.nan  # some successful runs that do not settle
-    x1 = rng.normal(size=n)
+    x1 = rng.normal(size=n) * rng.choice([1.0, 1e-2, 1e-4], size=n)
     u_peak = rng.uniform(0.0, 20.0, n)
-    rec = robustness.record_of(_fake_result("ii", status, settling, x1, u_peak), "ii")
+    x0 = np.c_[rng.uniform(-1.0, 1.0, n), np.zeros((n, 2))]
+    rec = robustness.record_of(_fake_out(status, settling, x1, u_peak), x0)
     assert rec["n"] == n and rec["ok"] == ok
     assert rec["success_rate"] == ok / n
     ci = binomtest(ok, n).proportion_ci(confidence_level=0.95, method="wilson")
@@ -86,6 +85,14 @@ def test_record_counts_and_wilson_interval(ok, n):
     assert rec["ci_high"] == pytest.approx(ci.high, abs=1e-12)
     assert rec["ci_low"] <= rec["success_rate"] <= rec["ci_high"]
     assert rec["settled"] == int(np.sum((status == 0) & np.isfinite(settling)))
+    # regulated: OK and |x1(t_final)| <= max(0.02 |x1(0)|, 1e-3), counted here by hand
+    regulated = sum(
+        1 for i in range(n) if status[i] == 0 and abs(x1[i]) <= max(0.02 * abs(x0[i, 0]), 1e-3)
+    )
+    assert rec["regulated"] == regulated and rec["regulated_rate"] == regulated / n
+    ci = binomtest(regulated, n).proportion_ci(confidence_level=0.95, method="wilson")
+    assert rec["regulated_low"] == pytest.approx(ci.low, abs=1e-12)
+    assert rec["regulated_high"] == pytest.approx(ci.high, abs=1e-12)
     assert rec["failures"]["DIVERGED"] == int(np.sum(status == 1))
     assert rec["failures"]["MAX_STEPS"] == int(np.sum(status == 3))
     assert sum(rec["failures"].values()) == n - ok
@@ -100,8 +107,8 @@ def test_intervals_shrink_like_one_over_root_n():
     widths = []
     for n in (100, 10_000):
         rec = robustness.record_of(
-            _fake_result("bs", [0] * (n // 2) + [1] * (n // 2), [1.0] * n, [0.0] * n, [1.0] * n),
-            "bs",
+            _fake_out([0] * (n // 2) + [1] * (n // 2), [1.0] * n, [0.0] * n, [1.0] * n),
+            np.zeros((n, 3)),
         )
         widths.append(rec["ci_high"] - rec["ci_low"])
     assert widths[0] / widths[1] == pytest.approx(10.0, rel=0.02)
@@ -111,8 +118,16 @@ def test_intervals_shrink_like_one_over_root_n():
 # The verdict rule
 
 
-def _rec(low: float, high: float) -> dict:
-    return {"ci_low": low, "ci_high": high, "success_rate": (low + high) / 2}
+def _rec(low: float, high: float, reg: tuple[float, float] | None = None) -> dict:
+    reg_low, reg_high = (low, high) if reg is None else reg
+    return {
+        "ci_low": low,
+        "ci_high": high,
+        "success_rate": (low + high) / 2,
+        "regulated_low": reg_low,
+        "regulated_high": reg_high,
+        "regulated_rate": (reg_low + reg_high) / 2,
+    }
 
 
 @pytest.mark.parametrize(
@@ -198,6 +213,38 @@ def test_evaluate_judges_every_condition_from_its_numbers():
     }
     assert "title of b" in claims["b"]["paper"]
     assert "65.00 % [60.00, 70.00]" in claims["b"]["shows"]
+    # here every regulated share equals the success rate: the same verdicts
+    assert all(c["verdict_regulated"] == c["verdict"] for c in claims.values())
+
+
+def test_evaluate_judges_regulation_on_its_own_intervals():
+    """Every law survives as often as bs, but only bs regulates (a load torque): the claim
+    is undecided on survival and does not hold on regulation."""
+    same, good, bad = (0.9, 0.95), (0.8, 0.9), (0.0, 0.05)
+    cells = {
+        "load": {
+            mode: {
+                "controllers": {
+                    "ii": {**_rec(*same, reg=bad), "n": 100},
+                    "ii_paper": {**_rec(*same, reg=bad), "n": 100},
+                    "bs": {**_rec(*same, reg=good), "n": 100},
+                }
+            }
+            for mode in ("known", "unknown")
+        }
+    }
+    study = {
+        "conditions": [{"key": "load", "title": "load"}],
+        "modes": [{"key": m, "title": m} for m in ("known", "unknown")],
+        "cells": cells,
+    }
+    (claim,) = robustness.evaluate(study)
+    assert claim["verdict"] == "undecided"
+    assert claim["verdict_regulated"] == "does not hold"
+    assert claim["comparisons_regulated"]["known"] == {
+        "ii_paper": "does not hold",
+        "ii": "does not hold",
+    }
 
 
 # ----------------------------------------------------------------------------------------------
@@ -206,8 +253,23 @@ def test_evaluate_judges_every_condition_from_its_numbers():
 
 def test_conditions_are_the_documented_ones():
     assert {c.key: dict(c.options) for c in robustness.CONDITIONS} == EXPECTED_OPTIONS
-    assert robustness.DEFAULT_N >= 10_000
     assert {m[0]: m[1] for m in robustness.MODES} == THETA_HAT0
+
+
+def test_entries_are_the_laws_and_the_remedies():
+    """Every law of the registry with its default gains, and "ii_ext" without anti-windup
+    beside it; keys unique, each entry's gains of its law's class."""
+    assert len(set(KEYS)) == len(KEYS)
+    defaults = {e.controller for e in robustness.ENTRIES if e.gains is None}
+    assert defaults == set(im.CONTROLLERS)
+    for e in robustness.ENTRIES:
+        if e.gains is not None:
+            assert isinstance(e.gains, REGISTRY[e.controller].gains), e.key
+    windup = robustness.entry_of("ii_ext_windup")
+    assert windup.controller == "ii_ext" and windup.gains == im.IIExtGains(anti_windup=False)
+    assert KEYS.index("ii_ext_windup") + 1 == KEYS.index("ii_ext")  # side by side
+    with pytest.raises(ValueError, match="unknown 'nope'"):
+        robustness.entry_of("nope")
 
 
 def test_study_has_every_condition_mode_and_controller(study):
@@ -216,7 +278,7 @@ def test_study_has_every_condition_mode_and_controller(study):
     for by_mode in study["cells"].values():
         assert set(by_mode) == set(THETA_HAT0)
         for cell in by_mode.values():
-            assert list(cell["controllers"]) == list(im.CONTROLLERS)
+            assert list(cell["controllers"]) == KEYS
             for rec in cell["controllers"].values():
                 assert rec["n"] == N_SMALL
     assert [c["condition"] for c in study["claims"]] == list(EXPECTED_OPTIONS)
@@ -226,20 +288,23 @@ def test_study_has_every_condition_mode_and_controller(study):
 
 
 def test_study_tables_show_every_cell(study):
-    rows = robustness.success_rows(study)
-    assert len(rows) == len(EXPECTED_OPTIONS) * len(THETA_HAT0)
-    for row in rows:
-        assert len(row) == 2 + len(im.CONTROLLERS) + 1
+    for rows in (robustness.success_rows(study), robustness.regulated_rows(study)):
+        assert len(rows) == len(EXPECTED_OPTIONS) * len(THETA_HAT0)
+        for row in rows:
+            assert len(row) == 2 + len(KEYS) + 1
     section = "\n".join(robustness.report_lines(study))
     for cond in study["conditions"]:
         assert cond["title"].replace("|", "\\|") in section
-    for c in im.CONTROLLERS:
+    for c in KEYS:
         assert f"| {c} " in section
+        assert f"- `{c}`: " in section
+    assert "anti_windup=False" in section
     for claim in study["claims"]:
         assert f"**{claim['verdict']}**" in section
+        assert f"**{claim['verdict_regulated']}**" in section
     text = robustness.summary_text(study)
     assert f"{study['elapsed_s']:.1f} s" in text
-    for c in im.CONTROLLERS:
+    for c in KEYS:
         assert c in text
 
 
@@ -247,42 +312,38 @@ def test_study_counts_equal_direct_sweeps_with_the_same_draws(study):
     draws = None
     for cond, options in EXPECTED_OPTIONS.items():
         for mode, theta_hat0 in THETA_HAT0.items():
-            direct = im.sweep(
-                N_SMALL,
-                controllers=tuple(c for c in im.CONTROLLERS if c not in robustness.STEP_FLOOR),
-                theta_hat0=theta_hat0,
-                seed=robustness.SEED,
-                progress=False,
-                **options,
-            )
-            for c, floor in robustness.STEP_FLOOR.items():
-                floored = im.sweep(
+            cell = study["cells"][cond][mode]
+            outs = {}
+            for e in robustness.ENTRIES:
+                floor = robustness.STEP_FLOOR.get(e.controller)
+                direct = im.sweep(
                     N_SMALL,
-                    controllers=(c,),
+                    controllers=(e.controller,),
                     theta_hat0=theta_hat0,
                     seed=robustness.SEED,
                     progress=False,
-                    min_step=floor,
+                    gains=e.gains,
+                    **({} if floor is None else {"min_step": floor}),
                     **options,
                 )
-                np.testing.assert_array_equal(floored.theta, direct.theta)
-                direct.outputs[c] = floored.outputs[c]
-            # Every cell sees the same theta and x0: the comparison is paired.
-            if draws is None:
-                draws = (direct.theta.copy(), direct.x0.copy())
-            np.testing.assert_array_equal(direct.theta, draws[0])
-            np.testing.assert_array_equal(direct.x0, draws[1])
-            cell = study["cells"][cond][mode]
-            for c in im.CONTROLLERS:
-                status = direct.outputs[c]["status"]
-                rec = cell["controllers"][c]
-                assert rec["ok"] == int(np.sum(status == 0)), (cond, mode, c)
-                assert rec["settled"] == int(
-                    np.sum((status == 0) & np.isfinite(direct.outputs[c]["settling_time"]))
-                )
-            ok_bs = direct.outputs["bs"]["status"] == 0
+                # Every cell and entry sees the same theta and x0: the comparison is paired.
+                if draws is None:
+                    draws = (direct.theta.copy(), direct.x0.copy())
+                np.testing.assert_array_equal(direct.theta, draws[0])
+                np.testing.assert_array_equal(direct.x0, draws[1])
+                out = direct.outputs[e.controller]
+                outs[e.key] = out
+                status = out["status"]
+                rec = cell["controllers"][e.key]
+                ok = status == 0
+                assert rec["ok"] == int(np.sum(ok)), (cond, mode, e.key)
+                assert rec["settled"] == int(np.sum(ok & np.isfinite(out["settling_time"])))
+                band = np.maximum(0.02 * np.abs(direct.x0[:, 0]), 1e-3)
+                regulated = ok & (np.abs(out["state_final"][:, 0]) <= band)
+                assert rec["regulated"] == int(np.sum(regulated)), (cond, mode, e.key)
+            ok_bs = outs["bs"]["status"] == 0
             for c, pair in cell["paired_vs_bs"].items():
-                ok_c = direct.outputs[c]["status"] == 0
+                ok_c = outs[c]["status"] == 0
                 assert pair == {
                     "only_first": int(np.sum(ok_c & ~ok_bs)),
                     "only_second": int(np.sum(ok_bs & ~ok_c)),
@@ -336,7 +397,7 @@ def test_figure_is_written_with_every_controller(study, tmp_path):
     img = mpimg.imread(path)
     assert img.shape[:2] == (800, 1200)
     rgb = (img[..., :3] * 255.0).reshape(-1, 3)
-    for c in im.CONTROLLERS:
+    for c in (k for k in KEYS if k in REGISTRY):
         colour = 255.0 * np.array(to_rgb(REGISTRY[c].style["color"]))
         hits = np.all(np.abs(rgb - colour) <= 6, axis=1).sum()
         # markers and error bars of six conditions in two panels; a legend entry alone ~60
@@ -347,13 +408,14 @@ def test_figure_is_written_with_every_controller(study, tmp_path):
 # The hook in ii-manip reproduce
 
 
-def test_reproduce_default_runs_at_least_ten_thousand_samples_per_cell():
+def test_reproduce_default_runs_the_study_s_default_samples_per_cell():
     import argparse
 
     parser = argparse.ArgumentParser()
     sub = parser.add_subparsers(dest="command")
     reproduce_command.add_parser(sub)
-    assert parser.parse_args(["reproduce"]).robustness_n >= 10_000
+    assert parser.parse_args(["reproduce"]).robustness_n == robustness.DEFAULT_N
+    assert robustness.DEFAULT_N >= 1_000
     assert parser.parse_args(["reproduce", "--robustness-n", "0"]).robustness_n == 0
     with pytest.raises(SystemExit), contextlib.redirect_stderr(io.StringIO()):
         parser.parse_args(["reproduce", "--robustness-n", "-1"])

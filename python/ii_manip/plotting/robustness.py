@@ -1,5 +1,5 @@
-"""The robustness study's figure: success rate with its 95 % Wilson interval per condition and
-controller, one panel per theta3 mode."""
+"""The robustness study's figure: the shares that survive and that are regulated, with their
+95 % Wilson intervals, per condition and controller, one panel per theta3 mode."""
 
 from __future__ import annotations
 
@@ -25,7 +25,8 @@ def figure_success(
     ----------
     panels : sequence of (title, {controller: records})
         One panel per theta3 mode; each controller's records (``success_rate``, ``ci_low``,
-        ``ci_high``) in the order of `conditions`.
+        ``ci_high``, drawn filled; ``regulated_rate``, ``regulated_low``, ``regulated_high``
+        where present, drawn hollow beside them) in the order of `conditions`.
     conditions : sequence of str
         The conditions' titles, the x axis.
     title : str
@@ -41,22 +42,32 @@ def figure_success(
         width = 0.8 / max(n_ctrl, 1)
         for ax, (panel_title, by_controller) in zip(axes, panels):
             for j, (c, recs) in enumerate(by_controller.items()):
-                rate = np.array([100.0 * r["success_rate"] for r in recs])
-                low = np.array([100.0 * r["ci_low"] for r in recs])
-                high = np.array([100.0 * r["ci_high"] for r in recs])
-                ax.errorbar(
-                    x + (j - (len(by_controller) - 1) / 2) * width,
-                    rate,
-                    yerr=np.vstack([rate - low, high - rate]),
-                    fmt="o",
-                    color=color(c),
-                    markersize=7,
-                    capsize=4,
-                    elinewidth=1.6,
-                    label=label(c),
-                )
+                at = x + (j - (len(by_controller) - 1) / 2) * width
+                shares: list[tuple[str, str, str, float, str, str | None]] = [
+                    ("success_rate", "ci_low", "ci_high", 0.0, "o", label(c))
+                ]
+                if all("regulated_rate" in r for r in recs):
+                    shares.append(
+                        ("regulated_rate", "regulated_low", "regulated_high", 0.3, "s", None)
+                    )
+                for key, lo, hi, shift, marker, name in shares:
+                    rate = np.array([100.0 * r[key] for r in recs])
+                    low = np.array([100.0 * r[lo] for r in recs])
+                    high = np.array([100.0 * r[hi] for r in recs])
+                    ax.errorbar(
+                        at + shift * width,
+                        rate,
+                        yerr=np.vstack([rate - low, high - rate]),
+                        fmt=marker,
+                        color=color(c) or f"C{j}",
+                        markerfacecolor="white" if name is None else None,
+                        markersize=6,
+                        capsize=3,
+                        elinewidth=1.4,
+                        label=name,
+                    )
             ax.set_ylim(-3.0, 103.0)
-            ax.set_ylabel("success rate [%]")
+            ax.set_ylabel("survives (filled), regulated (hollow) [%]")
             ax.set_title(panel_title)
         axes[-1].set_xticks(x, list(conditions))
         axes[-1].set_xlabel("condition")

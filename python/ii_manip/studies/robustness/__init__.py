@@ -12,17 +12,20 @@ stability" survives the conditions a real drive adds (see ``docs/conditions.md``
 - ``all``: the three at once, with the 12 V limit.
 
 Every condition is a :func:`ii_manip.sweep` over the default box (theta ~ U[0, 0.3]^3,
-x0 = (U[-1, 1], 0, 0)) under every controller of the registry, once with theta3 known to the
-controllers (theta_hat(0) = (0, 0, theta3)) and once unknown (theta_hat(0) = 0). All cells use
-the same seed, so every condition and controller sees the same draws of theta and x0: the
-comparisons are paired. A run succeeds when it reaches t_final with status OK (the sweep's
-success); beside it the study reports the settled share (OK and x1 ends in its band), which a
-load torque takes to zero for every controller, and the median |x1(t_final)|.
+x0 = (U[-1, 1], 0, 0)) under every controller of :data:`ENTRIES` (the laws of the registry
+and the remedies, each beside the law it repairs), once with theta3 known to the controllers
+(theta_hat(0) = (0, 0, theta3)) and once unknown (theta_hat(0) = 0). All cells use the same
+seed, so every condition and controller sees the same draws of theta and x0: the comparisons
+are paired. A run survives when it reaches t_final with status OK (the sweep's success); it is
+regulated when it also ends with |x1(t_final)| within :data:`REGULATION_BAND` (what a user
+means by "it works": a run that ends 0.3 rad off zero survives but is not regulated). Beside
+both the study reports the settled share (x1 ends in its band for good) and the median
+|x1(t_final)|.
 
-At :data:`DEFAULT_N` samples per cell this is 480 000 trajectories; most of the time goes to
-the runs that fail slowly (a stiff escape that uses up the step budget of 100 000 steps) and to
-the "ii_paper" runs that succeed only after tens of thousands of steps. "ii_ext" runs with a
-floor on the step (:data:`STEP_FLOOR`), which ends its wind-up escapes at once.
+Most of the time goes to the runs that fail slowly (a stiff escape that uses up the step
+budget of 100 000 steps) and to the "ii_paper" runs that succeed only after tens of thousands
+of steps. "ii_ext" runs with a floor on the step (:data:`STEP_FLOOR`), which ends its wind-up
+escapes at once.
 
 The verdict on the paper's claim compares 95 % Wilson intervals of the success rates
 (:func:`~ii_manip.studies.verdicts.compare`) and combines the comparisons of a condition
@@ -34,18 +37,29 @@ figure).
 """
 
 from ..verdicts import compare, comparisons
-from .cells import CellResult, cell_records, record_of, run_cell, run_study
+from .cells import CellResult, cell_records, record_of, regulated_mask, run_cell, run_study
 from .conditions import (
     CONDITIONS,
     DEFAULT_N,
+    ENTRIES,
     FIGURE_FILE,
     LOAD,
     MODES,
+    REGULATION_BAND,
     SEED,
     STEP_FLOOR,
     Condition,
+    Entry,
+    entry_of,
 )
-from .report import detail_rows, make_figure, report_lines, success_rows, summary_text
+from .report import (
+    detail_rows,
+    make_figure,
+    regulated_rows,
+    report_lines,
+    success_rows,
+    summary_text,
+)
 from .verdict import evaluate
 
 __all__ = [
@@ -53,18 +67,24 @@ __all__ = [
     "CellResult",
     "Condition",
     "DEFAULT_N",
+    "ENTRIES",
+    "Entry",
     "FIGURE_FILE",
     "LOAD",
     "MODES",
+    "REGULATION_BAND",
     "SEED",
     "STEP_FLOOR",
     "cell_records",
     "compare",
     "comparisons",
     "detail_rows",
+    "entry_of",
     "evaluate",
     "make_figure",
     "record_of",
+    "regulated_mask",
+    "regulated_rows",
     "report_lines",
     "run_cell",
     "run_study",

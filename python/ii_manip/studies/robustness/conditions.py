@@ -1,5 +1,6 @@
-"""The robustness study's conditions and theta3 modes, its sample count and seed, and the floor
-on the step of the controllers that need one."""
+"""The robustness study's conditions and theta3 modes, its controllers (laws with their gains,
+the remedies beside the laws they repair), its sample count and seed, the settling band of
+"regulated", and the floor on the step of the controllers that need one."""
 
 from __future__ import annotations
 
@@ -7,19 +8,24 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
+from ...params import IIExtGains
 from ...sweep import Uniform
 
 __all__ = [
     "CONDITIONS",
     "Condition",
     "DEFAULT_N",
+    "ENTRIES",
+    "Entry",
     "FIGURE_FILE",
     "II_LAWS",
     "LOAD",
     "MODES",
     "REFERENCE",
+    "REGULATION_BAND",
     "SEED",
     "STEP_FLOOR",
+    "entry_of",
     "mode_of",
 ]
 
@@ -43,6 +49,62 @@ LOAD = (1.0, 0.5, 2.0)
 #: The I&I laws whose claim is judged (the paper's printed law first) and the reference.
 II_LAWS = ("ii_paper", "ii")
 REFERENCE = "bs"
+
+#: A run is regulated when it survives (status OK) and |x1(t_final)| is at most
+#: max(fraction * |x1(0)|, floor): the sweep's settling band (2 %), with a floor of 1e-3 rad
+#: for starts near zero.
+REGULATION_BAND = (0.02, 1e-3)
+
+
+@dataclass(frozen=True)
+class Entry:
+    """One controller of the study: a law of the registry with its gains.
+
+    Attributes
+    ----------
+    key : str
+        Identifier in ``metrics.json``, the tables and the figure.
+    controller : str
+        The law (a name of ``ii_manip.CONTROLLERS``).
+    gains : object or None
+        Its gains (None: the defaults).
+    description : str
+        What it is, for the report.
+    """
+
+    key: str
+    controller: str
+    gains: Any = None
+    description: str = ""
+
+
+#: The study's controllers, each remedy beside the law it repairs: the laws with their
+#: default gains, and "ii_ext" without its anti-windup (the law that winds up, to show what
+#: the anti-windup fixes).
+ENTRIES: tuple[Entry, ...] = (
+    Entry("ii_paper", "ii_paper", description="the I&I law as printed in the paper"),
+    Entry("ii", "ii", description="the re-derived I&I law"),
+    Entry("bs", "bs", description="adaptive backstepping with tuning functions"),
+    Entry(
+        "ii_ext_windup",
+        "ii_ext",
+        IIExtGains(anti_windup=False),
+        "I&I adapting theta3, unaware of the voltage limit (its input state winds up)",
+    ),
+    Entry(
+        "ii_ext",
+        "ii_ext",
+        description="I&I adapting theta3, with anti-windup (its input state kept within the limit)",
+    ),
+)
+
+
+def entry_of(key: str, entries: tuple[Entry, ...] = ENTRIES) -> Entry:
+    """The entry of `entries` whose key is `key` (ValueError naming the known keys)."""
+    for e in entries:
+        if e.key == key:
+            return e
+    raise ValueError(f"controllers: unknown {key!r} (expected one of {[e.key for e in entries]})")
 
 
 @dataclass(frozen=True)
