@@ -7,11 +7,14 @@ argparse reports ``--flag: 'value' is not ...`` and exits with status 2.
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import math
 import re
+from collections.abc import Sequence
 from typing import Any
 
 from .._validate import METHODS
+from ..controllers import REGISTRY
 from ..solver import DEFAULT, DEFAULT_T_FINAL
 
 __all__ = [
@@ -24,6 +27,9 @@ __all__ = [
     "percent",
     "initial_estimates",
     "add_conditions",
+    "add_gains",
+    "add_t_final",
+    "gains_of",
     "add_solver_options",
     "solver_options",
 ]
@@ -144,9 +150,75 @@ def add_conditions(parser: argparse.ArgumentParser) -> None:
     )
 
 
-def add_solver_options(parser: argparse.ArgumentParser) -> None:
-    """The integrator's flags with :data:`ii_manip.solver.DEFAULT`'s defaults, the thread
-    count and ``--no-progress``."""
+def _gain_setting(text: str) -> tuple[str, str]:
+    """argparse type of one ``--gains`` value: ``NAME=VALUE``."""
+    name, sep, value = text.partition("=")
+    if not sep or not name or not value:
+        raise argparse.ArgumentTypeError(f"{text!r} is not NAME=VALUE")
+    return name, value
+
+
+def add_gains(parser: argparse.ArgumentParser) -> None:
+    """``--gains NAME=VALUE ...``: gains other than the defaults, for the controllers that
+    have a gain of that name (:func:`gains_of`)."""
+    parser.add_argument(
+        "--gains",
+        nargs="+",
+        type=_gain_setting,
+        default=[],
+        metavar="NAME=VALUE",
+        help="gains other than the defaults, each applied to every chosen controller that has "
+        "a gain of that name (e.g. k1=2 gamma3=0.7 anti_windup=false); names a controller "
+        "lacks are an error unless another chosen controller has them",
+    )
+
+
+_TRUE, _FALSE = ("true", "yes", "on", "1"), ("false", "no", "off", "0")
+
+
+def _gain_value(name: str, text: str, default: Any) -> Any:
+    """`text` as the value of gain `name`, of the type of its `default` (bool or float)."""
+    if isinstance(default, bool):
+        if text.lower() in _TRUE:
+            return True
+        if text.lower() in _FALSE:
+            return False
+        raise ValueError(f"--gains: {name}={text!r} is not a boolean (true or false)")
+    try:
+        return float(text)
+    except ValueError:
+        raise ValueError(f"--gains: {name}={text!r} is not a number") from None
+
+
+def gains_of(settings: Sequence[tuple[str, str]], controllers: Sequence[str]) -> Any:
+    """The ``gains=`` of :func:`ii_manip.sweep`, :func:`ii_manip.roa` and
+    :func:`ii_manip.simulate` from ``--gains`` settings: ``{controller: gains}`` for the
+    controllers that have one of the named gains (the rest keep their defaults), None without
+    settings. A name no chosen controller has is a ValueError naming it and the gains there
+    are; invalid values are refused by the gains classes (naming the gain)."""
+    if not settings:
+        return None
+    out: dict[str, Any] = {}
+    used: set[str] = set()
+    for c in controllers:
+        cls = REGISTRY[c].gains
+        fields = {f.name: f.default for f in dataclasses.fields(cls)}
+        mine = {n: _gain_value(n, v, fields[n]) for n, v in settings if n in fields}
+        if mine:
+            out[c] = cls(**mine)
+            used.update(mine)
+    unknown = [n for n, _ in settings if n not in used]
+    if unknown:
+        known = sorted({f.name for c in controllers for f in dataclasses.fields(REGISTRY[c].gains)})
+        raise ValueError(
+            f"--gains: {', '.join(unknown)} is no gain of {', '.join(controllers)} "
+            f"(their gains: {', '.join(known)})"
+        )
+    return out
+
+
+def add_t_final(parser: argparse.ArgumentParser) -> None:
+    """``--t-final``, the final time of every command that integrates."""
     parser.add_argument(
         "--t-final",
         type=positive_float,
@@ -154,6 +226,12 @@ def add_solver_options(parser: argparse.ArgumentParser) -> None:
         metavar="S",
         help="final time [s] (default: %(default)s)",
     )
+
+
+def add_solver_options(parser: argparse.ArgumentParser) -> None:
+    """``--t-final``, the integrator's flags with :data:`ii_manip.solver.DEFAULT`'s defaults,
+    the thread count and ``--no-progress``."""
+    add_t_final(parser)
     parser.add_argument(
         "--method",
         choices=METHODS,

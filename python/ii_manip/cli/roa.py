@@ -14,8 +14,10 @@ from ..sweep.distributions import THETA_HAT0_MODES
 from ..sweep.roa import describe_map_conditions, plot_roa, roa
 from ._args import (
     add_conditions,
+    add_gains,
     add_solver_options,
     finite_float,
+    gains_of,
     initial_estimates,
     positive_int,
     solver_options,
@@ -70,6 +72,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "must be positive",
     )
     add_conditions(parser)
+    add_gains(parser)
     parser.add_argument(
         "--out", type=Path, default=None, metavar="FILE.png", help="write the maps as an image"
     )
@@ -121,6 +124,7 @@ def run(args: argparse.Namespace) -> int:
         raise ValueError(f"--grid takes N or NX NY, got {args.grid}")
     resolution = args.grid[0] if len(args.grid) == 1 else (args.grid[0], args.grid[1])
     theta_hat0 = initial_estimates(args.theta_hat0, THETA_HAT0_MODES)
+    gains = gains_of(args.gains, args.controllers) or {}
     results = []
     try:
         for c in args.controllers:
@@ -138,6 +142,7 @@ def run(args: argparse.Namespace) -> int:
                     plant_factor=args.plant_factor,
                     u_max=args.u_max,
                     disturbance=args.disturbance,
+                    gains=gains.get(c),
                     **solver_options(args),
                 )
             )

@@ -14,7 +14,6 @@ from ..formatting import text_table, vector
 from ..names import csv_columns
 from ..pointwise import lyapunov
 from ..simulate import simulate
-from ..solver import DEFAULT_T_FINAL
 from ..studies.paper.report import METRIC_HEADERS, metric_row
 from ..studies.paper.runs import (
     CONTROLLER_LABELS,
@@ -24,7 +23,7 @@ from ..studies.paper.runs import (
     series_of,
     simulation_options,
 )
-from ._args import finite_float, positive_float
+from ._args import add_gains, add_t_final, finite_float, gains_of
 
 __all__ = ["add_parser", "run", "write_csv"]
 
@@ -58,13 +57,8 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         default=None,
         help="initial parameter estimates (default: 0 0 0)",
     )
-    parser.add_argument(
-        "--t-final",
-        type=positive_float,
-        default=DEFAULT_T_FINAL,
-        metavar="S",
-        help="final time [s] (default: %(default)s)",
-    )
+    add_t_final(parser)
+    add_gains(parser)
     parser.add_argument(
         "--plot", type=Path, metavar="FILE.png", help="write a figure of the trajectory"
     )
@@ -126,6 +120,9 @@ def run(args: argparse.Namespace) -> int:
     x0 = np.array(args.x0, dtype=float)
     theta_hat0 = np.zeros(3) if args.theta_hat0 is None else np.array(args.theta_hat0, float)
     options = simulation_options(args.controller, args.t_final)
+    gains = gains_of(args.gains, [args.controller])
+    if gains:
+        options["gains"] = gains[args.controller]
     traj = simulate(theta, x0, theta_hat0, **options)
     record = run_record(traj, args.controller)
 

@@ -16,8 +16,10 @@ from ..sweep.runner import DEFAULT_THETA, DEFAULT_X0
 from ..sweep.summary import format_summary, summary_frame
 from ._args import (
     add_conditions,
+    add_gains,
     add_solver_options,
     finite_float,
+    gains_of,
     initial_estimates,
     percent,
     positive_int,
@@ -85,6 +87,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         "the controllers use the nominal plant (default: the true plant is the nominal one)",
     )
     add_conditions(parser)
+    add_gains(parser)
     _add_execution(parser)
     add_solver_options(parser)
     return parser
@@ -190,6 +193,7 @@ def run(args: argparse.Namespace) -> int:
             executor=executor,
             progress=not args.no_progress,
             num_threads=num_threads,
+            gains=gains_of(args.gains, args.controllers),
             **sweep_conditions_of(args),
             **solver_options(args),
         )
