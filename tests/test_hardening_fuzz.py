@@ -356,6 +356,26 @@ POOLS = {
 }
 OPTIONS = tuple(POOLS)
 
+#: The conditions of a real drive: options of batch_sim and simulate (u_max and disturbance
+#: of sweeps too), valid (absurd ones included) or invalid.
+CONDITION_POOLS = {
+    "u_max": Pool(
+        (None, 12.0, 5.0, 0.5, math.inf, 1e-300, 1e308, np.float32(3.0)),
+        (0.0, -1.0, -0.0, math.nan, -math.inf, 10**400, "5", True, np.array([5.0, 6.0, 7.0])),
+    ),
+    "disturbance": Pool(
+        (None, (1.0, 0.5, 2.0), (0.0, 0.0, 0.0), (-3.0, 1.0, 100.0), (1e3, 1e3, 1e3)),
+        ((math.nan, 0.0, 0.0), (1.0, 2.0), (math.inf, 0.0, 0.0), "x", True, (1.0, 0.0, -math.inf)),
+    ),
+    "plant_true": Pool(
+        (None, im.PlantParams(), im.PlantParams(D=2.0, N=5.0), im.PlantParams(B=0.0, H=0.0)),
+        (1.0, im.IIGains(), im.PlantParams(D=1e-320), "plant", [im.PlantParams()]),
+    ),
+}
+CONDITIONS = tuple(CONDITION_POOLS)
+#: The conditions a sweep takes as such (its true plant comes from plant_factor).
+SWEEP_CONDITIONS = ("u_max", "disturbance")
+
 GOOD_PLANTS = (
     im.PlantParams(),
     im.PlantParams(D=2.0, M=1.0, B=0.0, Km=0.0, H=0.0, N=0.0),
@@ -389,6 +409,8 @@ EXT_GAINS = (
     im.IIExtGains(2.0, 0.5, 3.0, 0.3, 0.01, 1.0),
     im.IIExtGains(1e308, 1e308, 1e308, 1e308, 1e308, 1e308),
     im.IIExtGains(TINY, TINY, TINY, TINY, TINY, TINY),
+    im.IIExtGains(anti_windup=False),
+    im.IIExtGains(1e308, 1e308, 1e308, 1e308, 1e308, 1e308, anti_windup=False),
 )
 #: Each gains class's pool; a gains class of the registry missing here is a KeyError at
 #: import, so no controller's gains can be left out of the oracle.
@@ -549,7 +571,8 @@ def _judge_row_counts(call: Call) -> int | None:
 def batch_case(draw, hostile_rows: bool = True) -> BatchCase:
     call = Call(aliases={"plant": (), "gains": ()})
     a = call.args
-    targets = [*(ROWS if hostile_rows else ()), *OPTIONS, "plant", "gains", "t_eval", "tolerance"]
+    targets = [*(ROWS if hostile_rows else ()), *OPTIONS, *CONDITIONS, "plant", "gains"]
+    targets += ["t_eval", "tolerance"]
     bad = draw(corruptions(targets))
     n = draw(st.sampled_from([1, 1, 2, 3, 4, 0]))
     for name in ROWS:
@@ -570,6 +593,9 @@ def batch_case(draw, hostile_rows: bool = True) -> BatchCase:
     for name in OPTIONS:
         if name in bad or draw(st.booleans()):
             a[name] = POOLS[name].arg(draw, name in bad)
+    for name in CONDITIONS:
+        if name in bad or draw(st.integers(0, 2)) == 0:
+            a[name] = CONDITION_POOLS[name].arg(draw, name in bad)
     # batch_sim's default t_final (20 s) would be too much work for a fuzz case.
     if "t_final" not in a:
         a["t_final"] = Arg(0.2)
@@ -795,7 +821,7 @@ def simulate_case(draw) -> BatchCase:
     call = Call(aliases={"plant": (), "gains": ()})
     a = call.args
     options = [o for o in OPTIONS if o not in ("atol", "num_threads")]
-    bad = draw(corruptions([*ROWS, *options, "plant", "gains", "t_eval", "tolerance"]))
+    bad = draw(corruptions([*ROWS, *options, *CONDITIONS, "plant", "gains", "t_eval", "tolerance"]))
     for name in ROWS:
         if name == "theta_hat0" and name not in bad and draw(st.integers(0, 4)) == 0:
             a[name] = Arg(None, GOOD, np.zeros(3))
@@ -805,6 +831,9 @@ def simulate_case(draw) -> BatchCase:
     for name in options:
         if name in bad or draw(st.booleans()):
             a[name] = POOLS[name].arg(draw, name in bad)
+    for name in CONDITIONS:
+        if name in bad or draw(st.integers(0, 2)) == 0:
+            a[name] = CONDITION_POOLS[name].arg(draw, name in bad)
     if "t_final" not in a:
         a["t_final"] = Arg(0.3)
     a["plant"] = plant_arg(draw, "plant" in bad)
@@ -1002,6 +1031,7 @@ def sweep_case(draw) -> Call:
     a = call.args
     options = [o for o in OPTIONS if o not in ("controller", "atol")]
     targets = ["n", "controllers", *ROWS, "seed", "chunk_size", *options, "plant", "gains"]
+    targets += list(SWEEP_CONDITIONS)
     targets += ["max_in_flight", "executor", "out", "tolerance"]
     bad = draw(corruptions(targets))
     # (10**10 samples: summaries far beyond memory, refused before anything is allocated.)
@@ -1033,6 +1063,9 @@ def sweep_case(draw) -> Call:
     for name in options:
         if name in bad or draw(st.booleans()):
             a[name] = POOLS[name].arg(draw, name in bad)
+    for name in SWEEP_CONDITIONS:
+        if name in bad or draw(st.integers(0, 2)) == 0:
+            a[name] = CONDITION_POOLS[name].arg(draw, name in bad)
     if "t_final" not in a:
         a["t_final"] = Arg(0.1)
     a["max_in_flight"] = (
