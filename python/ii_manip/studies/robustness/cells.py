@@ -44,13 +44,16 @@ class CellResult:
         The entries' keys, in the order run.
     outputs : Mapping
         ``outputs[key]``: the sweep's per-sample outputs of that entry.
-    x0 : numpy.ndarray
-        The samples' initial plant states, (n, 3) (the same for every entry).
+    x0, theta, theta_hat0 : numpy.ndarray
+        The samples' initial plant states, true parameters and initial estimates, each
+        (n, 3) (the same for every entry).
     """
 
     controllers: tuple[str, ...]
     outputs: Mapping[str, Mapping[str, np.ndarray]]
     x0: np.ndarray
+    theta: np.ndarray
+    theta_hat0: np.ndarray
 
 
 def run_cell(
@@ -86,7 +89,7 @@ def run_cell(
     _, theta_hat0, _ = mode_of(mode)
     outputs: dict[str, Mapping[str, np.ndarray]] = {}
     runs: dict[tuple[str, Any], Mapping[str, np.ndarray]] = {}
-    x0 = np.empty((0, 3))
+    x0 = theta = th0 = np.empty((0, 3))
     for e in entries:
         c = e.controller
         key = (c, _effective_gains(e.gains, condition))
@@ -106,8 +109,8 @@ def run_cell(
             **floor,
         )
         outputs[e.key] = runs[key] = result.outputs[c]
-        x0 = result.x0
-    return CellResult(tuple(e.key for e in entries), outputs, x0)
+        x0, theta, th0 = result.x0, result.theta, result.theta_hat0
+    return CellResult(tuple(e.key for e in entries), outputs, x0, theta, th0)
 
 
 def _effective_gains(gains: Any, condition: Condition) -> Any:
