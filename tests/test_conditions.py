@@ -77,6 +77,20 @@ U_MAX = {
     "bs": (1.1, 1.2, 1.6, 2.7),
     "ii_ext": (9.6, 9.3, 7.0, 13.5),
 }
+#: "ii_ext" runs here without its anti-windup: these tests check the clipping of the input the
+#: plant receives and the reference's saturation events, which the anti-windup (x4 kept within
+#: the limit, tests/test_anti_windup.py) never reaches. The core's and the reference's gains.
+GAINS = {"ii_ext": (im.IIExtGains(anti_windup=False), rm.IIExtGains(anti_windup=False))}
+
+
+def core_gains(controller: str) -> Any:
+    return GAINS[controller][0] if controller in GAINS else None
+
+
+def ref_gains(controller: str) -> Any:
+    return GAINS[controller][1] if controller in GAINS else None
+
+
 #: True plants (D, M, B, Km, H, N), up to 10 % off the paper's nominal plant.
 PLANT_TRUE = np.array(
     [
@@ -132,6 +146,7 @@ def reference(controller: str, condition: str, i: int) -> rm.Reference:
         theta_hat0,
         t_final=T_FINAL,
         t_eval=GRID,
+        gains=ref_gains(controller),
         **row_conditions(controller, condition, i),
     )
 
@@ -141,6 +156,7 @@ def core(controller: str, condition: str, rtol: float = CORE_RTOL) -> im.BatchRe
     return im.batch_sim(
         *batch_inputs(controller),
         controller=controller,
+        gains=core_gains(controller),
         t_final=T_FINAL,
         rtol=rtol,
         atol=rtol * (CORE_ATOL / CORE_RTOL),
@@ -264,6 +280,7 @@ def test_reference_saturated_run_converges(controller: str) -> None:
     kinks keep the reference as accurate as on a smooth problem."""
     theta, x0, theta_hat0 = ROWS[controller][0]
     kw = {"t_final": 1.5, "t_eval": GRID[GRID <= 1.5], "u_max": U_MAX[controller][0]}
+    kw["gains"] = ref_gains(controller)
     a = rm.simulate(controller, theta, x0, theta_hat0, **kw)
     b = rm.simulate(controller, theta, x0, theta_hat0, rtol=1e-13, atol=1e-15, **kw)
     assert a.status == b.status == "ok" and a.n_segments > 2

@@ -19,10 +19,15 @@ THETA = np.array([0.1, 0.2, 0.3])
 
 
 def _distinct_gains(gains_class: type) -> tuple[object, tuple[float, ...]]:
-    """An instance whose values all differ, and those values in flattened field order."""
+    """An instance whose values all differ from their defaults (numbers also from each other),
+    and those values in flattened field order as the core takes them (a flag as 1.0 or 0.0)."""
     kwargs, flat = {}, []
     value = 1.25
     for field in dataclasses.fields(gains_class):
+        if isinstance(field.default, bool):
+            kwargs[field.name] = not field.default
+            flat.append(1.0 if kwargs[field.name] else 0.0)
+            continue
         if isinstance(field.default, tuple):
             kwargs[field.name] = tuple(value + i for i in range(len(field.default)))
         else:
