@@ -55,11 +55,14 @@ class Plant:
 
 @dataclass(frozen=True)
 class IIGains:
-    """I&I gains: ``delta`` for the off-manifold decay, ``k1, k2`` in beta."""
+    """I&I gains: ``delta`` for the off-manifold decay, ``k1, k2`` in beta; ``k_load > 0``
+    ("ii" only) estimates a constant load torque d0 as vt4 = th4_hat + k_load*x2, th4_hat the
+    seventh state (:func:`estimator_ii`)."""
 
     delta: float = 1.0
     k1: float = 1.0
     k2: float = 1.0
+    k_load: float = 0.0
 
 
 @dataclass(frozen=True)
@@ -128,13 +131,19 @@ def default_gains(controller: str) -> Any:
     raise ValueError(f"unknown controller {controller!r}")
 
 
-def state_size(controller: str) -> int:
-    """Length of the closed-loop state of ``controller`` (7 for "ii_ext", else 6)."""
+def state_size(controller: str, gains: Any = None) -> int:
+    """Length of the closed-loop state of ``controller`` (7 for "ii_ext", else 6), one more
+    with a load estimate (:func:`estimates_load`)."""
     if controller == "ii_ext":
         return 7
     if controller in CONTROLLERS:
-        return 6
+        return 6 + estimates_load(controller, gains)
     raise ValueError(f"unknown controller {controller!r}")
+
+
+def estimates_load(controller: str, gains: Any) -> bool:
+    """Whether ``controller`` with ``gains`` estimates a load torque (its last state)."""
+    return controller == "ii" and gains is not None and getattr(gains, "k_load", 0.0) > 0.0
 
 
 # --------------------------------------------------------------------------------------------
@@ -172,11 +181,16 @@ def _check_gain(s: Sequence[float]) -> float:
 
 
 def _ii_hats(s: Sequence[float], k: Consts, gains: Any) -> tuple:
-    """f1_hat, f2_hat and zeta of the specification, section 2."""
+    """f1_hat, f2_hat and zeta of the specification, section 2; with a load estimate
+    vt4 = th4_hat + k_load*x2 (the seventh state), f2_hat gains D0*vt4 and zeta gains vt4."""
     x1, x2, x3, h1, h2 = (float(v) for v in s[:5])
     f1 = x2 + x1 * x1 * (h1 + gains.k1 * x1**3) + 0.2 * math.sin(0.1 * x1)
     f2 = k.D0 * x3 + x2 * x2 * (h2 + gains.k2 * x2**3) - k.B0 * x2 - k.N0 * math.sin(x1)
     zeta = x3 + x2 * x2 * (h2 + gains.k2 * x2**3) / k.D0
+    if getattr(gains, "k_load", 0.0) > 0.0:
+        vt4 = float(s[6]) + gains.k_load * x2
+        f2 += k.D0 * vt4
+        zeta += vt4
     return f1, f2, zeta
 
 
@@ -202,12 +216,16 @@ def control_ii_paper(s: Sequence[float], plant: Any = None, gains: Any = None) -
 
 
 def estimator_ii(s: Sequence[float], plant: Any = None, gains: Any = None) -> list:
-    """I&I update laws omega = (th1_hat', th2_hat', th3_hat')."""
+    """I&I update laws omega = (th1_hat', th2_hat', th3_hat'), then th4_hat' = -k_load*f2_hat
+    with a load estimate."""
     k = consts(plant)
     gains = IIGains() if gains is None else gains
     f1, f2, _ = _ii_hats(s, k, gains)
     x1, x2 = float(s[0]), float(s[1])
-    return [-3.0 * gains.k1 * x1 * x1 * f1, -3.0 * gains.k2 * x2 * x2 * f2, 0.0]
+    out = [-3.0 * gains.k1 * x1 * x1 * f1, -3.0 * gains.k2 * x2 * x2 * f2, 0.0]
+    if getattr(gains, "k_load", 0.0) > 0.0:
+        out.append(-gains.k_load * f2)
+    return out
 
 
 def rhs_ii(
@@ -230,10 +248,27 @@ def ii_z(s: Sequence[float], theta: Sequence[float], gains: Any = None) -> np.nd
     return np.array([float(s[3 + i]) - float(theta[i]) + beta[i] for i in range(3)])
 
 
-def lyapunov_ii(s: Sequence[float], theta: Sequence[float], gains: Any = None) -> float:
-    """I&I Lyapunov function 0.5*|z|^2."""
+def lyapunov_ii(
+    s: Sequence[float], theta: Sequence[float], gains: Any = None, *, plant: Any = None, d0=0.0
+) -> float:
+    """I&I Lyapunov function 0.5*|z|^2; with a load estimate (true constant load ``d0``)
+    z1^2/2 + z2^2/(6 k2) + z3^2/2 + D0 z4^2/(2 k_load), z4 = th4_hat + k_load*x2 - d0."""
     z = ii_z(s, theta, gains)
-    return 0.5 * float(z @ z)
+    if gains is None or not getattr(gains, "k_load", 0.0) > 0.0:
+        return 0.5 * float(z @ z)
+    z4 = float(s[6]) + gains.k_load * float(s[1]) - d0
+    return (
+        0.5 * (z[0] ** 2 + z[2] ** 2)
+        + z[1] ** 2 / (6.0 * gains.k2)
+        + consts(plant).D0 * z4**2 / (2.0 * gains.k_load)
+    )
+
+
+def ii_load_estimate(s: Sequence[float], gains: Any) -> float:
+    """The load estimate vt4 = th4_hat + k_load*x2 (NaN without one)."""
+    if not getattr(gains, "k_load", 0.0) > 0.0:
+        return math.nan
+    return float(s[6]) + gains.k_load * float(s[1])
 
 
 # --------------------------------------------------------------------------------------------
@@ -690,7 +725,7 @@ def _rhs_and_u(s, theta, controller: str, plant: Any, gains: Any, mode="projecte
 def lyapunov(s: Sequence[float], theta, controller: str, plant: Any = None, gains: Any = None):
     """Lyapunov function of ``controller``."""
     if controller in ("ii", "ii_paper"):
-        return lyapunov_ii(s, theta, gains)
+        return lyapunov_ii(s, theta, gains, plant=plant)
     if controller == "bs":
         return lyapunov_bs(s, theta, plant, gains)
     if controller == "ii_ext":
@@ -950,7 +985,7 @@ class Reference:
     @property
     def n_state(self) -> int:
         """Length of the closed-loop state (6, or 7 for "ii_ext")."""
-        return state_size(self.controller)
+        return state_size(self.controller, self.gains)
 
     def state(self, t: Any) -> np.ndarray:
         """Dense reference state(s) at time(s) ``t`` within ``[0, t_end]``, shape (..., n)."""
@@ -1061,7 +1096,7 @@ def simulate(
     theta = np.asarray(theta, float)
     th0 = np.zeros(3) if theta_hat0 is None else np.asarray(theta_hat0, float)
     x0 = np.asarray(x0, float)
-    n = state_size(controller)
+    n = state_size(controller, gains)
     if u_max is None and plant_true is None and disturbance is None:
         cond = None  # the nominal loop, through the original right-hand side
     else:
@@ -1087,7 +1122,8 @@ def simulate(
             return ii_ext_input_gain(s, plant, gains)
 
     else:
-        y = np.concatenate([x0, th0, np.zeros(3)])
+        # th4_hat(0) = 0 with a load estimate
+        y = np.concatenate([x0, th0, np.zeros(n - 6), np.zeros(3)])
         gain_of = input_gain
     if not gain_of(y[:n]) > SINGULAR_GAIN:
         raise ValueError("singular input gain at the initial state")

@@ -10,7 +10,14 @@ parallel.
 from ._ii_core import __version__ as __version__
 from ._validate import CONTROLLERS, METHODS
 from .params import BSGains, IIExtGains, IIGains, PlantParams
-from .pointwise import closed_loop_rhs, control, estimate, initial_state, lyapunov
+from .pointwise import (
+    closed_loop_rhs,
+    control,
+    estimate,
+    initial_state,
+    load_estimate,
+    lyapunov,
+)
 from .simulate import METRICS, BatchResult, Trajectory, batch_sim, simulate
 from .status import Status
 from .sweep import Fixed, Normal, SweepResult, Uniform, replay, roa, sweep
@@ -35,6 +42,7 @@ __all__ = [
     "control",
     "estimate",
     "initial_state",
+    "load_estimate",
     "lyapunov",
     "replay",
     "roa",

@@ -18,6 +18,8 @@ __all__ = [
     "lyapunov",
     "initial_state",
     "estimate",
+    "load_estimate",
+    "state_dim",
     "_panic_in_worker",
     "SINGULAR_EPS",
     "CONTROLLERS",
@@ -84,6 +86,7 @@ def lyapunov(
     controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
+    d0: float = 0.0,
 ) -> float: ...
 def initial_state(
     x0: Sequence[float],
@@ -100,4 +103,12 @@ def estimate(
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
 ) -> npt.NDArray[np.float64]: ...
+def load_estimate(
+    states: npt.NDArray[np.float64],
+    *,
+    controller: _Controller,
+    gains: Sequence[float] | None,
+    plant: tuple[float, float, float, float, float, float],
+) -> npt.NDArray[np.float64]: ...
+def state_dim(*, controller: _Controller, gains: Sequence[float] | None) -> int: ...
 def _panic_in_worker() -> None: ...

@@ -56,8 +56,29 @@ class ControllerInfo:
 
     @property
     def state_dim(self) -> int:
-        """The length of its closed-loop state (``CONTROLLER_STATE_DIM``)."""
+        """The length of its closed-loop state with its default gains
+        (``CONTROLLER_STATE_DIM``); see :meth:`state_dim_of` for given gains."""
         return int(_ii_core.CONTROLLER_STATE_DIM[self.name])
+
+    def state_dim_of(self, gains: Any = None) -> int:
+        """The length of its closed-loop state under ``gains`` (an instance of its gains
+        class, or None for the defaults): :attr:`state_dim`, and one more column, last, where
+        the gains estimate a load torque (``k_load > 0``).
+
+        Examples
+        --------
+        >>> from ii_manip.params import IIGains
+        >>> REGISTRY["ii"].state_dim_of(None), REGISTRY["ii"].state_dim_of(IIGains(k_load=1.0))
+        (6, 7)
+        """
+        if gains is None:
+            return self.state_dim
+        if not isinstance(gains, self.gains):
+            raise TypeError(
+                f"gains: controller {self.name!r} takes {self.gains.__name__} (or None), "
+                f"got {type(gains).__name__}"
+            )
+        return int(_ii_core.state_dim(controller=self.name, gains=list(gains.as_tuple())))
 
 
 _LINE = {"linewidth": 1.9}

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 
 from . import _ii_core
+from .controllers import REGISTRY
 from .params import PlantParams
 
 __all__ = [
@@ -34,16 +35,25 @@ STATUS_NAMES: tuple[str, ...] = tuple(_ii_core.STATUS_NAMES)
 PLANT_FIELDS: tuple[str, ...] = tuple(f.name for f in dataclasses.fields(PlantParams))
 #: The six states every controller's closed loop has: the plant's, then the estimates.
 COMMON_STATES = ("x1", "x2", "x3", "th1_hat", "th2_hat", "th3_hat")
+#: The name of the load estimator's state, the last column of a load-estimating controller.
+LOAD_STATE = "th4_hat"
 
 
-def state_names(controller: str) -> tuple[str, ...]:
-    """Names of `controller`'s closed-loop states: :data:`COMMON_STATES`, then its own states
-    numbered on from the plant's (``x4`` = u for "ii_ext").
+def state_names(controller: str, gains: object = None) -> tuple[str, ...]:
+    """Names of `controller`'s closed-loop states under `gains` (None: its defaults):
+    :data:`COMMON_STATES`, then its own states numbered on from the plant's (``x4`` = u for
+    "ii_ext"), then :data:`LOAD_STATE` where the gains estimate a load torque.
 
     Raises
     ------
     ValueError
         For a name that is not a controller of the core.
+
+    Examples
+    --------
+    >>> from ii_manip.params import IIGains
+    >>> state_names("ii", IIGains(k_load=1.0))[-2:]
+    ('th3_hat', 'th4_hat')
     """
     dims = _ii_core.CONTROLLER_STATE_DIM
     if controller not in dims:
@@ -51,9 +61,14 @@ def state_names(controller: str) -> tuple[str, ...]:
             f"controller: unknown {controller!r} (expected one of {tuple(_ii_core.CONTROLLERS)})"
         )
     own = int(dims[controller]) - len(COMMON_STATES)
-    return (*COMMON_STATES, *(f"x{4 + i}" for i in range(own)))
+    names = (*COMMON_STATES, *(f"x{4 + i}" for i in range(own)))
+    if gains is None:
+        return names
+    load = REGISTRY[controller].state_dim_of(gains) > len(names)
+    return (*names, LOAD_STATE) if load else names
 
 
-def csv_columns(controller: str) -> tuple[str, ...]:
-    """Columns of a trajectory's CSV under `controller`: ``t``, its states, then ``u``."""
-    return ("t", *state_names(controller), "u")
+def csv_columns(controller: str, gains: object = None) -> tuple[str, ...]:
+    """Columns of a trajectory's CSV under `controller` and `gains`: ``t``, its states, then
+    ``u``."""
+    return ("t", *state_names(controller, gains), "u")

@@ -94,18 +94,33 @@ class IIGains:
         Rate of the off-manifold coordinate, ``zeta' = -delta * zeta``.
     k1, k2 : float
         Gains of the adjustment functions ``beta1 = k1 * x1**3``, ``beta2 = k2 * x2**3``.
+    k_load : float
+        Load-torque estimation, "ii" only (``>= 0``; "ii_paper" takes only 0). 0, the
+        default, is the law without it. Above 0 the controller estimates a constant load
+        torque ``d0`` (N m) on the joint as ``theta_hat4 + k_load * x2``, with ``theta_hat4``
+        one more last column of the closed-loop state (``th4_hat``), and cancels it on its
+        manifold; ``BatchResult.load_estimate`` is the estimate at the end of a run.
     """
 
     delta: float = 1.0
     k1: float = 1.0
     k2: float = 1.0
+    k_load: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("delta", "k1", "k2"):
             object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
+        object.__setattr__(self, "k_load", _nonnegative("gains.k_load", self.k_load))
 
     def as_tuple(self) -> tuple[float, ...]:
-        return (self.delta, self.k1, self.k2)
+        return (self.delta, self.k1, self.k2, self.k_load)
+
+
+def _nonnegative(name: str, value: object) -> float:
+    value = _check(name, value, False)
+    if value < 0.0:
+        raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+    return value
 
 
 def _triple(name: str, value: object) -> tuple[float, float, float]:

@@ -4,7 +4,9 @@ the estimate of theta at one state.
 These call the same Rust code the integrators use, so tests and analyses of the laws see
 exactly what is simulated. A state is ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``
 followed by the controller's own states: "ii_ext" appends ``x4 = u``, so its states have 7
-values (``CONTROLLER_STATE_DIM``).
+values (``CONTROLLER_STATE_DIM``); gains that estimate a load torque (``k_load > 0``) append
+one more last value, the load estimator's ``theta_hat4``
+(:meth:`ii_manip.controllers.ControllerInfo.state_dim_of`).
 """
 
 from __future__ import annotations
@@ -17,7 +19,7 @@ from . import _ii_core, _validate
 from .controllers import REGISTRY
 from .params import Gains, PlantParams
 
-__all__ = ["closed_loop_rhs", "control", "estimate", "initial_state", "lyapunov"]
+__all__ = ["closed_loop_rhs", "control", "estimate", "initial_state", "load_estimate", "lyapunov"]
 
 
 def _common(controller: Any, gains: Any, plant: Any) -> dict:
@@ -29,10 +31,14 @@ def _common(controller: Any, gains: Any, plant: Any) -> dict:
     }
 
 
-def _state(state: Any, controller: Any) -> list[float]:
-    """``state`` checked against the length of ``controller``'s state."""
-    dim = REGISTRY[_validate.controller(controller)].state_dim
+def _state(state: Any, controller: Any, gains: Any) -> list[float]:
+    """``state`` checked against the length of ``controller``'s state under ``gains``."""
+    dim = _dim(controller, gains)
     return _validate.vector("state", state, dim)
+
+
+def _dim(controller: Any, gains: Any) -> int:
+    return REGISTRY[_validate.controller(controller)].state_dim_of(gains)
 
 
 def closed_loop_rhs(
@@ -47,8 +53,9 @@ def closed_loop_rhs(
 
     Parameters
     ----------
-    state : array_like, shape (6,) or (7,)
-        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``, then ``x4 = u`` for "ii_ext".
+    state : array_like, shape (6,) or (7,) (one more with a load estimate)
+        ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)``, then ``x4 = u`` for "ii_ext",
+        then the load estimator's ``theta_hat4`` where the gains have ``k_load > 0``.
     theta : array_like, shape (3,)
         True plant parameters.
     controller, plant, gains
@@ -76,7 +83,7 @@ def closed_loop_rhs(
     >>> bool(np.all(ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3]) == 0.0))
     True
     """
-    s = _state(state, controller)
+    s = _state(state, controller, gains)
     th = _validate.vector("theta", theta, 3)
     return _ii_core.closed_loop_rhs(s, th, **_common(controller, gains, plant))
 
@@ -97,7 +104,7 @@ def control(
     >>> ii_manip.control([0.0] * 6)
     0.0
     """
-    s = _state(state, controller)
+    s = _state(state, controller, gains)
     return _ii_core.control(s, **_common(controller, gains, plant))
 
 
@@ -108,6 +115,7 @@ def lyapunov(
     controller: str = "ii",
     plant: PlantParams | None = None,
     gains: Gains | None = None,
+    disturbance: Any = None,
 ) -> float:
     """The controller's Lyapunov function at ``state`` for true parameters ``theta``.
 
@@ -118,15 +126,23 @@ def lyapunov(
     theta``, ``p1 = 1/(12*kappa*k1)``, ``p2 = 1/(6*kappa*k2)``,
     ``p3 = (1/(2*delta) + 1/(4*kappa))/gamma3``.
 
+    With a load estimate ("ii" with ``k_load > 0``): ``V = z1**2/2 + z2**2/(6*k2) +
+    z3**2/2 + D0*z4**2/(2*k_load)``, with ``z4 = theta_hat4 + k_load*x2 - d0`` the error of
+    the load estimate; ``d0`` is the constant part of ``disturbance`` = ``(d0, d1, omega)``
+    (as in :func:`ii_manip.batch_sim`; None: no load). Along the closed loop with a constant
+    load, ``V' = -3*k1*x1**4*z1**2 - (x2**2*z2 + D0*z4)**2``. Without a load estimate
+    ``disturbance`` does not enter ``V``.
+
     Examples
     --------
     >>> import ii_manip
     >>> ii_manip.lyapunov([0.0, 0.0, 0.0, 0.1, 0.2, 0.3], [0.1, 0.2, 0.3])
     0.0
     """
-    s = _state(state, controller)
+    s = _state(state, controller, gains)
     th = _validate.vector("theta", theta, 3)
-    return _ii_core.lyapunov(s, th, **_common(controller, gains, plant))
+    d0 = 0.0 if disturbance is None else _validate.vector("disturbance", disturbance, 3)[0]
+    return _ii_core.lyapunov(s, th, **_common(controller, gains, plant), d0=d0)
 
 
 def initial_state(
@@ -141,7 +157,8 @@ def initial_state(
 
     ``(x0, theta_hat0)``, then the controller's own states: for "ii_ext" the input ``x4(0)``
     that makes its input error ``e4 = x4 - alpha`` zero; where no real input does, the static
-    law (alpha with theta_hat3(0) for vartheta3), from which ``e4`` is steered to zero.
+    law (alpha with theta_hat3(0) for vartheta3), from which ``e4`` is steered to zero. With
+    a load estimate, ``theta_hat4(0) = 0`` last.
 
     Examples
     --------
@@ -173,7 +190,7 @@ def estimate(
 
     Parameters
     ----------
-    state : array_like, shape (..., 6), or (..., 7) for "ii_ext"
+    state : array_like, shape (..., 6), or (..., 7) for "ii_ext" (one more with a load estimate)
         Closed-loop states, the last axis as in :func:`closed_loop_rhs`; every value finite.
     controller, plant, gains
         As in :func:`ii_manip.batch_sim`.
@@ -198,12 +215,53 @@ def estimate(
     (2, 3)
     """
     common = _common(controller, gains, plant)
-    dim = REGISTRY[common["controller"]].state_dim
+    states, rows = _rows(state, common["controller"], gains)
+    return _ii_core.estimate(rows, **common).reshape(*states.shape[:-1], 3)
+
+
+def load_estimate(
+    state: Any,
+    *,
+    controller: str = "ii",
+    plant: PlantParams | None = None,
+    gains: Gains | None = None,
+) -> np.ndarray:
+    """The controller's estimate of a constant load torque ``d0`` (N m) at one state or at
+    many: ``theta_hat4 + k_load * x2`` for "ii" with ``k_load > 0``; NaN for a controller or
+    gains without a load estimate. ``BatchResult.load_estimate`` is this at the end of a run.
+
+    Parameters
+    ----------
+    state : array_like, shape (..., state length)
+        Closed-loop states as in :func:`estimate`.
+    controller, plant, gains
+        As in :func:`ii_manip.batch_sim`.
+
+    Returns
+    -------
+    ndarray, shape (...)
+
+    Examples
+    --------
+    >>> import ii_manip
+    >>> g = ii_manip.IIGains(k_load=2.0)
+    >>> float(ii_manip.load_estimate([0.0, 0.5, 0.0, 0.0, 0.0, 0.3, 0.25], gains=g))
+    1.25
+    >>> bool(np.isnan(ii_manip.load_estimate([0.0] * 6)))
+    True
+    """
+    common = _common(controller, gains, plant)
+    states, rows = _rows(state, common["controller"], gains)
+    return _ii_core.load_estimate(rows, **common).reshape(states.shape[:-1])
+
+
+def _rows(state: Any, controller: str, gains: Any) -> tuple[np.ndarray, np.ndarray]:
+    """``state`` as an array, and its states as contiguous rows of the controller's length."""
+    dim = _dim(controller, gains)
     states = _validate.real_array("state", state)
     if states.ndim == 0 or states.shape[-1] != dim:
         raise ValueError(
-            f"state: controller {common['controller']!r} has a state of {dim} values; "
+            f"state: controller {controller!r} has a state of {dim} values with these gains; "
             f"expected shape (..., {dim}), got {states.shape}"
         )
-    rows = np.ascontiguousarray(states.reshape(-1, dim))
-    return _ii_core.estimate(rows, **common).reshape(*states.shape[:-1], 3)
+    return states, np.ascontiguousarray(states.reshape(-1, dim))

@@ -26,17 +26,24 @@ class BatchResult:
         :class:`Status` code of each trajectory (0 = OK).
     t_reached : ndarray, shape (N,)
         Time of the last accepted point (``t_final`` for OK rows).
-    state_final : ndarray, shape (N, 6), or (N, 7) for "ii_ext"
+    state_final : ndarray, shape (N, 6), or (N, 7) for "ii_ext" (one more with a load estimate)
         ``(x1, x2, x3, theta_hat1, theta_hat2, theta_hat3)`` at ``t_reached``, then the
-        controller's own states: ``x4 = u`` for "ii_ext".
+        controller's own states: ``x4 = u`` for "ii_ext", then the load estimator's
+        ``theta_hat4`` where the gains estimate a load torque (``k_load > 0``).
     n_steps, n_rejected, n_rhs : ndarray, shape (N,), int64
         Accepted steps, rejected steps and right-hand-side evaluations.
     settling_time, overshoot, iae, ise, u_energy, u_peak, est_error : ndarray, shape (N,)
         Metrics. ``settling_time`` is NaN unless the row is OK and ends inside the band; for a
         failed row the integrals and peaks cover ``[0, t_reached]``.
+    load_estimate : ndarray, shape (N,)
+        The controller's estimate of a constant load torque ``d0`` (N m) at ``state_final``
+        (:func:`ii_manip.load_estimate`); NaN for a controller or gains without a load
+        estimate. The rows of a load-estimating controller are integrated one at a time (the
+        scalar path of the core, not its SIMD lanes); their results are the same whatever
+        ``num_threads``.
     t : ndarray, shape (T,) or None
         The requested output times (``t_eval``).
-    states : ndarray, shape (N, T, 6) (or (N, T, 7) for "ii_ext") or None
+    states : ndarray, shape (N, T, state length) or None
         States at ``t``; NaN after a failure.
     u : ndarray, shape (N, T) or None
         Control at ``t``; NaN after a failure.
@@ -55,6 +62,7 @@ class BatchResult:
     u_energy: np.ndarray
     u_peak: np.ndarray
     est_error: np.ndarray
+    load_estimate: np.ndarray
     t: np.ndarray | None = None
     states: np.ndarray | None = None
     u: np.ndarray | None = None
@@ -100,6 +108,7 @@ class Trajectory:
     u_energy: float
     u_peak: float
     est_error: float
+    load_estimate: float
     t: np.ndarray
     states: np.ndarray
     u: np.ndarray
@@ -362,6 +371,7 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
         n_rejected=int(res.n_rejected[0]),
         n_rhs=int(res.n_rhs[0]),
         **{name: float(getattr(res, name)[0]) for name in METRICS},
+        load_estimate=float(res.load_estimate[0]),
         t=res.t,
         states=res.states[0],
         u=res.u[0],

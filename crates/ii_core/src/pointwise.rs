@@ -3,7 +3,8 @@
 //! same code the integrators call, for tests and for users who analyse the laws directly.
 //!
 //! A state is `(x1, x2, x3, θ̂1, θ̂2, θ̂3)` followed by the controller's own states: its length
-//! is the controller's `state_dim` ([`crate::controller::CONTROLLERS`]).
+//! is [`ControllerSpec::state_dim`] (the entry's `state_dim` in
+//! [`crate::controller::CONTROLLERS`], and one more column, last, for a load estimate).
 
 use crate::closed_loop::ClosedLoop;
 use crate::controller::{Controller, ControllerSpec};
@@ -34,14 +35,13 @@ fn prepare(
     state: &[f64],
     theta: &[f64; 3],
 ) -> Result<Constants, CoreError> {
-    let info = spec.info();
-    if state.len() != info.state_dim {
+    let dim = spec.state_dim();
+    if state.len() != dim {
         return Err(CoreError::arg(
             "state",
             format!(
-                "controller {:?} has a state of {} values, got {}",
-                info.name,
-                info.state_dim,
+                "controller {:?} has a state of {dim} values with these gains, got {}",
+                spec.info().name,
                 state.len()
             ),
         ));
@@ -87,17 +87,20 @@ pub fn control(
     })
 }
 
-/// The controller's Lyapunov function at `state` for true parameters `theta`.
+/// The controller's Lyapunov function at `state` for true parameters `theta` and the true
+/// constant load torque `d0` (N·m; it enters only where the controller estimates a load).
 pub fn lyapunov(
     spec: &ControllerSpec,
     plant: &PlantParams,
     state: &[f64],
     theta: &[f64; 3],
+    d0: f64,
 ) -> Result<f64, CoreError> {
     let k = prepare(spec, plant, state, theta)?;
+    checked("d0", &[d0])?;
     with_controller!(*spec, |c| {
         let s = state_of(&c, state);
-        Ok(c.lyapunov(&k, &s, &Vec3::from(*theta)))
+        Ok(c.lyapunov(&k, &s, &Vec3::from(*theta), d0))
     })
 }
 
@@ -128,14 +131,47 @@ pub fn estimate(
     plant: &PlantParams,
     states: &[f64],
 ) -> Result<Vec<f64>, CoreError> {
-    let info = spec.info();
-    let dim = info.state_dim;
+    let (k, dim) = prepare_rows(spec, plant, states)?;
+    with_controller!(*spec, |c| {
+        let mut out = Vec::with_capacity(states.len() / dim * 3);
+        for s in states.chunks_exact(dim) {
+            out.extend_from_slice(c.estimate(&k, &state_of(&c, s)).as_slice());
+        }
+        Ok(out)
+    })
+}
+
+/// The controller's estimate of the constant load torque d0 (N·m) at each of the states
+/// `states`, laid out as for [`estimate`]: one value per state, NaN for a controller (or
+/// gains) without a load estimate; the function `load_estimate` of the batch outputs is
+/// computed from.
+pub fn load_estimate(
+    spec: &ControllerSpec,
+    plant: &PlantParams,
+    states: &[f64],
+) -> Result<Vec<f64>, CoreError> {
+    let (k, dim) = prepare_rows(spec, plant, states)?;
+    with_controller!(*spec, |c| Ok(states
+        .chunks_exact(dim)
+        .map(|s| c.load_estimate(&k, &state_of(&c, s)))
+        .collect()))
+}
+
+/// The checks of [`estimate`] and [`load_estimate`]: the states' length a multiple of the
+/// controller's, every value finite (an error names its row), the gains and the plant valid.
+fn prepare_rows(
+    spec: &ControllerSpec,
+    plant: &PlantParams,
+    states: &[f64],
+) -> Result<(Constants, usize), CoreError> {
+    let dim = spec.state_dim();
     if !states.len().is_multiple_of(dim) {
         return Err(CoreError::arg(
             "states",
             format!(
-                "controller {:?} has a state of {dim} values; got {} values, not a multiple",
-                info.name,
+                "controller {:?} has a state of {dim} values with these gains; got {} values, \
+                 not a multiple",
+                spec.info().name,
                 states.len()
             ),
         ));
@@ -150,11 +186,5 @@ pub fn estimate(
             ));
         }
     }
-    with_controller!(*spec, |c| {
-        let mut out = Vec::with_capacity(states.len() / dim * 3);
-        for s in states.chunks_exact(dim) {
-            out.extend_from_slice(c.estimate(&k, &state_of(&c, s)).as_slice());
-        }
-        Ok(out)
-    })
+    Ok((k, dim))
 }

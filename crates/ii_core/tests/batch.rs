@@ -36,6 +36,7 @@ fn bits(o: &BatchOutput) -> Vec<u64> {
         &o.u_energy,
         &o.u_peak,
         &o.est_error,
+        &o.load_estimate,
         &o.states,
         &o.u,
     ] {

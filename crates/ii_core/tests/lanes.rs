@@ -64,6 +64,7 @@ impl Row {
                 u_energy: r.u_energy,
                 u_peak: r.u_peak,
                 est_error: r.est_error,
+                load_estimate: r.load_estimate,
             },
             state_final: r.state_final.to_vec(),
         }
@@ -110,6 +111,7 @@ fn controllers() -> Vec<ControllerSpec> {
         delta: 1.7,
         k1: 0.6,
         k2: 1.4,
+        k_load: 0.0,
     };
     v.push(ControllerSpec::Ii(ii));
     v.push(ControllerSpec::IiPaper(ii));

@@ -32,8 +32,18 @@ fn positive() -> BoxedStrategy<f64> {
 }
 
 fn ii() -> BoxedStrategy<IiGains> {
-    (positive(), positive(), positive())
-        .prop_map(|(delta, k1, k2)| IiGains { delta, k1, k2 })
+    (
+        positive(),
+        positive(),
+        positive(),
+        prop_oneof![Just(0.0), positive()],
+    )
+        .prop_map(|(delta, k1, k2, k_load)| IiGains {
+            delta,
+            k1,
+            k2,
+            k_load,
+        })
         .boxed()
 }
 

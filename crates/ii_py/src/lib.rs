@@ -209,6 +209,10 @@ fn batch_sim<'py>(
         ("u_energy", out.u_energy.into_pyarray(py).into_any()),
         ("u_peak", out.u_peak.into_pyarray(py).into_any()),
         ("est_error", out.est_error.into_pyarray(py).into_any()),
+        (
+            "load_estimate",
+            out.load_estimate.into_pyarray(py).into_any(),
+        ),
     ];
     if t_eval.is_some() {
         let states = Array::from_shape_vec((n, n_t, dim), out.states).expect("shape");
@@ -261,16 +265,17 @@ fn control(
 }
 
 #[pyfunction]
-#[pyo3(signature = (state, theta, *, controller, gains, plant))]
+#[pyo3(signature = (state, theta, *, controller, gains, plant, d0=0.0))]
 fn lyapunov(
     state: Vec<f64>,
     theta: [f64; 3],
     controller: &str,
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
+    d0: f64,
 ) -> PyResult<f64> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    guarded(|| pointwise::lyapunov(&spec, &PlantParams::from_array(plant), &state, &theta))
+    guarded(|| pointwise::lyapunov(&spec, &PlantParams::from_array(plant), &state, &theta, d0))
 }
 
 #[pyfunction]
@@ -300,17 +305,52 @@ fn estimate<'py>(
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    let dim = spec.info().state_dim;
-    let (rows, cols) = (states.shape()[0], states.shape()[1]);
-    if cols != dim {
-        return Err(PyValueError::new_err(format!(
-            "states: controller {controller:?} has a state of {dim} values, got {cols} columns"
-        )));
-    }
-    let flat = slice("states", &states)?;
+    let flat = state_rows(&spec, controller, &states)?;
+    let rows = states.shape()[0];
     let est = guarded(|| pointwise::estimate(&spec, &PlantParams::from_array(plant), flat))?;
     let est = Array::from_shape_vec((rows, 3), est).expect("shape");
     Ok(est.into_pyarray(py))
+}
+
+#[pyfunction]
+#[pyo3(signature = (states, *, controller, gains, plant))]
+fn load_estimate<'py>(
+    py: Python<'py>,
+    states: PyReadonlyArray2<'py, f64>,
+    controller: &str,
+    gains: Option<Vec<f64>>,
+    plant: [f64; 6],
+) -> PyResult<Bound<'py, PyArray1<f64>>> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let flat = state_rows(&spec, controller, &states)?;
+    let est = guarded(|| pointwise::load_estimate(&spec, &PlantParams::from_array(plant), flat))?;
+    Ok(PyArray1::from_vec(py, est))
+}
+
+/// The rows of `states`, contiguous, checked to have the controller's state length.
+fn state_rows<'a>(
+    spec: &ControllerSpec,
+    controller: &str,
+    states: &'a PyReadonlyArray2<'_, f64>,
+) -> PyResult<&'a [f64]> {
+    let dim = spec.state_dim();
+    let cols = states.shape()[1];
+    if cols != dim {
+        return Err(PyValueError::new_err(format!(
+            "states: controller {controller:?} has a state of {dim} values with these gains, \
+             got {cols} columns"
+        )));
+    }
+    slice("states", states)
+}
+
+/// The length of the closed-loop state of `controller` under `gains` (one more than
+/// `CONTROLLER_STATE_DIM` where the gains estimate a load torque).
+#[pyfunction]
+#[pyo3(signature = (*, controller, gains))]
+fn state_dim(controller: &str, gains: Option<Vec<f64>>) -> PyResult<usize> {
+    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    Ok(spec.state_dim())
 }
 
 /// Test hook: a panic inside a worker thread must surface as RuntimeError, not abort.
@@ -349,6 +389,8 @@ fn _ii_core(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(lyapunov, m)?)?;
     m.add_function(wrap_pyfunction!(initial_state, m)?)?;
     m.add_function(wrap_pyfunction!(estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(load_estimate, m)?)?;
+    m.add_function(wrap_pyfunction!(state_dim, m)?)?;
     m.add_function(wrap_pyfunction!(_panic_in_worker, m)?)?;
     m.add("SINGULAR_EPS", ii_core::SINGULAR_EPS)?;
     add_registries(m)

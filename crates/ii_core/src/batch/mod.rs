@@ -19,7 +19,7 @@ pub use spec::{BatchInputs, BatchSpec, MethodSpec, METHODS, OUTPUT_FIELDS};
 
 use crate::cancel::Cancel;
 use crate::error::CoreError;
-use crate::{with_controller, workers};
+use crate::{with_controller, with_lane_controller, workers};
 
 /// Integrates every row of `inputs` under `spec`. `cancel`, when set by another thread, stops
 /// the batch as soon as each worker finishes its current step, returning [`CoreError::Cancelled`].
@@ -30,17 +30,25 @@ pub fn run_batch(
 ) -> Result<BatchOutput, CoreError> {
     let k = spec.validate()?;
     let n = inputs.validate()?;
-    chunks::check_output_size(n, spec.t_eval.len(), spec.controller.info().state_dim)?;
-    // The lane path and the scalar path give identical results (tests/lanes.rs), so the
-    // choice is only about speed: lanes pay off once four rows can share them.
-    if n >= 4 {
-        return with_controller!(spec.controller, |c| lanes::run_lanes(
+    chunks::check_output_size(n, spec.t_eval.len(), spec.controller.state_dim())?;
+    let scalar = || {
+        with_controller!(spec.controller, |c| scalar::run_scalar(
             &k, c, spec, inputs, n, cancel
-        ));
+        ))
+    };
+    // The lane path and the scalar path give identical results (tests/lanes.rs), so the
+    // choice is only about speed: lanes pay off once four rows can share them. The
+    // controllers with a load estimate run on the scalar path whatever the batch: the lane
+    // runners are not instantiated for them (their build time), and each row is then computed
+    // by the same sequential code whatever the threads and chunks.
+    if n >= 4 {
+        return with_lane_controller!(
+            spec.controller,
+            |c| lanes::run_lanes(&k, c, spec, inputs, n, cancel),
+            else scalar()
+        );
     }
-    with_controller!(spec.controller, |c| scalar::run_scalar(
-        &k, c, spec, inputs, n, cancel
-    ))
+    scalar()
 }
 
 /// Panics inside a worker thread. Exists only so that tests of the bindings can check that a

@@ -22,6 +22,9 @@ pub struct BatchOutput {
     pub u_energy: Vec<f64>,
     pub u_peak: Vec<f64>,
     pub est_error: Vec<f64>,
+    /// The controller's estimate of the load torque d0 at the row's final state; NaN for a
+    /// controller that estimates none.
+    pub load_estimate: Vec<f64>,
     pub states: Vec<f64>,
     pub u: Vec<f64>,
 }
@@ -44,6 +47,7 @@ impl BatchOutput {
             u_energy: v(),
             u_peak: v(),
             est_error: v(),
+            load_estimate: v(),
             states: Vec::new(),
             u: Vec::new(),
         }
@@ -64,5 +68,6 @@ impl BatchOutput {
         self.u_energy.push(r.u_energy);
         self.u_peak.push(r.u_peak);
         self.est_error.push(r.est_error);
+        self.load_estimate.push(r.load_estimate);
     }
 }

@@ -13,7 +13,7 @@ pub const METHODS: [&str; 2] = ["dopri5", "rk4"];
 
 /// The per-row outputs of a batch, in the order the bindings hand them over: the summaries,
 /// then the samples at the output times.
-pub const OUTPUT_FIELDS: [&str; 15] = [
+pub const OUTPUT_FIELDS: [&str; 16] = [
     "status",
     "t_reached",
     "state_final",
@@ -27,6 +27,7 @@ pub const OUTPUT_FIELDS: [&str; 15] = [
     "u_energy",
     "u_peak",
     "est_error",
+    "load_estimate",
     "states",
     "u",
 ];

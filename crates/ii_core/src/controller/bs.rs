@@ -181,7 +181,7 @@ impl Controller<6> for BsController {
         }
     }
 
-    fn lyapunov(&self, k: &Constants, s: &State<6>, theta: &Vec3) -> f64 {
+    fn lyapunov(&self, k: &Constants, s: &State<6>, theta: &Vec3, _d0: f64) -> f64 {
         let trig = Trig::new(s[0], true);
         let st = self.steps(k, &[s[0], s[1], s[2], s[3], s[4], s[5]], &trig);
         let g = self.gains.gamma;

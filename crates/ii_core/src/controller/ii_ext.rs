@@ -304,7 +304,7 @@ impl Controller<STATE_DIM> for IiExtController {
     /// divided by the square roots of the gains in turn: the weights themselves overflow for
     /// gains near the smallest positive number (1/(12κk1) = ∞), and ∞·0 would make U NaN
     /// where z = 0.
-    fn lyapunov(&self, k: &Constants, s: &State<STATE_DIM>, theta: &Vec3) -> f64 {
+    fn lyapunov(&self, k: &Constants, s: &State<STATE_DIM>, theta: &Vec3, _d0: f64) -> f64 {
         let IiExtGains {
             delta,
             k1,
@@ -451,8 +451,8 @@ mod tests {
         g[6] = 1.0;
         let c = IiExtController::new(IiExtGains::from_values(&g).unwrap());
         let s = State::<STATE_DIM>::zeros();
-        assert_eq!(c.lyapunov(&k, &s, &Vec3::zeros()), 0.0);
-        let u = c.lyapunov(&k, &s, &Vec3::new(0.0, 0.0, 1e-300));
+        assert_eq!(c.lyapunov(&k, &s, &Vec3::zeros(), 0.0), 0.0);
+        let u = c.lyapunov(&k, &s, &Vec3::new(0.0, 0.0, 1e-300), 0.0);
         assert!(!u.is_nan(), "{u}");
     }
 
@@ -476,7 +476,7 @@ mod tests {
                 + p[0] * z[0] * z[0]
                 + p[1] * z[1] * z[1]
                 + p[2] * z[2] * z[2]);
-        let got = c.lyapunov(&k, &s, &theta);
+        let got = c.lyapunov(&k, &s, &theta, 0.0);
         assert!((got - want).abs() <= 1e-14 * want, "{got} vs {want}");
     }
 }

@@ -22,9 +22,18 @@
 //!    gains.
 //!
 //! Everything else ([`CONTROLLERS`], [`ControllerSpec`], its `by_name`, `info`, `validate`,
-//! `from_values`, [`crate::with_controller!`], so the batch runners, the lanes and the
-//! pointwise functions) is generated from the table; the table's tests below and the lanes'
+//! `from_values`, `state_dim`, [`crate::with_controller!`], so the batch runners, the lanes and
+//! the pointwise functions) is generated from the table; the table's tests below and the lanes'
 //! tests (`tests/lanes.rs`) run over every entry of [`CONTROLLERS`].
+//!
+//! Load estimation: "ii" estimates a constant load torque d0 when its `k_load` is above 0. The estimator's state is one more last
+//! column of the closed-loop state, so such a controller is another type (its `N` one larger):
+//! the table gives it as the entry's `load if <condition> => <controller>`, and
+//! [`ControllerSpec::state_dim`] is the length for the gains at hand (the entry's `state_dim`
+//! is the length without a load estimate). Rows of a load-estimating controller run on the
+//! scalar path only ([`crate::with_lane_controller!`] does not instantiate the lane runners
+//! for them, which keeps the build time of the lane runners as it was); a row's result is
+//! then trivially the same whatever the threads and chunks.
 
 mod bs;
 mod ii;
@@ -93,11 +102,18 @@ pub trait Controller<const N: usize>: Copy + Sync + Send {
     /// the plant clips the input in any case).
     fn law<T: Real>(&self, k: &Constants, s: &[T; N], trig: &Trig<T>, u_max: T) -> Law<T, N>;
 
-    /// The controller's Lyapunov function at `s` for true parameters `theta`.
-    fn lyapunov(&self, k: &Constants, s: &State<N>, theta: &Vec3) -> f64;
+    /// The controller's Lyapunov function at `s` for true parameters `theta` and the true
+    /// constant load torque `d0` (N·m), which enters only where the controller estimates it.
+    fn lyapunov(&self, k: &Constants, s: &State<N>, theta: &Vec3, d0: f64) -> f64;
 
     /// The controller's estimate of θ at `s` (θ̂ + β(x) for I&I, θ̂ for backstepping).
     fn estimate(&self, k: &Constants, s: &State<N>) -> Vec3;
+
+    /// The controller's estimate of the constant load torque d0 (N·m) at `s`; NaN for a
+    /// controller that does not estimate one.
+    fn load_estimate(&self, _k: &Constants, _s: &State<N>) -> f64 {
+        f64::NAN
+    }
 
     /// The closed loop's initial state for the plant's `x0` and the estimates `theta_hat0`
     /// under the row's voltage limit `u_max` (∞ for none): those six, then the controller's
@@ -149,8 +165,22 @@ pub struct ControllerInfo {
     pub gains: &'static [&'static str],
     /// Their defaults, in the same order.
     pub defaults: &'static [f64],
-    /// The length of its closed-loop state: (x1, x2, x3, θ̂1, θ̂2, θ̂3), then its own states.
+    /// The length of its closed-loop state: (x1, x2, x3, θ̂1, θ̂2, θ̂3), then its own states;
+    /// without a load estimate, which adds one last column
+    /// ([`ControllerSpec::state_dim`]).
     pub state_dim: usize,
+}
+
+/// `Ok(())` when `x` is finite and ≥ 0, else an error naming `arg`.
+pub(crate) fn nonnegative(arg: &'static str, x: f64) -> Result<(), CoreError> {
+    if x.is_finite() && x >= 0.0 {
+        Ok(())
+    } else {
+        Err(CoreError::arg(
+            arg,
+            format!("must be finite and >= 0, got {x}"),
+        ))
+    }
 }
 
 /// The controller table, declared once: every controller's variant of [`ControllerSpec`], its
@@ -160,6 +190,11 @@ pub struct ControllerInfo {
 ///
 /// `__controller_table!(m! { args })` expands to `$crate::m! { { args } entries }`; a macro of
 /// the crate root that takes the entries is how a new use of the table is written.
+///
+/// An entry is `Variant(Gains) = INFO => |g| controller`, optionally with `, check f` between
+/// the entry and `=>` (one more test of the gains, `f(&g)`, after `g.validate()`) and
+/// `, load if cond => controller` at its end: the controller, with a load estimate, that the
+/// gains `g` build where `cond` holds.
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __controller_table {
@@ -167,10 +202,13 @@ macro_rules! __controller_table {
         $crate::$then! { $args
             /// Re-derived I&I law ("ii").
             Ii($crate::controller::IiGains) = $crate::controller::ii::INFO_II
-                => |g| $crate::controller::IiController::new(g, $crate::controller::IiLaw::Corrected);
+                => |g| $crate::controller::IiController::<6>::new(g, $crate::controller::IiLaw::Corrected)
+                , load if g.k_load > 0.0
+                => $crate::controller::IiController::<7>::new(g, $crate::controller::IiLaw::Corrected);
             /// The I&I law as printed in the paper ("ii_paper").
-            IiPaper($crate::controller::IiGains) = $crate::controller::ii::INFO_II_PAPER
-                => |g| $crate::controller::IiController::new(g, $crate::controller::IiLaw::Paper);
+            IiPaper($crate::controller::IiGains) = $crate::controller::ii::INFO_II_PAPER,
+                check $crate::controller::IiGains::validate_printed
+                => |g| $crate::controller::IiController::<6>::new(g, $crate::controller::IiLaw::Paper);
             /// Adaptive backstepping with tuning functions ("bs").
             Bs($crate::controller::BsGains) = $crate::controller::bs::INFO
                 => |g| $crate::controller::BsController::new(g);
@@ -185,7 +223,8 @@ macro_rules! __controller_table {
 #[doc(hidden)]
 #[macro_export]
 macro_rules! __define_controllers {
-    ({} $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path => |$x:ident| $new:expr; )*) => {
+    ({} $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path $(, check $check:path)?
+       => |$x:ident| $new:expr $(, load if $cond:expr => $load:expr)?; )*) => {
         /// Every controller, in the order the bindings list them.
         pub const CONTROLLERS: &[ControllerInfo] = &[$($info),*];
 
@@ -214,8 +253,24 @@ macro_rules! __define_controllers {
             /// Whether the gains are admissible (each names the gain it refuses).
             pub fn validate(&self) -> Result<(), CoreError> {
                 match self {
-                    $( ControllerSpec::$v(g) => g.validate(), )*
+                    $( ControllerSpec::$v(g) => {
+                        g.validate()?;
+                        $( $check(g)?; )?
+                        Ok(())
+                    } )*
                 }
+            }
+
+            /// The length of the closed-loop state under these gains: the entry's
+            /// `state_dim`, and one more column where the gains estimate a load torque.
+            pub fn state_dim(&self) -> usize {
+                $crate::with_controller!(*self, |c| state_len(&c))
+            }
+
+            /// Whether these gains estimate a load torque (the rows then run on the scalar
+            /// path, see the module's doc).
+            pub fn estimates_load(&self) -> bool {
+                self.state_dim() > self.info().state_dim
             }
 
             /// The controller `name` with gains given as plain numbers in the order of its
@@ -245,11 +300,38 @@ macro_rules! __define_controllers {
 #[macro_export]
 macro_rules! __dispatch_controller {
     ({ ($spec:expr) $c:ident ($body:expr) }
-     $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path => |$x:ident| $new:expr; )*) => {
+     $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path $(, check $check:path)?
+       => |$x:ident| $new:expr $(, load if $cond:expr => $load:expr)?; )*) => {
         match $spec {
             $( $crate::ControllerSpec::$v($x) => {
-                let $c = $new;
-                $body
+                $( if $cond {
+                    let $c = $load;
+                    $body
+                } else )? {
+                    let $c = $new;
+                    $body
+                }
+            } )*
+        }
+    };
+}
+
+/// The dispatch of [`crate::with_lane_controller!`]: the controllers without a load estimate
+/// run `$body`, those with one `$other`.
+#[doc(hidden)]
+#[macro_export]
+macro_rules! __dispatch_lane_controller {
+    ({ ($spec:expr) $c:ident ($body:expr) ($other:expr) }
+     $( $(#[$doc:meta])* $v:ident($g:ty) = $info:path $(, check $check:path)?
+       => |$x:ident| $new:expr $(, load if $cond:expr => $load:expr)?; )*) => {
+        match $spec {
+            $( $crate::ControllerSpec::$v($x) => {
+                $( if $cond {
+                    $other
+                } else )? {
+                    let $c = $new;
+                    $body
+                }
             } )*
         }
     };
@@ -278,6 +360,20 @@ macro_rules! with_controller {
     ($spec:expr, |$c:ident| $body:expr) => {
         $crate::__controller_table!(__dispatch_controller! { ($spec) $c ($body) })
     };
+}
+
+/// [`crate::with_controller!`] for the controllers without a load estimate, `$other` for those
+/// with one: `$body` (the lane runners) is monomorphised for the former only.
+#[macro_export]
+macro_rules! with_lane_controller {
+    ($spec:expr, |$c:ident| $body:expr, else $other:expr) => {
+        $crate::__controller_table!(__dispatch_lane_controller! { ($spec) $c ($body) ($other) })
+    };
+}
+
+/// The length `N` of a controller's closed-loop state.
+fn state_len<const N: usize, C: Controller<N>>(_c: &C) -> usize {
+    N
 }
 
 #[cfg(test)]

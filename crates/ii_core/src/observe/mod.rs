@@ -41,6 +41,9 @@ pub struct RowSummary<const N: usize> {
     pub u_energy: f64,
     pub u_peak: f64,
     pub est_error: f64,
+    /// The controller's estimate of the load torque d0 at `state_final`
+    /// ([`crate::controller::Controller::load_estimate`]; NaN where it estimates none).
+    pub load_estimate: f64,
 }
 
 /// The status of a closed-loop state on its own (no integration involved), with the
@@ -362,6 +365,7 @@ impl<'a, const N: usize, C: Controller<N>> TrajectoryObserver<'a, C, N> {
             u_energy: nonnegative(out.q[2]),
             u_peak: self.m.u2_peak.sqrt(),
             est_error,
+            load_estimate: self.sys.ctrl.load_estimate(&self.sys.k, &s),
         }
     }
 }
