@@ -186,6 +186,10 @@ class IIExtGains:
         update uses that same ``x4'``, so the estimation-error identities hold under the
         limit; ``x4(0)`` is clipped to it. ``False`` is the law that does not know the limit
         (it winds up). No effect without a limit.
+    k_load : float
+        Load-torque estimation as in :class:`IIGains` (``>= 0``; 0, the default, is the law
+        without it): the estimate ``theta_hat4 + k_load * x2`` of a constant load ``d0``
+        (N m), ``theta_hat4`` one more last column of the state, after ``x4``.
     """
 
     delta: float = 1.0
@@ -195,6 +199,7 @@ class IIExtGains:
     kappa: float = 0.001
     c4: float = 5.0
     anti_windup: bool = True
+    k_load: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("delta", "k1", "k2", "gamma3", "kappa", "c4"):
@@ -205,11 +210,12 @@ class IIExtGains:
                 f"gains.anti_windup: expected True or False, got {flag!r} ({type(flag).__name__})"
             )
         object.__setattr__(self, "anti_windup", bool(flag))
+        object.__setattr__(self, "k_load", _nonnegative("gains.k_load", self.k_load))
 
     def as_tuple(self) -> tuple[float, ...]:
         """The gains as the core takes them, ``anti_windup`` as 1.0 (on) or 0.0 (off)."""
         flag = 1.0 if self.anti_windup else 0.0
-        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4, flag)
+        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4, flag, self.k_load)
 
 
 Gains = Union[IIGains, BSGains, IIExtGains]

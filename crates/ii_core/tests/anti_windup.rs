@@ -37,7 +37,7 @@ proptest! {
     ) {
         let k = PlantParams::default().constants().unwrap();
         let gains = IiExtGains { gamma3, ..IiExtGains::default() };
-        let c = IiExtController::new(gains);
+        let c = IiExtController::<7>::new(gains);
         let layer = AW_LAYER * u_max;
         let x4 = match side {
             0 => u_max,
@@ -88,8 +88,8 @@ proptest! {
 #[test]
 fn the_start_is_within_the_limit() {
     let k = PlantParams::default().constants().unwrap();
-    let c = IiExtController::new(IiExtGains::default());
-    let off = IiExtController::new(IiExtGains {
+    let c = IiExtController::<7>::new(IiExtGains::default());
+    let off = IiExtController::<7>::new(IiExtGains {
         anti_windup: false,
         ..IiExtGains::default()
     });

@@ -128,6 +128,7 @@ fn controllers() -> Vec<ControllerSpec> {
         kappa: 0.03,
         c4: 2.5,
         anti_windup: true,
+        k_load: 0.0,
     };
     v.push(ControllerSpec::IiExt(ext));
     // The law that does not know the voltage limit.

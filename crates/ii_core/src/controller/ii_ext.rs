@@ -17,6 +17,15 @@
 //! The Lyapunov function U = ζ²/2 + e4²/2 + Σ pi·zi²/2 has U' ≤ −(δ/2)·ζ² − c4·e4² everywhere;
 //! as in the paper, x1 has no control of its own and its guarantee stays local.
 //!
+//! Load estimation (`k_load` > 0), as for "ii": ϑ4 = θ̂4 + k_load·x2 estimates a constant load
+//! torque d0 (N·m, regressor D0 in ẋ2), θ̂4' = −k_load·f̂2 with f̂2 = … + D0·ϑ4, and ζ gains ϑ4;
+//! θ̂4 is the eighth state, after x4. With w = x2²·z2 + D0·z4, z2' = −3k2·x2²·w and
+//! z4' = −k_load·w, and w enters ζ' and e4' where x2²·z2 did (φ' = ∂ζ/∂x2 gains k_load), so the
+//! design is unchanged with the weight p4 = D0/(2κ·k_load) of z4²/2 in U. α depends on θ̂4
+//! through ϑ4 only, linearly in ζ and f̂2: ∂α/∂θ̂4 = −(δ + κφ'² + 2x2·ϑ2)/(M0·(1 + ϑ3·x3²)).
+//! The type is `IiExtController<N>`, N = 7 without the load estimate (the law before it,
+//! bit for bit) and 8 with it.
+//!
 //! Anti-windup (the default, `anti_windup`): where the row has a voltage limit u_max, x4 (the
 //! voltage the plant receives) is kept in [−u_max, u_max] by projecting v smoothly: within a
 //! layer of width `AW_LAYER·u_max` below the limit that v pushes towards, x4' = v·room/layer,
@@ -30,7 +39,7 @@
 //! the limit. Without anti-windup, x4 follows the commanded voltage past the limit while the
 //! plant receives the clipped one (the law of the ideal plant).
 
-use super::{Controller, ControllerInfo, Law};
+use super::{nonnegative, Controller, ControllerInfo, Law};
 use crate::dual::Dual;
 use crate::error::{positive, CoreError};
 use crate::plant::{Constants, Trig};
@@ -54,14 +63,26 @@ pub struct IiExtGains {
     pub c4: f64,
     /// Whether x4 is confined to the row's voltage limit (see the module's doc).
     pub anti_windup: bool,
+    /// Gain of the load estimate's β4 = k_load·x2; 0 (the default) estimates no load.
+    pub k_load: f64,
 }
 
-const GAIN_NAMES: &[&str] = &["delta", "k1", "k2", "gamma3", "kappa", "c4", "anti_windup"];
+const GAIN_NAMES: &[&str] = &[
+    "delta",
+    "k1",
+    "k2",
+    "gamma3",
+    "kappa",
+    "c4",
+    "anti_windup",
+    "k_load",
+];
 /// δ = k1 = k2 = 1 as for "ii"; γ3, κ and c4 chosen by measurement on the default sweep box
 /// (`benches/ii_ext_tuning.py`, the README's "ii_ext" section): larger γ3 learns θ3 better and
 /// makes the loop stiffer, κ ≥ 0.01 costs steps for nothing, c4 = 5 is cheaper than 2.
-/// `anti_windup` is a flag, 1 for on (the default) and 0 for off.
-const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0, 1.0];
+/// `anti_windup` is a flag, 1 for on (the default) and 0 for off; `k_load` = 0 estimates no
+/// load.
+const GAIN_DEFAULTS: &[f64] = &[1.0, 1.0, 1.0, 0.1, 0.001, 5.0, 1.0, 0.0];
 
 /// The anti-windup's layer, as a fraction of u_max: x4 slows down towards the limit over its
 /// last 1 %.
@@ -77,6 +98,7 @@ impl Default for IiExtGains {
             kappa: 0.001,
             c4: 5.0,
             anti_windup: true,
+            k_load: 0.0,
         }
     }
 }
@@ -88,7 +110,8 @@ impl IiExtGains {
         positive("gains.k2", self.k2)?;
         positive("gains.gamma3", self.gamma3)?;
         positive("gains.kappa", self.kappa)?;
-        positive("gains.c4", self.c4)
+        positive("gains.c4", self.c4)?;
+        nonnegative("gains.k_load", self.k_load)
     }
 
     /// The gains from plain numbers in the order of [`INFO`]'s names; `anti_windup` must be
@@ -112,11 +135,12 @@ impl IiExtGains {
             kappa: g[4],
             c4: g[5],
             anti_windup,
+            k_load: g[7],
         })
     }
 }
 
-/// The closed-loop state: the six of "ii", then x4 = u.
+/// The closed-loop state: the six of "ii", then x4 = u (then θ̂4 with a load estimate).
 pub const STATE_DIM: usize = 7;
 
 /// The entry in [`super::CONTROLLERS`].
@@ -127,43 +151,59 @@ pub(super) const INFO: ControllerInfo = ControllerInfo {
     state_dim: STATE_DIM,
 };
 
+/// The controller with a closed-loop state of `N` values: 7, or 8 with the load estimator's
+/// θ̂4 last.
 #[derive(Clone, Copy, Debug)]
-pub struct IiExtController {
+pub struct IiExtController<const N: usize> {
     gains: IiExtGains,
 }
 
 /// The desired input α and what the law needs of it, at one state.
 struct Desired<T> {
-    /// ∂α/∂(x1, x2, x3, θ̂2, ϑ3).
+    /// ∂α/∂(x1, x2, x3, θ̂2, ϑ3), x2 also through ϑ4 = θ̂4 + k_load·x2.
     d: [T; 5],
+    /// ∂α/∂θ̂4 (zero without the load estimate).
+    d_th4: T,
     /// α's value.
     alpha: T,
     /// ζ = x3 + x2²·ϑ2/D0.
     zeta: T,
-    /// f̂2 = D0·x3 + ϑ2·x2² − B0·x2 − N0·sin x1.
+    /// f̂2 = D0·x3 + ϑ2·x2² − B0·x2 − N0·sin x1 (+ D0·ϑ4).
     f2: T,
 }
 
-impl IiExtController {
+impl<const N: usize> IiExtController<N> {
+    /// Whether the state holds the load estimator's θ̂4 (the eighth column).
+    const LOAD: bool = N == 8;
+    const DIM: () = assert!(N == 7 || N == 8, "an \"ii_ext\" state has 7 or 8 values");
+
     pub fn new(gains: IiExtGains) -> Self {
+        let () = Self::DIM;
         IiExtController { gains }
     }
 
-    /// α(x1, x2, x3, θ̂2, ϑ3) in dual numbers seeded on its five arguments; `sin_x1` and
-    /// `cos_x1` are those of x1.
+    /// α(x1, x2, x3, θ̂2, ϑ3, θ̂4) in dual numbers seeded on its first five arguments (θ̂4's
+    /// partial in closed form, see the module's doc; `th4` unused without the load estimate);
+    /// `sin_x1` and `cos_x1` are those of x1.
     #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
     fn desired<T: Real>(
         &self,
         k: &Constants,
         x: [T; 3],
         th2: T,
         est3: T,
+        th4: T,
         sin_x1: T,
         cos_x1: T,
     ) -> Desired<T> {
         type D5<T> = Dual<T, 5>;
         let IiExtGains {
-            delta, k2, kappa, ..
+            delta,
+            k2,
+            kappa,
+            k_load,
+            ..
         } = self.gains;
         let x1 = D5::variable(x[0], 0);
         let x2 = D5::variable(x[1], 1);
@@ -174,25 +214,49 @@ impl IiExtController {
 
         let x2sq = x2 * x2;
         let est2 = th2 + x2sq * x2 * k2;
-        let f2 = x3 * k.d0 + est2 * x2sq - x2 * k.b0 - x1.sin_from(sin_x1, cos_x1) * k.n0;
-        let zeta = x3 + x2sq * est2 / k.d0;
-        // φ' = ∂(x2²·ϑ2/D0)/∂x2.
-        let dphi = (x2 * est2 * 2.0 + x2sq * x2sq * (3.0 * k2)) / k.d0;
+        let mut f2 = x3 * k.d0 + est2 * x2sq - x2 * k.b0 - x1.sin_from(sin_x1, cos_x1) * k.n0;
+        let mut zeta = x3 + x2sq * est2 / k.d0;
+        // φ' = ∂(x2²·ϑ2/D0 + ϑ4)/∂x2.
+        let mut dphi = (x2 * est2 * 2.0 + x2sq * x2sq * (3.0 * k2)) / k.d0;
+        if Self::LOAD {
+            let est4 = D5::constant(th4) + x2 * k_load;
+            f2 = f2 + est4 * k.d0;
+            zeta = zeta + est4;
+            dphi = dphi + D5::constant(T::splat(k_load));
+        }
         let num = -(zeta * delta) - dphi * dphi * zeta * kappa + x2 * k.km0 + x3 * k.h0
             - x2 * est2 * f2 * (2.0 / k.d0);
-        let alpha = num / ((one + est3 * x3 * x3) * k.m0);
+        let gain = (one + est3 * x3 * x3) * k.m0;
+        let alpha = num / gain;
+        let d_th4 = if Self::LOAD {
+            let c = T::splat;
+            (c(-delta) - c(kappa) * dphi.v * dphi.v - c(2.0) * x[1] * est2.v) / gain.v
+        } else {
+            T::splat(0.0)
+        };
         Desired {
             d: alpha.d,
+            d_th4,
             alpha: alpha.v,
             zeta: zeta.v,
             f2: f2.v,
         }
     }
 
+    /// θ̂4, the last state, where there is a load estimate (else a zero that is never used).
+    #[inline(always)]
+    fn th4<T: Real>(s: &[T; N]) -> T {
+        if Self::LOAD {
+            s[N - 1]
+        } else {
+            T::splat(0.0)
+        }
+    }
+
     /// ϑ3 = θ̂3 + γ3·M0·x3³·x4/3, x4 first and the gain last: where x4 = 0 it is θ̂3 whatever
     /// x3 and γ3 are (an overflowing x3³ or γ3·M0 would otherwise make ∞·0 = NaN).
     #[inline(always)]
-    fn est3<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM]) -> T {
+    fn est3<T: Real>(&self, k: &Constants, s: &[T; N]) -> T {
         let x3 = s[2];
         s[5] + s[6] * x3 * x3 * x3 * T::splat(k.m0 / 3.0) * T::splat(self.gains.gamma3)
     }
@@ -218,14 +282,15 @@ impl IiExtController {
     }
 
     /// ζ and e4 at a state, in f64.
-    fn errors(&self, k: &Constants, s: &State<STATE_DIM>) -> (f64, f64) {
-        let s: [f64; STATE_DIM] = (*s).into();
+    fn errors(&self, k: &Constants, s: &State<N>) -> (f64, f64) {
+        let s: [f64; N] = (*s).into();
         let (sin_x1, cos_x1) = crate::real::sin_cos(s[0]);
         let a = self.desired(
             k,
             [s[0], s[1], s[2]],
             s[4],
             self.est3(k, &s),
+            Self::th4(&s),
             sin_x1,
             cos_x1,
         );
@@ -233,26 +298,20 @@ impl IiExtController {
     }
 }
 
-impl Controller<STATE_DIM> for IiExtController {
+impl<const N: usize> Controller<N> for IiExtController<N> {
     const COSINES: bool = true;
     const OUTLINE: bool = true;
 
     /// `1 + ϑ3·x3²`, which α divides by.
     #[inline(always)]
-    fn input_gain<T: Real>(&self, k: &Constants, s: &[T; STATE_DIM]) -> T {
+    fn input_gain<T: Real>(&self, k: &Constants, s: &[T; N]) -> T {
         Self::gain_of(self.est3(k, s), s[2])
     }
 
     /// The plant receives u = x4; the law is v = x4' (projected onto the voltage limit with
     /// anti-windup) and the estimator.
     #[inline(always)]
-    fn law<T: Real>(
-        &self,
-        k: &Constants,
-        s: &[T; STATE_DIM],
-        trig: &Trig<T>,
-        u_max: T,
-    ) -> Law<T, 7> {
+    fn law<T: Real>(&self, k: &Constants, s: &[T; N], trig: &Trig<T>, u_max: T) -> Law<T, N> {
         let IiExtGains {
             k1,
             k2,
@@ -260,6 +319,7 @@ impl Controller<STATE_DIM> for IiExtController {
             kappa,
             c4,
             anti_windup,
+            k_load,
             ..
         } = self.gains;
         let c = T::splat;
@@ -267,7 +327,7 @@ impl Controller<STATE_DIM> for IiExtController {
         let est1 = s[3] + c(k1) * x1 * x1 * x1;
         let est3 = self.est3(k, s);
         let gain = Self::gain_of(est3, x3);
-        let a = self.desired(k, [x1, x2, x3], s[4], est3, trig.s1, trig.c1);
+        let a = self.desired(k, [x1, x2, x3], s[4], est3, Self::th4(s), trig.s1, trig.c1);
         let [a_x1, a_x2, a_x3, a_th2, a_est3] = a.d;
 
         let f1 = x2 + est1 * x1 * x1 + c(0.2) * trig.s01;
@@ -280,10 +340,12 @@ impl Controller<STATE_DIM> for IiExtController {
         let e4 = x4 - a.alpha;
         let psi3 = a_x3 + c(gamma3) * phi3 * a_est3;
         let damping = a_x1 * a_x1 + a_x2 * a_x2 + psi3 * psi3;
-        let v = a_x1 * f1 + a_x2 * f2 + a_x3 * f3 + a_th2 * th2_dot
-            - c(c4) * e4
-            - c(k.m0) * gain * a.zeta
-            - c(kappa) * e4 * damping;
+        let mut v = a_x1 * f1 + a_x2 * f2 + a_x3 * f3 + a_th2 * th2_dot;
+        let th4_dot = c(-k_load) * f2;
+        if Self::LOAD {
+            v = v + a.d_th4 * th4_dot;
+        }
+        let v = v - c(c4) * e4 - c(k.m0) * gain * a.zeta - c(kappa) * e4 * damping;
         let v = if anti_windup {
             Self::project(x4, v, u_max)
         } else {
@@ -291,20 +353,23 @@ impl Controller<STATE_DIM> for IiExtController {
         };
         // The second term cancels ∂β3/∂x4 · x4' in ϑ3', with the x4' the state gets.
         let th3_dot = c(-gamma3) * phi3 * f3 - c(gamma3 * k.m0 / 3.0) * x3 * x3 * x3 * v;
-        let zero = c(0.0);
-        Law {
-            u: x4,
-            ds: [zero, zero, zero, th1_dot, th2_dot, th3_dot, v],
-            gain,
+        let mut ds = [c(0.0); N];
+        ds[3] = th1_dot;
+        ds[4] = th2_dot;
+        ds[5] = th3_dot;
+        ds[6] = v;
+        if Self::LOAD {
+            ds[N - 1] = th4_dot;
         }
+        Law { u: x4, ds, gain }
     }
 
     /// U = ζ²/2 + e4²/2 + p1·z1²/2 + p2·z2²/2 + p3·z3²/2 with p1 = 1/(12κk1),
     /// p2 = 1/(6κk2), p3 = (1/(2δ) + 1/(4κ))/γ3, each weighted term written as a square of z
     /// divided by the square roots of the gains in turn: the weights themselves overflow for
     /// gains near the smallest positive number (1/(12κk1) = ∞), and ∞·0 would make U NaN
-    /// where z = 0.
-    fn lyapunov(&self, k: &Constants, s: &State<STATE_DIM>, theta: &Vec3, _d0: f64) -> f64 {
+    /// where z = 0. With the load estimate also p4·z4²/2, p4 = D0/(2κ·k_load), z4 = ϑ4 − d0.
+    fn lyapunov(&self, k: &Constants, s: &State<N>, theta: &Vec3, d0: f64) -> f64 {
         let IiExtGains {
             delta,
             k1,
@@ -320,15 +385,29 @@ impl Controller<STATE_DIM> for IiExtController {
             let w = z / a.sqrt() / b.sqrt();
             w * w
         };
-        0.5 * (zeta * zeta + e4 * e4)
+        let u = 0.5 * (zeta * zeta + e4 * e4)
             + sq(z[0], 24.0 * kappa, k1)
             + sq(z[1], 12.0 * kappa, k2)
             + sq(z[2], 4.0 * delta, gamma3)
-            + sq(z[2], 8.0 * kappa, gamma3)
+            + sq(z[2], 8.0 * kappa, gamma3);
+        if !Self::LOAD {
+            return u;
+        }
+        let z4 = self.load_estimate(k, s) - d0;
+        u + sq(z4, 4.0 * kappa, self.gains.k_load / k.d0)
+    }
+
+    /// ϑ4 = θ̂4 + k_load·x2.
+    fn load_estimate(&self, _k: &Constants, s: &State<N>) -> f64 {
+        if Self::LOAD {
+            s[N - 1] + self.gains.k_load * s[1]
+        } else {
+            f64::NAN
+        }
     }
 
     /// ϑ = θ̂ + β(x).
-    fn estimate(&self, k: &Constants, s: &State<STATE_DIM>) -> Vec3 {
+    fn estimate(&self, k: &Constants, s: &State<N>) -> Vec3 {
         let g = &self.gains;
         Vec3::new(
             s[3] + g.k1 * s[0].powi(3),
@@ -359,12 +438,12 @@ impl Controller<STATE_DIM> for IiExtController {
         x0: &[f64; 3],
         theta_hat0: &[f64; 3],
         u_max: f64,
-    ) -> State<7> {
+    ) -> State<N> {
         let [x1, x2, x3] = *x0;
         let (sin_x1, cos_x1) = crate::real::sin_cos(x1);
-        // n = α·M0·(1 + ϑ3·x3²), from α at ϑ3 = 0 (where the divisor is M0).
+        // n = α·M0·(1 + ϑ3·x3²), from α at ϑ3 = 0 (where the divisor is M0), with θ̂4(0) = 0.
         let n = self
-            .desired(k, *x0, theta_hat0[1], 0.0, sin_x1, cos_x1)
+            .desired(k, *x0, theta_hat0[1], 0.0, 0.0, sin_x1, cos_x1)
             .alpha
             * k.m0;
         let a = self.gains.gamma3 * k.m0 * k.m0 * x3.powi(5) / 3.0;
@@ -392,7 +471,14 @@ impl Controller<STATE_DIM> for IiExtController {
         } else {
             x4
         };
-        State::<7>::from([x1, x2, x3, theta_hat0[0], theta_hat0[1], theta_hat0[2], x4])
+        let mut s = State::<N>::zeros();
+        for (i, v) in [x1, x2, x3, theta_hat0[0], theta_hat0[1], theta_hat0[2], x4]
+            .into_iter()
+            .enumerate()
+        {
+            s[i] = v;
+        }
+        s
     }
 }
 
@@ -401,7 +487,7 @@ mod tests {
     use super::*;
     use crate::plant::PlantParams;
 
-    fn e4_at(c: &IiExtController, k: &Constants, s: &State<STATE_DIM>) -> f64 {
+    fn e4_at(c: &IiExtController<STATE_DIM>, k: &Constants, s: &State<STATE_DIM>) -> f64 {
         c.errors(k, s).1
     }
 
@@ -411,7 +497,7 @@ mod tests {
     #[test]
     fn without_a_real_root_the_start_is_regular_and_of_least_e4() {
         let k = PlantParams::default().derive();
-        let c = IiExtController::new(IiExtGains::default());
+        let c = IiExtController::<STATE_DIM>::new(IiExtGains::default());
         let s = c.initial_state(&k, &[0.0, 1.0, -1.0], &[0.0; 3], f64::INFINITY);
         let sa: [f64; STATE_DIM] = s.into();
         let gain = c.input_gain(&k, &sa);
@@ -435,7 +521,7 @@ mod tests {
     #[test]
     fn with_a_real_root_the_start_zeroes_e4() {
         let k = PlantParams::default().derive();
-        let c = IiExtController::new(IiExtGains::default());
+        let c = IiExtController::<STATE_DIM>::new(IiExtGains::default());
         for x0 in [[0.3, 0.2, -0.4], [-0.5, 0.1, 0.6], [0.2, -0.3, 0.0]] {
             let s = c.initial_state(&k, &x0, &[0.1, 0.0, 0.2], f64::INFINITY);
             let e4 = e4_at(&c, &k, &s);
@@ -447,9 +533,9 @@ mod tests {
     fn lyapunov_with_the_smallest_gains_is_finite() {
         let k = PlantParams::default().derive();
         let tiny = 5e-324;
-        let mut g = [tiny; 7];
+        let mut g = [tiny; 8];
         g[6] = 1.0;
-        let c = IiExtController::new(IiExtGains::from_values(&g).unwrap());
+        let c = IiExtController::<STATE_DIM>::new(IiExtGains::from_values(&g).unwrap());
         let s = State::<STATE_DIM>::zeros();
         assert_eq!(c.lyapunov(&k, &s, &Vec3::zeros(), 0.0), 0.0);
         let u = c.lyapunov(&k, &s, &Vec3::new(0.0, 0.0, 1e-300), 0.0);
@@ -459,8 +545,8 @@ mod tests {
     #[test]
     fn lyapunov_is_the_weighted_sum() {
         let k = PlantParams::default().derive();
-        let g = IiExtGains::from_values(&[1.5, 0.7, 1.2, 0.3, 0.02, 4.0, 1.0]).unwrap();
-        let c = IiExtController::new(g);
+        let g = IiExtGains::from_values(&[1.5, 0.7, 1.2, 0.3, 0.02, 4.0, 1.0, 0.0]).unwrap();
+        let c = IiExtController::<STATE_DIM>::new(g);
         let s = State::<STATE_DIM>::from([0.3, -0.2, 0.4, 0.1, 0.05, 0.2, 1.3]);
         let theta = Vec3::new(0.1, 0.2, 0.3);
         let (zeta, e4) = c.errors(&k, &s);
