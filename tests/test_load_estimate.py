@@ -186,7 +186,7 @@ def test_a_reference_trajectory_under_a_constant_load_agrees():
 def test_acceptance_regulates_under_a_constant_load():
     """30 rows of the default box, d0 = 1 N m, t_final 20, dopri5 rtol 1e-6: without the
     estimate x1 stays off zero (about 0.1 rad); with k_load = 1 the median |x1(20)| is below
-    1e-3 rad and the estimate is within 2 % of 1 N m."""
+    1e-3 rad and the estimate is within 2 % of 1 N m in every row."""
     theta, x0, th0 = _box(30)
     kw = {"t_final": 20.0, "rtol": 1e-6, "disturbance": (1.0, 0.0, 0.0)}
     without = im.batch_sim(theta, x0, th0, **kw)
@@ -197,7 +197,7 @@ def test_acceptance_regulates_under_a_constant_load():
     assert np.median(np.abs(without.state_final[:, 0])) > 0.05
     assert np.median(x1) <= 1e-3, np.median(x1)
     err = np.abs(res.load_estimate - 1.0)
-    assert np.median(err) <= 0.02, np.median(err)
+    assert err.max() <= 0.02, err.max()
     print(
         f"median |x1(20)|: {np.median(np.abs(without.state_final[:, 0])):.3g} without, "
         f"{np.median(x1):.3g} with k_load = 1; load estimate median error {np.median(err):.3g}, "

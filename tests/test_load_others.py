@@ -6,17 +6,20 @@ the default box.
 
 from __future__ import annotations
 
+import dataclasses
 from typing import Any
 
 import ii_manip as im
 import numpy as np
 import pytest
 import sympy as sp
+import test_load_derivation_bs as bs_derivation
 import test_load_derivation_ext as ext_derivation
 from scipy.integrate import solve_ivp
 
 CASES = {
     "ii_ext": (im.IIExtGains(), im.IIExtGains(k_load=1.0), ext_derivation),
+    "bs": (im.BSGains(), im.BSGains(gamma_load=1.0), bs_derivation),
 }
 
 
@@ -76,8 +79,9 @@ def _reference(controller: str, s0: np.ndarray, theta, d0: float, gains: Any, t:
     p = im.PlantParams()
     k = (p.D0, p.B0, p.N0, p.M0, p.Km0, p.H0)
     gv = gains.as_tuple()
-    if controller == "ii_ext":
-        gv = gv[:6] + gv[7:]  # the derivation has no anti_windup (no voltage limit here)
+    # the derivations have no anti_windup (no voltage limit here) and no theta3_min (its
+    # projection stays inactive: the caller's bound is far below)
+    gv = gv[:6] + gv[7:]
     f = sp.lambdify((*m.S, *m.T, m.d0, *m.K, *m.G), list(m.rhs), modules="numpy", cse=True)
 
     def fun(_t: float, y: np.ndarray) -> np.ndarray:
@@ -92,6 +96,11 @@ def _reference(controller: str, s0: np.ndarray, theta, d0: float, gains: Any, t:
 def test_a_reference_trajectory_under_a_constant_load_agrees(controller):
     _, load, _ = CASES[controller]
     theta, x0, th0 = [0.1, 0.2, 0.3], [0.5, 0.0, 0.0], [0.0, 0.0, 0.3]
+    if controller == "bs":
+        # a start from which th_hat3 dips only slightly below 0 (by 0.03): the reference has
+        # no projection, so the bound is put far below, where the input gain stays regular
+        load = dataclasses.replace(load, theta3_min=-10.0)
+        x0 = [0.1, 0.0, 0.0]
     t = np.linspace(0.0, 8.0, 9)
     s0 = im.initial_state(x0, th0, controller=controller, gains=load)
     want = _reference(controller, s0, theta, 1.0, load, t)
@@ -113,12 +122,22 @@ def test_a_reference_trajectory_under_a_constant_load_agrees(controller):
     assert err.max() <= 1e-7, err.max(axis=0)
 
 
-@pytest.mark.parametrize("controller", sorted(CASES))
-def test_acceptance_regulates_under_a_constant_load(controller):
+#: (controller, gains, whether every row's estimate is within 2 %, not only the median's):
+#: backstepping's estimate with gamma_load = 1 converges in the median row (error 1.4e-4) but
+#: not in the slowest (0.22 at 20 s); gamma_load = 5 brings every row within 6e-5.
+ACCEPTANCE = [
+    ("ii_ext", im.IIExtGains(k_load=1.0), True),
+    ("bs", im.BSGains(gamma_load=1.0), False),
+    ("bs", im.BSGains(gamma_load=5.0), True),
+]
+
+
+@pytest.mark.parametrize(("controller", "load", "every_row"), ACCEPTANCE)
+def test_acceptance_regulates_under_a_constant_load(controller, load, every_row):
     """30 rows of the default box, d0 = 1 N m, t_final 20, dopri5 rtol 1e-6: the median
     |x1(20)| is at most 1e-3 rad with the estimate (not without it), and the estimate is
-    within 2 % of 1 N m."""
-    plain, load, _ = CASES[controller]
+    within 2 % of 1 N m (in the median row, or in every row)."""
+    plain = CASES[controller][0]
     theta, x0, th0 = _box(30)
     kw = {"controller": controller, "t_final": 20.0, "rtol": 1e-6, "disturbance": (1, 0, 0)}
     without = im.batch_sim(theta, x0, th0, gains=plain, **kw)
@@ -130,6 +149,8 @@ def test_acceptance_regulates_under_a_constant_load(controller):
     assert np.median(x1) <= 1e-3, np.median(x1)
     err = np.abs(res.load_estimate - 1.0)
     assert np.median(err) <= 0.02, np.median(err)
+    if every_row:
+        assert err.max() <= 0.02, err.max()
     print(
         f"{controller}: median |x1(20)| {off:.3g} without, {np.median(x1):.3g} with; load "
         f"estimate median error {np.median(err):.3g}, max {err.max():.3g}"

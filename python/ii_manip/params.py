@@ -145,19 +145,27 @@ class BSGains:
         Adaptation gains, ``Gamma = diag(gamma) > 0``.
     theta3_min : float
         Projection bound: ``theta_hat3`` is not allowed to decrease below it.
+    gamma_load : float
+        Adaptation gain of a constant load torque ``d0`` (N m; ``>= 0``). 0, the default, is
+        the law without it. Above 0, ``d0`` is one more unknown of step 2 (regressor ``D0``
+        in ``x2'``), its estimate ``d_hat`` one more last column of the closed-loop state
+        (``th4_hat``), updated by ``d_hat' = gamma_load * tau3[load]``;
+        ``BatchResult.load_estimate`` is ``d_hat`` at the end of a run.
     """
 
     c: tuple[float, float, float] = (1.0, 1.0, 1.0)
     gamma: tuple[float, float, float] = (1.0, 1.0, 1.0)
     theta3_min: float = 0.0
+    gamma_load: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c", _triple("gains.c", self.c))
         object.__setattr__(self, "gamma", _triple("gains.gamma", self.gamma))
         object.__setattr__(self, "theta3_min", _check("gains.theta3_min", self.theta3_min, False))
+        object.__setattr__(self, "gamma_load", _nonnegative("gains.gamma_load", self.gamma_load))
 
     def as_tuple(self) -> tuple[float, ...]:
-        return (*self.c, *self.gamma, self.theta3_min)
+        return (*self.c, *self.gamma, self.theta3_min, self.gamma_load)
 
 
 @dataclass(frozen=True)

@@ -131,7 +131,8 @@ def lyapunov(
     the load estimate; ``d0`` is the constant part of ``disturbance`` = ``(d0, d1, omega)``
     (as in :func:`ii_manip.batch_sim`; None: no load). Along the closed loop with a constant
     load, ``V' = -3*k1*x1**4*z1**2 - (x2**2*z2 + D0*z4)**2``. For "ii_ext" with
-    ``k_load > 0``, ``U`` gains ``p4*z4**2/2``, ``p4 = D0/(2*kappa*k_load)``. Without a load
+    ``k_load > 0``, ``U`` gains ``p4*z4**2/2``, ``p4 = D0/(2*kappa*k_load)``; for "bs" with
+    ``gamma_load > 0``, ``V_bs`` gains ``(d0 - d_hat)**2/(2*gamma_load)``. Without a load
     estimate ``disturbance`` does not enter the function.
 
     Examples
@@ -228,8 +229,9 @@ def load_estimate(
     gains: Gains | None = None,
 ) -> np.ndarray:
     """The controller's estimate of a constant load torque ``d0`` (N m) at one state or at
-    many: ``theta_hat4 + k_load * x2`` for "ii" and "ii_ext" with ``k_load > 0``; NaN for a
-    controller or gains without a load estimate. ``BatchResult.load_estimate`` is this at the end of a run.
+    many: ``theta_hat4 + k_load * x2`` for "ii" and "ii_ext" with ``k_load > 0``, the state
+    ``d_hat`` itself for "bs" with ``gamma_load > 0``; NaN for a controller or gains without
+    a load estimate. ``BatchResult.load_estimate`` is this at the end of a run.
 
     Parameters
     ----------

@@ -119,6 +119,7 @@ fn controllers() -> Vec<ControllerSpec> {
         c: [1.3, 0.8, 2.1],
         gamma: [0.7, 1.6, 0.4],
         theta3_min: 0.05,
+        gamma_load: 0.0,
     }));
     let ext = IiExtGains {
         delta: 1.7,

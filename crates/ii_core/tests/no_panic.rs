@@ -52,11 +52,13 @@ fn controller() -> BoxedStrategy<ControllerSpec> {
         prop::array::uniform3(positive()),
         prop::array::uniform3(positive()),
         num(),
+        prop_oneof![Just(0.0), positive()],
     )
-        .prop_map(|(c, gamma, theta3_min)| BsGains {
+        .prop_map(|(c, gamma, theta3_min, gamma_load)| BsGains {
             c,
             gamma,
             theta3_min,
+            gamma_load,
         });
     prop_oneof![
         ii().prop_map(ControllerSpec::Ii),

@@ -26,8 +26,8 @@
 //! the pointwise functions) is generated from the table; the table's tests below and the lanes'
 //! tests (`tests/lanes.rs`) run over every entry of [`CONTROLLERS`].
 //!
-//! Load estimation: "ii" and "ii_ext" estimate a constant load torque d0 when their `k_load`
-//! is above 0. The estimator's state is one more last
+//! Load estimation: "ii" (`k_load`), "ii_ext" (`k_load`) and "bs" (`gamma_load`) estimate a
+//! constant load torque d0 when that gain is above 0. The estimator's state is one more last
 //! column of the closed-loop state, so such a controller is another type (its `N` one larger):
 //! the table gives it as the entry's `load if <condition> => <controller>`, and
 //! [`ControllerSpec::state_dim`] is the length for the gains at hand (the entry's `state_dim`
@@ -212,7 +212,8 @@ macro_rules! __controller_table {
                 => |g| $crate::controller::IiController::<6>::new(g, $crate::controller::IiLaw::Paper);
             /// Adaptive backstepping with tuning functions ("bs").
             Bs($crate::controller::BsGains) = $crate::controller::bs::INFO
-                => |g| $crate::controller::BsController::new(g);
+                => |g| $crate::controller::BsController::<6>::new(g)
+                , load if g.gamma_load > 0.0 => $crate::controller::BsController::<7>::new(g);
             /// I&I that also adapts θ3, with the input as a state ("ii_ext").
             IiExt($crate::controller::IiExtGains) = $crate::controller::ii_ext::INFO
                 => |g| $crate::controller::IiExtController::<7>::new(g)
