@@ -94,18 +94,33 @@ class IIGains:
         Rate of the off-manifold coordinate, ``zeta' = -delta * zeta``.
     k1, k2 : float
         Gains of the adjustment functions ``beta1 = k1 * x1**3``, ``beta2 = k2 * x2**3``.
+    k_load : float
+        Load-torque estimation, "ii" only (``>= 0``; "ii_paper" takes only 0). 0, the
+        default, is the law without it. Above 0 the controller estimates a constant load
+        torque ``d0`` (N m) on the joint as ``theta_hat4 + k_load * x2``, with ``theta_hat4``
+        one more last column of the closed-loop state (``th4_hat``), and cancels it on its
+        manifold; ``BatchResult.load_estimate`` is the estimate at the end of a run.
     """
 
     delta: float = 1.0
     k1: float = 1.0
     k2: float = 1.0
+    k_load: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("delta", "k1", "k2"):
             object.__setattr__(self, name, _check(f"gains.{name}", getattr(self, name), True))
+        object.__setattr__(self, "k_load", _nonnegative("gains.k_load", self.k_load))
 
     def as_tuple(self) -> tuple[float, ...]:
-        return (self.delta, self.k1, self.k2)
+        return (self.delta, self.k1, self.k2, self.k_load)
+
+
+def _nonnegative(name: str, value: object) -> float:
+    value = _check(name, value, False)
+    if value < 0.0:
+        raise ValueError(f"{name}: must be finite and >= 0, got {value}")
+    return value
 
 
 def _triple(name: str, value: object) -> tuple[float, float, float]:
@@ -130,19 +145,27 @@ class BSGains:
         Adaptation gains, ``Gamma = diag(gamma) > 0``.
     theta3_min : float
         Projection bound: ``theta_hat3`` is not allowed to decrease below it.
+    gamma_load : float
+        Adaptation gain of a constant load torque ``d0`` (N m; ``>= 0``). 0, the default, is
+        the law without it. Above 0, ``d0`` is one more unknown of step 2 (regressor ``D0``
+        in ``x2'``), its estimate ``d_hat`` one more last column of the closed-loop state
+        (``th4_hat``), updated by ``d_hat' = gamma_load * tau3[load]``;
+        ``BatchResult.load_estimate`` is ``d_hat`` at the end of a run.
     """
 
     c: tuple[float, float, float] = (1.0, 1.0, 1.0)
     gamma: tuple[float, float, float] = (1.0, 1.0, 1.0)
     theta3_min: float = 0.0
+    gamma_load: float = 0.0
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "c", _triple("gains.c", self.c))
         object.__setattr__(self, "gamma", _triple("gains.gamma", self.gamma))
         object.__setattr__(self, "theta3_min", _check("gains.theta3_min", self.theta3_min, False))
+        object.__setattr__(self, "gamma_load", _nonnegative("gains.gamma_load", self.gamma_load))
 
     def as_tuple(self) -> tuple[float, ...]:
-        return (*self.c, *self.gamma, self.theta3_min)
+        return (*self.c, *self.gamma, self.theta3_min, self.gamma_load)
 
 
 @dataclass(frozen=True)
@@ -171,6 +194,10 @@ class IIExtGains:
         update uses that same ``x4'``, so the estimation-error identities hold under the
         limit; ``x4(0)`` is clipped to it. ``False`` is the law that does not know the limit
         (it winds up). No effect without a limit.
+    k_load : float
+        Load-torque estimation as in :class:`IIGains` (``>= 0``; 0, the default, is the law
+        without it): the estimate ``theta_hat4 + k_load * x2`` of a constant load ``d0``
+        (N m), ``theta_hat4`` one more last column of the state, after ``x4``.
     """
 
     delta: float = 1.0
@@ -180,6 +207,7 @@ class IIExtGains:
     kappa: float = 0.001
     c4: float = 5.0
     anti_windup: bool = True
+    k_load: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("delta", "k1", "k2", "gamma3", "kappa", "c4"):
@@ -190,11 +218,12 @@ class IIExtGains:
                 f"gains.anti_windup: expected True or False, got {flag!r} ({type(flag).__name__})"
             )
         object.__setattr__(self, "anti_windup", bool(flag))
+        object.__setattr__(self, "k_load", _nonnegative("gains.k_load", self.k_load))
 
     def as_tuple(self) -> tuple[float, ...]:
         """The gains as the core takes them, ``anti_windup`` as 1.0 (on) or 0.0 (off)."""
         flag = 1.0 if self.anti_windup else 0.0
-        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4, flag)
+        return (self.delta, self.k1, self.k2, self.gamma3, self.kappa, self.c4, flag, self.k_load)
 
 
 Gains = Union[IIGains, BSGains, IIExtGains]

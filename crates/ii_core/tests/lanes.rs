@@ -64,6 +64,7 @@ impl Row {
                 u_energy: r.u_energy,
                 u_peak: r.u_peak,
                 est_error: r.est_error,
+                load_estimate: r.load_estimate,
             },
             state_final: r.state_final.to_vec(),
         }
@@ -110,6 +111,7 @@ fn controllers() -> Vec<ControllerSpec> {
         delta: 1.7,
         k1: 0.6,
         k2: 1.4,
+        k_load: 0.0,
     };
     v.push(ControllerSpec::Ii(ii));
     v.push(ControllerSpec::IiPaper(ii));
@@ -117,6 +119,7 @@ fn controllers() -> Vec<ControllerSpec> {
         c: [1.3, 0.8, 2.1],
         gamma: [0.7, 1.6, 0.4],
         theta3_min: 0.05,
+        gamma_load: 0.0,
     }));
     let ext = IiExtGains {
         delta: 1.7,
@@ -126,6 +129,7 @@ fn controllers() -> Vec<ControllerSpec> {
         kappa: 0.03,
         c4: 2.5,
         anti_windup: true,
+        k_load: 0.0,
     };
     v.push(ControllerSpec::IiExt(ext));
     // The law that does not know the voltage limit.

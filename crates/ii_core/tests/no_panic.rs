@@ -32,8 +32,18 @@ fn positive() -> BoxedStrategy<f64> {
 }
 
 fn ii() -> BoxedStrategy<IiGains> {
-    (positive(), positive(), positive())
-        .prop_map(|(delta, k1, k2)| IiGains { delta, k1, k2 })
+    (
+        positive(),
+        positive(),
+        positive(),
+        prop_oneof![Just(0.0), positive()],
+    )
+        .prop_map(|(delta, k1, k2, k_load)| IiGains {
+            delta,
+            k1,
+            k2,
+            k_load,
+        })
         .boxed()
 }
 
@@ -42,11 +52,13 @@ fn controller() -> BoxedStrategy<ControllerSpec> {
         prop::array::uniform3(positive()),
         prop::array::uniform3(positive()),
         num(),
+        prop_oneof![Just(0.0), positive()],
     )
-        .prop_map(|(c, gamma, theta3_min)| BsGains {
+        .prop_map(|(c, gamma, theta3_min, gamma_load)| BsGains {
             c,
             gamma,
             theta3_min,
+            gamma_load,
         });
     prop_oneof![
         ii().prop_map(ControllerSpec::Ii),
