@@ -4,6 +4,12 @@
 //! them with duals keeps the law as written in the specification (one expression per step)
 //! instead of a hand-expanded formula of a thousand operations, while staying exact to rounding.
 //! Over lane vectors they differentiate every lane's state at once.
+//!
+//! A dual is itself a [`Real`], so any code written over [`Real`] (the plant, the laws, the
+//! conditions) can be differentiated by running it on duals; a law that uses duals inside
+//! then runs on nested duals, `Dual<Dual<T, M>, K>`, whose inner partials are those of the
+//! outer seeding. Comparisons and selections act on the values: a kink (the saturation, an
+//! absolute value, a projection) differentiates as the branch its value is on.
 
 use std::ops::{Add, Div, Mul, Neg, Sub};
 
@@ -149,6 +155,74 @@ impl<T: Real, const N: usize> Neg for Dual<T, N> {
     }
 }
 
+/// The derivatives of `a` where `c` holds, else of `b`.
+#[inline(always)]
+fn select_d<T: Real, const N: usize>(c: T::Cond, a: &[T; N], b: &[T; N]) -> [T; N] {
+    std::array::from_fn(|i| T::select(c, a[i], b[i]))
+}
+
+impl<T: Real, const N: usize> Real for Dual<T, N> {
+    type Cond = T::Cond;
+
+    #[inline(always)]
+    fn splat(v: f64) -> Self {
+        Dual::constant(T::splat(v))
+    }
+    /// `|x|`, with the slope of `−x` below zero and of `x` from zero up.
+    #[inline(always)]
+    fn abs(self) -> Self {
+        let neg = self.v.lt(T::splat(0.0));
+        let slope = T::select(neg, T::splat(-1.0), T::splat(1.0));
+        self.map(self.v.abs(), slope)
+    }
+    #[inline(always)]
+    fn sin(self) -> Self {
+        Dual::sin(self)
+    }
+    #[inline(always)]
+    fn sin_cos(self) -> (Self, Self) {
+        let (s, c) = self.v.sin_cos();
+        (self.sin_from(s, c), self.cos_from(s, c))
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> T::Cond {
+        self.v.lt(o.v)
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> T::Cond {
+        self.v.le(o.v)
+    }
+    #[inline(always)]
+    fn select(c: T::Cond, a: Self, b: Self) -> Self {
+        Dual {
+            v: T::select(c, a.v, b.v),
+            d: select_d(c, &a.d, &b.d),
+        }
+    }
+    /// The value is `T::max` of the values; the partials are those of the larger operand
+    /// (of `self` on a tie).
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Dual {
+            v: self.v.max(o.v),
+            d: select_d(self.v.lt(o.v), &o.d, &self.d),
+        }
+    }
+    /// As [`Real::max`], with the smaller operand.
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Dual {
+            v: self.v.min(o.v),
+            d: select_d(o.v.lt(self.v), &o.d, &self.d),
+        }
+    }
+    #[inline(always)]
+    fn sqrt(self) -> Self {
+        let r = self.v.sqrt();
+        self.map(r, T::splat(0.5) / r)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -175,5 +249,35 @@ mod tests {
         assert!((h.v - x0 / den).abs() < 1e-15);
         assert!((h.d[0] - 1.0 / (den * den)).abs() < 1e-15);
         assert!((h.d[1] + 2.0 * x0 * x0 * y0 / (den * den)).abs() < 1e-15);
+    }
+
+    #[test]
+    fn a_dual_is_a_real_and_nests() {
+        // f(x) = sin(x)·|x| + max(x², 0.5) + sqrt(x) over Real, at x = 0.8, by nested duals:
+        // the inner dual holds f', the outer's partial of the inner's partial holds f''.
+        fn f<T: Real>(x: T) -> T {
+            x.sin() * x.abs() + (x * x).max(T::splat(0.5)) + x.sqrt()
+        }
+        let x0 = 0.8f64;
+        let inner = |v: f64| Dual::<f64, 1>::variable(v, 0);
+        let x = Dual::<Dual<f64, 1>, 1> {
+            v: inner(x0),
+            d: [Dual::constant(1.0)],
+        };
+        let y = f(x);
+        let (s, c) = (x0.sin(), x0.cos());
+        let d1 = c * x0 + s + 2.0 * x0 + 0.5 / x0.sqrt();
+        let d2 = -s * x0 + 2.0 * c + 2.0 - 0.25 / (x0 * x0.sqrt());
+        assert!((y.v.v - f(x0)).abs() < 1e-15);
+        assert!((y.v.d[0] - d1).abs() < 1e-14, "{} {d1}", y.v.d[0]);
+        assert!((y.d[0].v - d1).abs() < 1e-14);
+        assert!((y.d[0].d[0] - d2).abs() < 1e-13, "{} {d2}", y.d[0].d[0]);
+        // Kinks take the branch their value is on.
+        let z = Dual::<f64, 1>::variable(-0.3, 0);
+        assert_eq!(z.abs().d[0], -1.0);
+        assert_eq!(z.max(Dual::constant(0.1)).d[0], 0.0);
+        assert_eq!(z.min(Dual::constant(0.1)).d[0], 1.0);
+        let pick = Dual::select(z.lt(Dual::constant(0.0)), z * 2.0, z);
+        assert_eq!(pick.d[0], 2.0);
     }
 }
