@@ -3,9 +3,10 @@
 
 use crate::conditions::Conditions;
 use crate::controller::{Controller, Singular};
-use crate::integrate::{OdeSystem, Quad};
+use crate::integrate::{Field, OdeSystem, Quad};
 use crate::plant::{Constants, Trig};
-use crate::{State, Vec3};
+use crate::real::Real;
+use crate::{State, Vec3, SINGULAR_EPS};
 
 /// Plant and controller with the true parameters `theta`; immutable, shared by all threads.
 pub struct ClosedLoop<C> {
@@ -46,22 +47,39 @@ impl<C> ClosedLoop<C> {
     where
         C: Controller<N>,
     {
+        let (ds, u) = self.field_of(t, &(*s).into(), &self.conditions)?;
+        Ok(Evaluation {
+            ds: State::from(ds),
+            u,
+        })
+    }
+
+    /// The closed loop over any [`Real`] with plain comparisons (`f64`, or its duals for the
+    /// Jacobian): the derivative of `s` under `conditions` (those of this loop, in `T`) and
+    /// the input the plant received.
+    #[inline(always)]
+    fn field_of<T: Real<Cond = bool>, const N: usize>(
+        &self,
+        t: T,
+        s: &[T; N],
+        conditions: &Conditions<T>,
+    ) -> Result<([T; N], T), Singular>
+    where
+        C: Controller<N>,
+    {
         let trig = Trig::new(s[0], C::COSINES);
-        let a = self.ctrl.act(&self.k, s, &trig)?;
+        let a = self.ctrl.law(&self.k, s, &trig);
+        if a.gain.le(T::splat(SINGULAR_EPS)) {
+            return Err(Singular);
+        }
         let th = &self.theta;
-        let (dx, u) = self.conditions.plant_of(
-            t,
-            [s[0], s[1], s[2]],
-            [th[0], th[1], th[2]],
-            a.u,
-            trig.s01,
-            trig.s1,
-        );
+        let theta = [T::splat(th[0]), T::splat(th[1]), T::splat(th[2])];
+        let (dx, u) = conditions.plant_of(t, [s[0], s[1], s[2]], theta, a.u, trig.s01, trig.s1);
         let mut ds = a.ds;
         ds[0] = dx[0];
         ds[1] = dx[1];
         ds[2] = dx[2];
-        Ok(Evaluation { ds, u })
+        Ok((ds, u))
     }
 
     /// The input the plant receives at `s` (the control law's, within the voltage limit).
@@ -89,5 +107,21 @@ impl<const N: usize, C: Controller<N>> OdeSystem<N> for ClosedLoop<C> {
         let e = self.eval(t, s)?;
         let x1 = s[0];
         Ok((e.ds, Quad::new(x1, x1 * x1, e.u * e.u)))
+    }
+}
+
+/// The closed loop over duals, for the Jacobians of the implicit methods: the same law,
+/// plant and conditions as [`ClosedLoop::eval`], with the quadratures' integrands.
+impl<const N: usize, C: Controller<N>> Field<N> for ClosedLoop<C> {
+    /// Only a load torque depends on time.
+    fn time_dependent(&self) -> bool {
+        self.conditions.loaded
+    }
+
+    #[inline(always)]
+    fn field<T: Real<Cond = bool>>(&self, t: T, s: &[T; N]) -> Result<([T; N], [T; 3]), Singular> {
+        let (ds, u) = self.field_of(t, s, &self.conditions.splat())?;
+        let x1 = s[0];
+        Ok((ds, [x1, x1 * x1, u * u]))
     }
 }

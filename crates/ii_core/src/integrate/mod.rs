@@ -6,10 +6,15 @@
 //! own failures (step budget, minimum step, a right-hand side it cannot evaluate).
 
 pub mod dopri5;
+pub mod linearize;
+pub mod lu;
+pub mod rodas5p;
 mod rk4;
 
 pub use dopri5::Dopri5;
+pub use linearize::{linearize, Field, Linearization};
 pub use rk4::Rk4;
+pub use rodas5p::Rodas5p;
 
 use crate::controller::Singular;
 use crate::Status;
@@ -135,6 +140,10 @@ pub struct Outcome<const N: usize> {
     pub n_steps: u64,
     pub n_rejected: u64,
     pub n_rhs: u64,
+    /// Jacobians evaluated (implicit methods; zero for the explicit ones).
+    pub n_jac: u64,
+    /// LU factorisations made (implicit methods; zero for the explicit ones).
+    pub n_lu: u64,
 }
 
 /// A one-step method with its settings.
@@ -156,6 +165,8 @@ pub(crate) struct Counters {
     pub n_steps: u64,
     pub n_rejected: u64,
     pub n_rhs: u64,
+    pub n_jac: u64,
+    pub n_lu: u64,
 }
 
 impl Counters {
@@ -175,6 +186,8 @@ impl Counters {
             n_steps: self.n_steps,
             n_rejected: self.n_rejected,
             n_rhs: self.n_rhs,
+            n_jac: self.n_jac,
+            n_lu: self.n_lu,
         }
     }
 

@@ -22,6 +22,9 @@ pub struct RowSummary<const N: usize> {
     pub n_steps: u64,
     pub n_rejected: u64,
     pub n_rhs: u64,
+    /// Jacobians and LU factorisations (implicit methods; zero for the explicit ones).
+    pub n_jac: u64,
+    pub n_lu: u64,
     pub settling_time: f64,
     pub overshoot: f64,
     pub iae: f64,
@@ -343,6 +346,8 @@ impl<'a, const N: usize, C: Controller<N>> TrajectoryObserver<'a, C, N> {
             n_steps: out.n_steps,
             n_rejected: out.n_rejected,
             n_rhs: out.n_rhs,
+            n_jac: out.n_jac,
+            n_lu: out.n_lu,
             settling_time,
             overshoot,
             iae: self.m.iae,

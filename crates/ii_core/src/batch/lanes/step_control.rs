@@ -88,6 +88,7 @@ impl<V: Vector> StepControl<V> {
             n_steps: self.n_steps[l],
             n_rejected: self.n_rejected[l],
             n_rhs: self.n_rhs[l],
+            ..Counters::default()
         }
     }
 
