@@ -320,7 +320,8 @@ POOLS = {
         ("ii", "ii_paper", "bs", "ii_ext", np.str_("bs")),
         ("pid", "", "II", 1, b"ii", ["ii"], None),
     ),
-    "method": Pool(("dopri5", "rk4"), ("euler", "RK4", "", 1, b"rk4", None, ("rk4",))),
+    # Every method the core lists.
+    "method": Pool(tuple(im.METHODS), ("euler", "RK4", "", 1, b"rk4", None, ("rk4",))),
     "t_final": Pool(
         (0.05, 0.1, 0.3, 1.0, 1, np.float32(0.25), np.float64(0.2), Fraction(1, 4), 1e-9, TINY),
         (0.0, -0.0, -1.0, math.nan, math.inf, -math.inf, 10**400, *WRONG_TYPES),
@@ -652,7 +653,8 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
     ok = status == 0
     assert np.all(t_reached[ok] == e.t_final)
     steps, rej = fields["n_steps"], fields["n_rejected"]
-    budget = e.max_steps if e.max_steps is not None else (100_000 if e.method == "dopri5" else None)
+    adaptive = e.method in ("dopri5", "rodas5p")
+    budget = e.max_steps if e.max_steps is not None else (100_000 if adaptive else None)
     if budget is not None:
         assert np.all(steps + rej <= budget), (steps, rej, budget)
     if e.method == "rk4":

@@ -32,6 +32,10 @@ class BatchResult:
         controller's own states: ``x4 = u`` for "ii_ext".
     n_steps, n_rejected, n_rhs : ndarray, shape (N,), int64
         Accepted steps, rejected steps and right-hand-side evaluations.
+    n_jac, n_lu : ndarray, shape (N,), int64
+        Jacobians and LU factorisations of ``rodas5p`` (zero for the explicit methods). A
+        Jacobian (exact, by dual numbers) replaces ``state_dim + 1`` right-hand sides of a
+        finite-difference one; its value also gives the right-hand side at its point.
     settling_time, overshoot, iae, ise, u_energy, u_peak, est_error : ndarray, shape (N,)
         Metrics. ``settling_time`` is NaN unless the row is OK and ends inside the band; for a
         failed row the integrals and peaks cover ``[0, t_reached]``.
@@ -49,6 +53,8 @@ class BatchResult:
     n_steps: np.ndarray
     n_rejected: np.ndarray
     n_rhs: np.ndarray
+    n_jac: np.ndarray
+    n_lu: np.ndarray
     settling_time: np.ndarray
     overshoot: np.ndarray
     iae: np.ndarray
@@ -94,6 +100,8 @@ class Trajectory:
     n_steps: int
     n_rejected: int
     n_rhs: int
+    n_jac: int
+    n_lu: int
     settling_time: float
     overshoot: float
     iae: float
@@ -163,20 +171,24 @@ def batch_sim(
         End time, > 0.
     method : str
         One of :data:`ii_manip.METHODS`: adaptive Dormand-Prince 5(4) ("dopri5", with ``rtol``,
-        ``atol``) or classic RK4 with fixed step ``dt`` ("rk4").
+        ``atol``), classic RK4 with fixed step ``dt`` ("rk4"), or the stiff Rosenbrock method
+        Rodas5P ("rodas5p", with ``rtol``, ``atol``, ``min_step`` and the step control of
+        ``dopri5``; exact Jacobians by dual numbers, output times by cubic Hermite
+        interpolation). Use ``rodas5p`` where ``dopri5`` ends rows with ``MAX_STEPS`` on a
+        stiff loop (``ii_ext`` with a large ``gamma3``).
     rtol, atol : float
-        Tolerances of ``dopri5`` (RMS norm over the six states).
+        Tolerances of ``dopri5`` and ``rodas5p`` (RMS norm over the closed-loop states).
     dt : float
         Step of ``rk4`` (the last step is shortened to land on ``t_final``).
     max_steps : int, optional
-        Attempted-step budget per trajectory: default 100 000 for ``dopri5`` and 10 000 000
-        for ``rk4``. Exhausting it gives status ``MAX_STEPS``. An ``rk4`` request that needs
-        more steps than the default budget (``t_final / dt`` above 10^7) is refused unless
-        ``max_steps`` is given.
+        Attempted-step budget per trajectory: default 100 000 for ``dopri5`` and ``rodas5p``,
+        10 000 000 for ``rk4``. Exhausting it gives status ``MAX_STEPS``. An ``rk4`` request
+        that needs more steps than the default budget (``t_final / dt`` above 10^7) is refused
+        unless ``max_steps`` is given.
     min_step : float
-        Smallest step ``dopri5`` may take (besides ``16 * eps * |t|`` and the smallest normal
-        double; a last step covering the rest of the span is always allowed); below it the
-        row ends with ``STEP_TOO_SMALL``.
+        Smallest step ``dopri5`` or ``rodas5p`` may take (besides ``16 * eps * |t|`` and the
+        smallest normal double; a last step covering the rest of the span is always allowed);
+        below it the row ends with ``STEP_TOO_SMALL``.
     t_eval : array_like, shape (T,), optional
         Strictly increasing output times in ``[0, t_final]``. With it the result holds
         ``t``, ``states`` and ``u``.
@@ -376,6 +388,8 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
         n_steps=int(res.n_steps[0]),
         n_rejected=int(res.n_rejected[0]),
         n_rhs=int(res.n_rhs[0]),
+        n_jac=int(res.n_jac[0]),
+        n_lu=int(res.n_lu[0]),
         **{name: float(getattr(res, name)[0]) for name in METRICS},
         t=res.t,
         states=res.states[0],

@@ -1,6 +1,7 @@
 //! The lane paths give every row exactly (bit for bit) what the scalar integrators give it
-//! alone, for every controller, both methods, the paper's and other plants and gains, ordinary
-//! and failing rows, with and without outputs.
+//! alone, for every controller, both explicit methods, the paper's and other plants and gains,
+//! ordinary and failing rows, with and without outputs. Rodas5P's rows run on the scalar path
+//! in every batch; they too match the integrator run alone, whatever the threads and chunks.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -8,7 +9,7 @@ use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec}
 use ii_core::closed_loop::ClosedLoop;
 use ii_core::conditions::Conditions;
 use ii_core::controller::{BsGains, IiExtGains, IiGains, CONTROLLERS};
-use ii_core::integrate::{Dopri5, Integrator, Rk4};
+use ii_core::integrate::{Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
 use std::sync::Mutex;
 
@@ -57,6 +58,8 @@ impl Row {
                 n_steps: r.n_steps,
                 n_rejected: r.n_rejected,
                 n_rhs: r.n_rhs,
+                n_jac: r.n_jac,
+                n_lu: r.n_lu,
                 settling_time: r.settling_time,
                 overshoot: r.overshoot,
                 iae: r.iae,
@@ -70,7 +73,37 @@ impl Row {
     }
 }
 
-fn scalar_row<I: Integrator>(
+/// A method run on one row's closed loop: the explicit integrators and Rodas5P.
+trait RowMethod {
+    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
+        &self,
+        sys: &ClosedLoop<C>,
+        y0: ii_core::State<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N>;
+}
+
+macro_rules! row_method {
+    ($($t:ty),*) => {$(
+        impl RowMethod for $t {
+            fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
+                &self,
+                sys: &ClosedLoop<C>,
+                y0: ii_core::State<N>,
+                t_final: f64,
+                max_steps: u64,
+                obs: &mut O,
+            ) -> Outcome<N> {
+                self.integrate(sys, 0.0, y0, t_final, max_steps, obs)
+            }
+        }
+    )*};
+}
+row_method!(Dopri5, Rk4, Rodas5p);
+
+fn scalar_row<I: RowMethod>(
     integ: &I,
     spec: &BatchSpec,
     max_steps: u64,
@@ -93,7 +126,7 @@ fn scalar_row<I: Integrator>(
                 &mut u,
                 None,
             );
-            let out = integ.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
+            let out = integ.run(&sys, y0, spec.t_final, max_steps, &mut obs);
             Row::of(obs.finish(&out))
         };
         (summary, s, u)
@@ -335,6 +368,22 @@ fn assert_rows_match_under(
                 cond,
             ),
             MethodSpec::Rk4 { dt } => scalar_row(&Rk4 { dt }, spec, budget, row, cond),
+            MethodSpec::Rodas5p {
+                rtol,
+                atol,
+                min_step,
+            } => scalar_row(
+                &Rodas5p {
+                    rtol,
+                    atol,
+                    min_step,
+                    h0: None,
+                },
+                spec,
+                budget,
+                row,
+                cond,
+            ),
         };
         let ctx = format!("{name} {method:?} t_eval {n_t} row {i}");
         let (r, dim) = (&row_out.summary, batch.state_dim);
@@ -343,6 +392,8 @@ fn assert_rows_match_under(
         assert_eq!(batch.n_steps[i] as u64, r.n_steps, "{ctx}");
         assert_eq!(batch.n_rejected[i] as u64, r.n_rejected, "{ctx}");
         assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
+        assert_eq!(batch.n_jac[i] as u64, r.n_jac, "{ctx}");
+        assert_eq!(batch.n_lu[i] as u64, r.n_lu, "{ctx}");
         assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
         for j in 0..dim {
             assert!(
@@ -531,6 +582,8 @@ fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: Vec<usize>, ctx: &st
         assert_eq!(a.n_steps[i], b.n_steps[i], "{ctx} row {i}");
         assert_eq!(a.n_rhs[i], b.n_rhs[i], "{ctx} row {i}");
         assert_eq!(a.n_rejected[i], b.n_rejected[i], "{ctx} row {i}");
+        assert_eq!(a.n_jac[i], b.n_jac[i], "{ctx} row {i}");
+        assert_eq!(a.n_lu[i], b.n_lu[i], "{ctx} row {i}");
         let scalars = |o: &BatchOutput| {
             vec![
                 o.t_reached[i],
@@ -554,5 +607,50 @@ fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: Vec<usize>, ctx: &st
         for (j, (x, y)) in va.iter().zip(&vb).enumerate() {
             assert!(same(*x, *y), "{ctx} row {i} value {j}: {x} vs {y}");
         }
+    }
+}
+
+/// Rodas5P's rows, mixed stiff ("ii_ext" at γ3 = 0.7, κ = 0.5, c4 = 2) and not, with and
+/// without conditions: each row is what the integrator gives it alone, and the same bits on
+/// one thread and on two with other chunks.
+#[test]
+fn rodas5p_rows_match_the_integrator_alone_whatever_the_threads() {
+    let rows = rows();
+    let stiff = ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0]));
+    let mut specs = controllers();
+    specs.push(stiff.unwrap());
+    let method = MethodSpec::Rodas5p {
+        rtol: 1e-7,
+        atol: 1e-10,
+        min_step: 0.0,
+    };
+    for controller in specs {
+        let spec = BatchSpec {
+            t_final: 3.0,
+            t_eval: vec![0.0, 0.3, 1.7, 3.0],
+            num_threads: Some(1),
+            diverge_above: 40.0,
+            ..BatchSpec::new(controller, method)
+        };
+        let one = assert_rows_match(&spec, &rows);
+        let conditions = mixed_conditions(rows.len(), &spec.plant);
+        assert_rows_match_under(&spec, &rows, &conditions);
+        let two = run_batch(
+            &BatchSpec {
+                num_threads: Some(2),
+                ..spec.clone()
+            },
+            &BatchInputs {
+                theta: &rows.iter().flat_map(|r| r.0).collect::<Vec<_>>(),
+                x0: &rows.iter().flat_map(|r| r.1).collect::<Vec<_>>(),
+                theta_hat0: &rows.iter().flat_map(|r| r.2).collect::<Vec<_>>(),
+                ..Default::default()
+            },
+            None,
+        )
+        .unwrap();
+        let ctx = format!("{controller:?} rodas5p");
+        assert_same_rows(&one, &two, (0..rows.len()).collect(), &ctx);
+        assert!(one.n_jac.iter().all(|&j| j >= 1), "{ctx}");
     }
 }

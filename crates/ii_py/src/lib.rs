@@ -108,6 +108,11 @@ fn method_spec(name: &str, rtol: f64, atol: f64, dt: f64, min_step: f64) -> PyRe
             min_step,
         }),
         Some(&"rk4") => Some(MethodSpec::Rk4 { dt }),
+        Some(&"rodas5p") => Some(MethodSpec::Rodas5p {
+            rtol,
+            atol,
+            min_step,
+        }),
         _ => None,
     };
     spec.ok_or_else(|| {
@@ -196,6 +201,8 @@ fn batch_sim<'py>(
         ("n_steps", out.n_steps.into_pyarray(py).into_any()),
         ("n_rejected", out.n_rejected.into_pyarray(py).into_any()),
         ("n_rhs", out.n_rhs.into_pyarray(py).into_any()),
+        ("n_jac", out.n_jac.into_pyarray(py).into_any()),
+        ("n_lu", out.n_lu.into_pyarray(py).into_any()),
         (
             "settling_time",
             out.settling_time.into_pyarray(py).into_any(),

@@ -97,10 +97,10 @@ fn available_memory() -> Option<u64> {
 /// Refuses, before allocating anything, outputs that would not fit in memory (`state_dim`
 /// values of the state per sample).
 pub(crate) fn check_output_size(n: usize, n_t: usize, state_dim: usize) -> Result<(), CoreError> {
-    // states, u (1) per sample plus about 10 summary values and the final state per row, 8
+    // states, u (1) per sample plus about 12 summary values and the final state per row, 8
     // bytes each.
     let dim = state_dim as u128;
-    let bytes = (n as u128) * ((n_t as u128) * (dim + 1) + 9 + dim) * 8;
+    let bytes = (n as u128) * ((n_t as u128) * (dim + 1) + 11 + dim) * 8;
     // Reading the system's figure costs more than a small batch itself; below this size a
     // request is not worth refusing.
     const ALWAYS_FITS: u128 = 64 << 20;

@@ -32,8 +32,10 @@ pub fn run_batch(
     let n = inputs.validate()?;
     chunks::check_output_size(n, spec.t_eval.len(), spec.controller.info().state_dim)?;
     // The lane path and the scalar path give identical results (tests/lanes.rs), so the
-    // choice is only about speed: lanes pay off once four rows can share them.
-    if n >= 4 {
+    // choice is only about speed: lanes pay off once four rows can share them. Rodas5P runs
+    // on the scalar path alone (its rows are independent there too, so a row's result does
+    // not depend on the threads, the chunks or its neighbours).
+    if n >= 4 && !matches!(spec.method, MethodSpec::Rodas5p { .. }) {
         return with_controller!(spec.controller, |c| lanes::run_lanes(
             &k, c, spec, inputs, n, cancel
         ));

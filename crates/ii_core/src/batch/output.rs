@@ -15,6 +15,8 @@ pub struct BatchOutput {
     pub n_steps: Vec<i64>,
     pub n_rejected: Vec<i64>,
     pub n_rhs: Vec<i64>,
+    pub n_jac: Vec<i64>,
+    pub n_lu: Vec<i64>,
     pub settling_time: Vec<f64>,
     pub overshoot: Vec<f64>,
     pub iae: Vec<f64>,
@@ -37,6 +39,8 @@ impl BatchOutput {
             n_steps: Vec::with_capacity(n),
             n_rejected: Vec::with_capacity(n),
             n_rhs: Vec::with_capacity(n),
+            n_jac: Vec::with_capacity(n),
+            n_lu: Vec::with_capacity(n),
             settling_time: v(),
             overshoot: v(),
             iae: v(),
@@ -57,6 +61,8 @@ impl BatchOutput {
         self.n_steps.push(r.n_steps as i64);
         self.n_rejected.push(r.n_rejected as i64);
         self.n_rhs.push(r.n_rhs as i64);
+        self.n_jac.push(r.n_jac as i64);
+        self.n_lu.push(r.n_lu as i64);
         self.settling_time.push(r.settling_time);
         self.overshoot.push(r.overshoot);
         self.iae.push(r.iae);

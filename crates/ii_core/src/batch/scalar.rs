@@ -1,4 +1,5 @@
-//! The scalar path: each row of a chunk integrated on its own by [`Dopri5`] or [`Rk4`].
+//! The scalar path: each row of a chunk integrated on its own by [`Dopri5`], [`Rk4`] or
+//! [`Rodas5p`].
 
 use super::chunks::{chunk_len, run_chunks};
 use super::output::BatchOutput;
@@ -7,10 +8,49 @@ use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
 use crate::error::CoreError;
-use crate::integrate::{Dopri5, Integrator, Rk4};
+use crate::integrate::{Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
-use crate::Vec3;
+use crate::{State, Vec3};
+
+/// A method that integrates one row's closed loop: the explicit [`Integrator`]s, and
+/// [`Rodas5p`], which needs the loop's Jacobian besides its right-hand side.
+trait RowMethod: Sync {
+    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
+        &self,
+        sys: &ClosedLoop<C>,
+        y0: State<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N>;
+}
+
+impl<I: Integrator> RowMethod for I {
+    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
+        &self,
+        sys: &ClosedLoop<C>,
+        y0: State<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        self.integrate(sys, 0.0, y0, t_final, max_steps, obs)
+    }
+}
+
+impl RowMethod for Rodas5p {
+    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
+        &self,
+        sys: &ClosedLoop<C>,
+        y0: State<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        self.integrate(sys, 0.0, y0, t_final, max_steps, obs)
+    }
+}
 
 fn row3(v: &[f64], i: usize) -> [f64; 3] {
     [v[3 * i], v[3 * i + 1], v[3 * i + 2]]
@@ -18,7 +58,7 @@ fn row3(v: &[f64], i: usize) -> [f64; 3] {
 
 /// One trajectory: integrate row `i` and write its samples into `states`/`u`.
 #[allow(clippy::too_many_arguments)]
-fn run_row<const N: usize, C: Controller<N>, I: Integrator>(
+fn run_row<const N: usize, C: Controller<N>, I: RowMethod>(
     integrator: &I,
     k: &Constants,
     ctrl: C,
@@ -37,14 +77,14 @@ fn run_row<const N: usize, C: Controller<N>, I: Integrator>(
     let y0 = ctrl.initial_state(k, &x0, &th0);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
-    let out = integrator.integrate(&sys, 0.0, y0, spec.t_final, max_steps, &mut obs);
+    let out = integrator.run(&sys, y0, spec.t_final, max_steps, &mut obs);
     if out.cancelled {
         return None;
     }
     Some(obs.finish(&out))
 }
 
-fn run_generic<const N: usize, C: Controller<N>, I: Integrator>(
+fn run_generic<const N: usize, C: Controller<N>, I: RowMethod>(
     integrator: &I,
     k: &Constants,
     ctrl: C,
@@ -100,6 +140,19 @@ pub(crate) fn run_scalar<const N: usize, C: Controller<N>>(
             min_step,
         } => {
             let integ = Dopri5 {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            };
+            run_generic(&integ, k, ctrl, spec, inputs, n, cancel)
+        }
+        MethodSpec::Rodas5p {
+            rtol,
+            atol,
+            min_step,
+        } => {
+            let integ = Rodas5p {
                 rtol,
                 atol,
                 min_step,

@@ -9,17 +9,19 @@ use crate::integrate::Rk4;
 use crate::plant::{Constants, PlantParams};
 
 /// The integration methods' names, as users select them.
-pub const METHODS: [&str; 2] = ["dopri5", "rk4"];
+pub const METHODS: [&str; 3] = ["dopri5", "rk4", "rodas5p"];
 
 /// The per-row outputs of a batch, in the order the bindings hand them over: the summaries,
 /// then the samples at the output times.
-pub const OUTPUT_FIELDS: [&str; 15] = [
+pub const OUTPUT_FIELDS: [&str; 17] = [
     "status",
     "t_reached",
     "state_final",
     "n_steps",
     "n_rejected",
     "n_rhs",
+    "n_jac",
+    "n_lu",
     "settling_time",
     "overshoot",
     "iae",
@@ -36,6 +38,8 @@ pub const OUTPUT_FIELDS: [&str; 15] = [
 pub enum MethodSpec {
     Rk4 { dt: f64 },
     Dopri5 { rtol: f64, atol: f64, min_step: f64 },
+    /// Rodas5P, with the settings of Dormand–Prince.
+    Rodas5p { rtol: f64, atol: f64, min_step: f64 },
 }
 
 /// RK4's default step budget per row: 10⁷ steps (about 4·10⁷ evaluations, seconds per row).
@@ -44,11 +48,12 @@ pub enum MethodSpec {
 pub const RK4_DEFAULT_MAX_STEPS: u64 = 10_000_000;
 
 impl MethodSpec {
-    /// The default step budget: 100 000 attempted steps for Dormand–Prince, 10⁷ for RK4.
+    /// The default step budget: 100 000 attempted steps for the adaptive methods, 10⁷ for
+    /// RK4.
     pub fn default_max_steps(&self) -> u64 {
         match self {
             MethodSpec::Rk4 { .. } => RK4_DEFAULT_MAX_STEPS,
-            MethodSpec::Dopri5 { .. } => 100_000,
+            MethodSpec::Dopri5 { .. } | MethodSpec::Rodas5p { .. } => 100_000,
         }
     }
 
@@ -56,6 +61,11 @@ impl MethodSpec {
         match *self {
             MethodSpec::Rk4 { dt } => positive("dt", dt),
             MethodSpec::Dopri5 {
+                rtol,
+                atol,
+                min_step,
+            }
+            | MethodSpec::Rodas5p {
                 rtol,
                 atol,
                 min_step,

@@ -1,0 +1,82 @@
+"""The stiff method "rodas5p" against an independent SciPy reference on the stiff "ii_ext" rows.
+
+At gamma3 = 0.7, kappa = 0.5, c4 = 2 the "ii_ext" loop is stiff for a short transient
+(closed-loop eigenvalues down to -2e5...-2e8), where Dormand-Prince runs out of steps on a
+quarter of the default box. The reference integrates the specification's right-hand side
+(``reference_models``, which never calls the core) with SciPy's LSODA at rtol 1e-9: an
+implicit multistep method, independent of the core's Rosenbrock method and its Jacobians.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import reference_models as rm
+from scipy.integrate import solve_ivp
+
+im = pytest.importorskip("ii_manip")
+from ii_manip.sweep.runner import DEFAULT_THETA, DEFAULT_X0  # noqa: E402
+from ii_manip.sweep.sampling import sample_inputs  # noqa: E402
+
+STIFF = im.IIExtGains(gamma3=0.7, kappa=0.5, c4=2.0)
+ROWS = 12
+T_FINAL = 20.0
+
+
+def box_rows(n: int):
+    """The default sweep box with theta_hat(0) = 0, as ``ii_manip.sweep`` samples it."""
+    return sample_inputs(0, np.arange(n), DEFAULT_THETA, DEFAULT_X0, "zero")
+
+
+def reference(theta, x0, th0) -> tuple[str, np.ndarray]:
+    """The outcome ("ok" or "diverged") and the final state of LSODA at rtol 1e-9."""
+    u0 = rm.ii_ext_initial_input(x0, th0, None, STIFF)
+    y0 = np.concatenate([x0, th0, [u0]])
+
+    def fun(t, s):
+        return rm.rhs_ii_ext(t, s, theta, None, STIFF)
+
+    def diverged(t, s):
+        return float(np.max(np.abs(s))) - 1e4
+
+    diverged.terminal = True
+    sol = solve_ivp(
+        fun, (0.0, T_FINAL), y0, method="LSODA", rtol=1e-9, atol=1e-12, events=[diverged]
+    )
+    assert sol.status in (0, 1), sol.message
+    return ("diverged" if sol.status == 1 else "ok"), sol.y[:, -1]
+
+
+@pytest.fixture(scope="module")
+def stiff_rows():
+    theta, x0, th0 = box_rows(ROWS)
+    kw = dict(controller="ii_ext", gains=STIFF, t_final=T_FINAL)
+    dp = im.batch_sim(theta, x0, th0, **kw)
+    ro = im.batch_sim(theta, x0, th0, method="rodas5p", rtol=1e-8, atol=1e-10, **kw)
+    return theta, x0, th0, dp, ro
+
+
+def test_rodas5p_agrees_with_lsoda_on_the_stiff_rows(stiff_rows):
+    theta, x0, th0, dp, ro = stiff_rows
+    # The rows are stiff: Dormand-Prince, at its defaults, runs out of steps on some of them.
+    assert np.any(dp.status == im.Status.MAX_STEPS)
+    for i in range(ROWS):
+        outcome, y_ref = reference(theta[i], x0[i], th0[i])
+        status = im.Status(int(ro.status[i]))
+        assert status != im.Status.MAX_STEPS, i
+        assert status == (im.Status.OK if outcome == "ok" else im.Status.DIVERGED), (i, status)
+        if outcome == "ok":
+            scale = np.maximum(np.abs(y_ref), 1.0)
+            err = np.max(np.abs(ro.state_final[i] - y_ref) / scale)
+            assert err <= 1e-5, (i, err, ro.state_final[i], y_ref)
+
+
+def test_rodas5p_counts_its_jacobians_and_factorisations(stiff_rows):
+    *_, dp, ro = stiff_rows
+    ok = ro.status == im.Status.OK
+    # One Jacobian per accepted point and the first (no new point fails on these rows), one
+    # LU per attempt, seven evaluations per attempt plus the starting step's one.
+    np.testing.assert_array_equal(ro.n_jac[ok], ro.n_steps[ok] + 1)
+    np.testing.assert_array_equal(ro.n_lu, ro.n_steps + ro.n_rejected)
+    np.testing.assert_array_equal(ro.n_rhs[ok], 7 * (ro.n_steps[ok] + ro.n_rejected[ok]) + 1)
+    assert np.all(dp.n_jac == 0) and np.all(dp.n_lu == 0)
