@@ -1,8 +1,9 @@
 //! Simulation core of ii_manip.
 //!
 //! A one-link manipulator with DC-motor dynamics (the plant), four adaptive controllers
-//! ("ii", "ii_paper", "bs" and "ii_ext"), two integrators (classic RK4 and Dormand–Prince
-//! 5(4)), the per-trajectory observer that detects failures and computes metrics, and a
+//! ("ii", "ii_paper", "bs" and "ii_ext"), three integrators (classic RK4, Dormand–Prince
+//! 5(4) and the stiff Rosenbrock method Rodas5P on exact Jacobians from dual numbers), the
+//! per-trajectory observer that detects failures and computes metrics, and a
 //! parallel batch runner. Pure Rust: no Python types appear here.
 //!
 //! The closed-loop state is `s = (x1, x2, x3, θ̂1, θ̂2, θ̂3)`, followed by the controller's own

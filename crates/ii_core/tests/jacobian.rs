@@ -65,16 +65,21 @@ fn conditions(kind: usize, k: &ii_core::plant::Constants, u_max: f64) -> Conditi
     c
 }
 
-/// Central differences of `f` and `g` in each state component and in `t`.
-fn differences<const N: usize, S: OdeSystem<N>>(
+/// `∂f/∂y`, `∂f/∂t`, `∂g/∂y`, `∂g/∂t`.
+type Partials<const N: usize> = ([[f64; N]; N], [f64; N], [[f64; N]; 3], [f64; 3]);
+
+/// Central differences of `f` and `g` in each state component and in `t`, with steps `rel`
+/// times the component's magnitude (at least 1).
+fn central<const N: usize, S: OdeSystem<N>>(
     sys: &S,
     t: f64,
     y: &State<N>,
-) -> Option<([[f64; N]; N], [f64; N], [[f64; N]; 3], [f64; 3])> {
+    rel: f64,
+) -> Option<Partials<N>> {
     let (mut fy, mut ft, mut gy, mut gt) = ([[0.0; N]; N], [0.0; N], [[0.0; N]; 3], [0.0; 3]);
     for j in 0..=N {
         let scale = if j < N { y[j].abs().max(1.0) } else { 1.0 };
-        let h = 1e-6 * scale;
+        let h = rel * scale;
         let (mut yp, mut ym) = (*y, *y);
         let (mut tp, mut tm) = (t, t);
         if j < N {
@@ -107,17 +112,35 @@ fn differences<const N: usize, S: OdeSystem<N>>(
     Some((fy, ft, gy, gt))
 }
 
+/// Central differences at steps 4e-6 and 2e-6 (relative), Richardson-extrapolated:
+/// `(4·D(h/2) − D(h))/3` cancels the h² term, leaving O(h⁴). The laws of "ii_ext" are
+/// polynomials of high degree whose third derivatives can be 10⁶ times their first, where a
+/// plain central difference errs by 1e-5.
+fn differences<const N: usize, S: OdeSystem<N>>(
+    sys: &S,
+    t: f64,
+    y: &State<N>,
+) -> Option<Partials<N>> {
+    let (a, b) = (central(sys, t, y, 4e-6)?, central(sys, t, y, 2e-6)?);
+    let r = |x: f64, y: f64| (4.0 * y - x) / 3.0;
+    Some((
+        std::array::from_fn(|i| std::array::from_fn(|j| r(a.0[i][j], b.0[i][j]))),
+        std::array::from_fn(|i| r(a.1[i], b.1[i])),
+        std::array::from_fn(|i| std::array::from_fn(|j| r(a.2[i][j], b.2[i][j]))),
+        std::array::from_fn(|i| r(a.3[i], b.3[i])),
+    ))
+}
+
 /// The largest difference between the exact partials and the differenced ones, each scaled by
-/// 1 + the largest partial of its row + the magnitude of the value differenced: central
-/// differences at h = 1e-6 err by about h²·|f‴|/6 (truncation) plus ε·|f|/h (rounding), both
-/// well below 1e-6 of that scale on these fields at states of magnitude up to 1.
-fn worst<const N: usize>(
-    lin: &Linearization<N>,
-    d: &([[f64; N]; N], [f64; N], [[f64; N]; 3], [f64; 3]),
-) -> f64 {
+/// 1 + the largest partial of its row + the magnitude of the value differenced: the
+/// extrapolated differences err by O(h⁴) (truncation) plus about ε·|f|/h (rounding, 1e-10 of
+/// that scale at h = 2e-6).
+fn worst<const N: usize>(lin: &Linearization<N>, d: &Partials<N>) -> f64 {
     let mut w = 0.0f64;
     for i in 0..N {
-        let row = lin.fy[i].iter().fold(lin.ft[i].abs(), |m, v| m.max(v.abs()));
+        let row = lin.fy[i]
+            .iter()
+            .fold(lin.ft[i].abs(), |m, v| m.max(v.abs()));
         let scale = 1.0 + row + lin.f[i].abs();
         for j in 0..N {
             w = w.max((lin.fy[i][j] - d.0[i][j]).abs() / scale);
@@ -125,7 +148,9 @@ fn worst<const N: usize>(
         w = w.max((lin.ft[i] - d.1[i]).abs() / scale);
     }
     for i in 0..3 {
-        let row = lin.gy[i].iter().fold(lin.gt[i].abs(), |m, v| m.max(v.abs()));
+        let row = lin.gy[i]
+            .iter()
+            .fold(lin.gt[i].abs(), |m, v| m.max(v.abs()));
         let scale = 1.0 + row + lin.g[i].abs();
         for j in 0..N {
             w = w.max((lin.gy[i][j] - d.2[i][j]).abs() / scale);

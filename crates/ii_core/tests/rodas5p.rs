@@ -107,7 +107,10 @@ fn the_solution_has_order_five_and_the_embedded_one_order_four() {
     assert!(worst6 > 1e-4, "not of order 6");
     for (n, got, want) in conditions(&b_hat) {
         if n <= 4 {
-            assert!((got - want).abs() < 1e-12, "embedded, order {n}: {got} != {want}");
+            assert!(
+                (got - want).abs() < 1e-12,
+                "embedded, order {n}: {got} != {want}"
+            );
         }
     }
     let worst5 = conditions(&b_hat)
@@ -115,7 +118,10 @@ fn the_solution_has_order_five_and_the_embedded_one_order_four() {
         .filter(|c| c.0 == 5)
         .map(|c| (c.1 - c.2).abs())
         .fold(0.0, f64::max);
-    assert!(worst5 > 1e-4, "the embedded solution should not be of order 5");
+    assert!(
+        worst5 > 1e-4,
+        "the embedded solution should not be of order 5"
+    );
 }
 
 #[test]
@@ -203,7 +209,10 @@ fn fixed_steps_converge_with_order_five_in_the_state_and_the_quadrature() {
     let p = slope(&hs, &ey);
     assert!((p - 5.0).abs() < 0.3, "observed order {p}, errors {ey:?}");
     let pq = slope(&hs, &eq);
-    assert!((pq - 5.0).abs() < 0.3, "quadrature order {pq}, errors {eq:?}");
+    assert!(
+        (pq - 5.0).abs() < 0.3,
+        "quadrature order {pq}, errors {eq:?}"
+    );
 }
 
 /// Van der Pol, y1' = y2, y2' = μ·(1 − y1²)·y2 − y1, with μ = 1000.
@@ -214,11 +223,7 @@ impl Field<2> for VanDerPol {
     fn time_dependent(&self) -> bool {
         false
     }
-    fn field<T: Real<Cond = bool>>(
-        &self,
-        _t: T,
-        y: &[T; 2],
-    ) -> Result<([T; 2], [T; 3]), Singular> {
+    fn field<T: Real<Cond = bool>>(&self, _t: T, y: &[T; 2]) -> Result<([T; 2], [T; 3]), Singular> {
         let c = T::splat;
         let f = [y[1], c(MU) * (c(1.0) - y[0] * y[0]) * y[1] - y[0]];
         Ok((f, [c(0.0); 3]))
@@ -254,8 +259,14 @@ fn van_der_pol_at_mu_1000_agrees_with_radau() {
             );
             assert_eq!(out.status, Status::Ok, "tol {tol}");
             let e = ((out.y[0] - want[0]) / want[0]).abs();
-            eprintln!("t {t_end} tol {tol}: rel. error {e:e}, {} steps, {} rejected, {} rhs, {} jac", out.n_steps, out.n_rejected, out.n_rhs, out.n_jac);
-            assert!(e < 1e3 * tol, "t = {t_end}, tol {tol}: relative error {e:e}");
+            eprintln!(
+                "t {t_end} tol {tol}: rel. error {e:e}, {} steps, {} rejected, {} rhs, {} jac",
+                out.n_steps, out.n_rejected, out.n_rhs, out.n_jac
+            );
+            assert!(
+                e < 1e3 * tol,
+                "t = {t_end}, tol {tol}: relative error {e:e}"
+            );
             assert!(e < last, "no convergence at tol {tol}");
             last = e;
             // A stiff solver's cost: hundreds of steps, where an explicit one needs ~μ·t.

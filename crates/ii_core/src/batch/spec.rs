@@ -33,12 +33,11 @@ pub const OUTPUT_FIELDS: [&str; 17] = [
     "u",
 ];
 
-/// The integration method and its settings.
+/// The integration method and its settings (Rodas5P takes those of Dormand–Prince).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MethodSpec {
     Rk4 { dt: f64 },
     Dopri5 { rtol: f64, atol: f64, min_step: f64 },
-    /// Rodas5P, with the settings of Dormand–Prince.
     Rodas5p { rtol: f64, atol: f64, min_step: f64 },
 }
 

@@ -9,6 +9,9 @@
 //! pivoting; over lane vectors every lane makes its own exchanges with the same operations,
 //! so one lane's result is the scalar factorisation's, bit for bit.
 
+// Matrices are indexed by row and column.
+#![allow(clippy::needless_range_loop)]
+
 use crate::real::Real;
 
 /// `P·A = L·U` in place: `L` (unit diagonal) below the diagonal, `U` on and above it, and
@@ -107,7 +110,9 @@ mod tests {
     fn random_systems_have_small_residuals() {
         let mut seed = 7u64;
         let mut rnd = || {
-            seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
             (seed >> 11) as f64 / (1u64 << 53) as f64 * 2.0 - 1.0
         };
         for _ in 0..200 {

@@ -8,8 +8,8 @@
 pub mod dopri5;
 pub mod linearize;
 pub mod lu;
-pub mod rodas5p;
 mod rk4;
+pub mod rodas5p;
 
 pub use dopri5::Dopri5;
 pub use linearize::{linearize, Field, Linearization};

@@ -14,13 +14,16 @@
 //! points the output is the cubic Hermite interpolant on the end values and slopes
 //! ([`Dense::Hermite`]), accurate to O(h⁴) within a step.
 
+// Matrices are indexed by row and column.
+#![allow(clippy::needless_range_loop)]
+
 pub mod tableau;
 
 use super::dopri5::{error_norm, step_floor, step_scale, FAC_MAX, FAC_MIN};
 use super::linearize::{linearize, Field, Linearization};
 use super::lu::Lu;
-use super::{all_finite, overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad};
 use super::StepView;
+use super::{all_finite, overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad};
 use crate::Status;
 use nalgebra::SVector;
 use tableau::{A, C, D, GAMMA, M, NODES, S};
@@ -126,7 +129,14 @@ impl Rodas5p {
             dq += uq[i] * M[i];
         }
         let arr = |v: &SVector<f64, N>| -> [f64; N] { std::array::from_fn(|i| v[i]) };
-        let err = error_norm(&arr(&u[S - 1]), 1.0, &arr(y), &arr(&y1), self.atol, self.rtol);
+        let err = error_norm(
+            &arr(&u[S - 1]),
+            1.0,
+            &arr(y),
+            &arr(&y1),
+            self.atol,
+            self.rtol,
+        );
         Ok(Attempt {
             y1,
             dq,
