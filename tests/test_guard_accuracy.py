@@ -1,7 +1,8 @@
 """Numbers of multi-row batches against independent references, and the step control itself.
 
-- The non-default batch of ``guard_support`` (15 rows: the lane path under the I&I laws), with
-  its plant, gains and divergence bound, against the SciPy DOP853 reference of
+- The non-default batch of ``guard_support`` (15 rows: the lane path under the I&I laws; and
+  under "rodas5p", which runs on the scalar path), with its plant, gains and divergence bound,
+  against the SciPy DOP853 reference of
   ``reference_models``: states, outcome and failure time, integral metrics, and the sampled
   control ``u`` against the reference law at the reference states.
 - At the default tolerances (rtol 1e-6, atol 1e-9), the core's Dormand-Prince against one
@@ -77,8 +78,8 @@ def core(controller: str, method: str, rtol: float, atol: float) -> im.BatchResu
     return im.batch_sim(theta, x0, th0, t_final=T_FINAL, t_eval=GRID, rtol=rtol, atol=atol, **opts)
 
 
-def tight(controller: str) -> im.BatchResult:
-    return core(controller, "dopri5", CORE_RTOL, CORE_ATOL)
+def tight(controller: str, method: str = "dopri5") -> im.BatchResult:
+    return core(controller, method, CORE_RTOL, CORE_ATOL)
 
 
 def outcome(ref: rm.Reference) -> str:
@@ -129,9 +130,14 @@ REF_IDS = [c for c in CONTROLLER_IDS if c != "ii_ext"]
 # ------------------------------------------------------------------------------------------
 
 
+#: The adaptive methods, held to the same tolerances against the reference at CORE_RTOL.
+ADAPTIVE = ("dopri5", "rodas5p")
+
+
+@pytest.mark.parametrize("method", ADAPTIVE)
 @pytest.mark.parametrize("controller", REF_IDS)
-def test_nondefault_batch_matches_reference(controller: str) -> None:
-    res = tight(controller)
+def test_nondefault_batch_matches_reference(controller: str, method: str) -> None:
+    res = tight(controller, method)
     kinds = {i: outcome(reference(controller, i)) for i in REF_ROWS}
     # the batch has successes and rows stopped by the bound
     assert sum(k == "ok" for k in kinds.values()) >= 4, kinds
@@ -246,8 +252,9 @@ def test_rk4_keeps_theta3_hat_at_the_bound() -> None:
 #: u is compared relative to max(1, its running peak), like the states, at ten times their
 #: tolerance: it is a smooth function of the state with large coefficients (M0 = 12.5 and
 #: Km0 = 75 here, and the backstepping law's nested derivatives). Observed at most 6e-8
-#: (dopri5, "bs"; 4e-10 under I&I) and 3e-10 (rk4).
-U_TOL = {"dopri5": 10 * STATE_TOL, "rk4": 10 * RK4_STATE_TOL}
+#: (dopri5, "bs"; 4e-10 under I&I), 9e-9 (rodas5p, whose samples come from the Hermite cubic
+#: of its steps' ends; 5e-9 under I&I) and 3e-10 (rk4).
+U_TOL = {"dopri5": 10 * STATE_TOL, "rodas5p": 10 * STATE_TOL, "rk4": 10 * RK4_STATE_TOL}
 #: u at the core's own sampled state, computed by the reference law: the same function of the
 #: same numbers, equal up to the rounding of different operation orders (observed <= 8e-16).
 U_SELF_TOL = 1e-12
@@ -261,10 +268,10 @@ def _law(controller: str, states: np.ndarray) -> np.ndarray:
 @pytest.mark.parametrize("method", im.METHODS)
 @pytest.mark.parametrize("controller", REF_IDS)
 def test_sampled_u_matches_reference_law(controller: str, method: str) -> None:
-    if method == "dopri5":
-        res = tight(controller)
-    else:
+    if method == "rk4":
         res = core(controller, "rk4", 1e-6, 1e-9)
+    else:
+        res = core(controller, method, CORE_RTOL, CORE_ATOL)
     checked = 0
     for i in REF_ROWS:
         ref = reference(controller, i)

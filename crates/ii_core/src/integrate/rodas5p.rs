@@ -11,8 +11,9 @@
 //! embedded estimate, safety factor, clamps, floor and step budget. The quadratures are
 //! integrated as further components of the system (they do not feed back into `f`, so their
 //! rows of `W` are solved in closed form) and stay out of the error norm. Between accepted
-//! points the output is the cubic Hermite interpolant on the end values and slopes
-//! ([`Dense::Hermite`]), accurate to O(h⁴) within a step.
+//! points the output is the cubic Hermite interpolant on the end values and slopes, written
+//! on the step's increment ([`Dense::HermiteIncrement`], so that an equilibrium's samples are
+//! exact), accurate to O(h⁴) within a step.
 
 // Matrices are indexed by row and column.
 #![allow(clippy::needless_range_loop)]
@@ -250,7 +251,7 @@ impl Rodas5p {
                 g0: &lin.g,
                 g1: &lin1.g,
                 q1: &q1,
-                dense: Dense::Hermite,
+                dense: Dense::HermiteIncrement,
             };
             let flow = obs.step(&view);
             (t, y, q, lin) = (t1, step.y1, q1, lin1);
