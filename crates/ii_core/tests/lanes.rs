@@ -651,6 +651,20 @@ fn rodas5p_rows_match_the_integrator_alone_whatever_the_threads() {
         .unwrap();
         let ctx = format!("{controller:?} rodas5p");
         assert_same_rows(&one, &two, (0..rows.len()).collect(), &ctx);
-        assert!(one.n_jac.iter().all(|&j| j >= 1), "{ctx}");
+        // A Jacobian at the start and at every accepted point (and at a rejected one whose
+        // linearization failed), one LU per attempt; none for a row that ends at its initial
+        // state, as the singular start does.
+        for i in 0..rows.len() {
+            let attempts = one.n_steps[i] + one.n_rejected[i];
+            if one.n_jac[i] == 0 {
+                assert!(attempts == 0 && one.n_rhs[i] == 0, "{ctx} row {i}");
+                assert_eq!(one.t_reached[i], 0.0, "{ctx} row {i}");
+            } else {
+                assert!(one.n_steps[i] < one.n_jac[i], "{ctx} row {i}");
+                assert!(one.n_jac[i] <= attempts + 1, "{ctx} row {i}");
+            }
+            assert_eq!(one.n_lu[i], attempts, "{ctx} row {i}");
+        }
+        assert!(one.n_jac.iter().any(|&j| j > 1), "{ctx}");
     }
 }
