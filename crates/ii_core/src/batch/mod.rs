@@ -37,11 +37,12 @@ pub fn run_batch(
         ))
     };
     // The lane path and the scalar path give identical results (tests/lanes.rs), so the
-    // choice is only about speed: lanes pay off once four rows can share them. The
-    // controllers with a load estimate run on the scalar path whatever the batch: the lane
-    // runners are not instantiated for them (their build time), and each row is then computed
-    // by the same sequential code whatever the threads and chunks.
-    if n >= 4 {
+    // choice is only about speed: lanes pay off once four rows can share them. Two kinds of
+    // rows run on the scalar path whatever the batch, where each row is computed by the same
+    // sequential code whatever the threads, the chunks or its neighbours: Rodas5P's (it has
+    // no lane runner), and those of the controllers with a load estimate (their lane runners
+    // are not instantiated, for the build time).
+    if n >= 4 && !matches!(spec.method, MethodSpec::Rodas5p { .. }) {
         return with_lane_controller!(
             spec.controller,
             |c| lanes::run_lanes(&k, c, spec, inputs, n, cancel),
