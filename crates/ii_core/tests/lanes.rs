@@ -627,7 +627,8 @@ fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: Vec<usize>, ctx: &st
 #[test]
 fn rodas5p_rows_match_the_integrator_alone_whatever_the_threads() {
     let rows = rows();
-    let stiff = ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0]));
+    let stiff =
+        ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0]));
     let mut specs = controllers();
     specs.push(stiff.unwrap());
     let method = MethodSpec::Rodas5p {
