@@ -268,6 +268,12 @@ def test_entries_are_the_laws_and_the_remedies():
     windup = robustness.entry_of("ii_ext_windup")
     assert windup.controller == "ii_ext" and windup.gains == im.IIExtGains(anti_windup=False)
     assert KEYS.index("ii_ext_windup") + 1 == KEYS.index("ii_ext")  # side by side
+    # each law that can estimate a load, beside its load-estimating entry
+    for law in ("ii", "bs", "ii_ext"):
+        e = robustness.entry_of(f"{law}_load")
+        assert e.controller == law and KEYS.index(e.key) == KEYS.index(law) + 1
+        load = getattr(e.gains, "k_load", None) or getattr(e.gains, "gamma_load", None)
+        assert load is not None and load > 0
     with pytest.raises(ValueError, match="unknown 'nope'"):
         robustness.entry_of("nope")
 

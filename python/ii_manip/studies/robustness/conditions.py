@@ -8,7 +8,7 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from ...params import IIExtGains
+from ...params import BSGains, IIExtGains, IIGains
 from ...sweep import Uniform
 
 __all__ = [
@@ -79,12 +79,27 @@ class Entry:
 
 
 #: The study's controllers, each remedy beside the law it repairs: the laws with their
-#: default gains, and "ii_ext" without its anti-windup (the law that winds up, to show what
-#: the anti-windup fixes).
+#: default gains; "ii_ext" without its anti-windup (the law that winds up, to show what the
+#: anti-windup fixes); and "ii", "bs", "ii_ext" estimating a constant load torque. The load
+#: gains: k_load = 1 for the I&I laws; gamma_load = 5 for backstepping, whose estimate at
+#: gamma_load = 1 was still 0.22 N m off in the slowest of 30 rows of the default box after
+#: 20 s under a constant 1 N m (every row within 6e-5 N m at 5).
 ENTRIES: tuple[Entry, ...] = (
     Entry("ii_paper", "ii_paper", description="the I&I law as printed in the paper"),
     Entry("ii", "ii", description="the re-derived I&I law"),
+    Entry(
+        "ii_load",
+        "ii",
+        IIGains(k_load=1.0),
+        "the re-derived I&I law estimating a constant load torque",
+    ),
     Entry("bs", "bs", description="adaptive backstepping with tuning functions"),
+    Entry(
+        "bs_load",
+        "bs",
+        BSGains(gamma_load=5.0),
+        "adaptive backstepping estimating a constant load torque",
+    ),
     Entry(
         "ii_ext_windup",
         "ii_ext",
@@ -94,7 +109,14 @@ ENTRIES: tuple[Entry, ...] = (
     Entry(
         "ii_ext",
         "ii_ext",
-        description="I&I adapting theta3, with anti-windup (its input state kept within the limit)",
+        description="I&I adapting theta3, with anti-windup (its input state kept within the "
+        "limit)",
+    ),
+    Entry(
+        "ii_ext_load",
+        "ii_ext",
+        IIExtGains(k_load=1.0),
+        "I&I adapting theta3, with anti-windup, estimating a constant load torque",
     ),
 )
 
