@@ -64,10 +64,11 @@ def test_estimation_errors_obey_their_own_equations(s, theta, d0, g, p):
     whatever the control does; V' likewise."""
     s = np.array(s)
     try:
-        ds = im.closed_loop_rhs(s, theta, controller="ii", gains=g, plant=p)
+        ds = im.closed_loop_rhs(
+            s, theta, controller="ii", gains=g, plant=p, disturbance=(d0, 0.0, 0.0)
+        )
     except ValueError:
         return  # a singular input gain
-    ds[1] += p.D0 * d0  # the constant load's torque, D0*d0 in x2' (conditions.rs)
     x1, x2 = s[0], s[1]
     z1, z2, z4 = _errors(s, theta, d0, g)
     common = x2**2 * z2 + p.D0 * z4

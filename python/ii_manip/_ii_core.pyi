@@ -71,6 +71,10 @@ def closed_loop_rhs(
     controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
+    u_max: float | None = None,
+    plant_true: Sequence[float] | None = None,
+    disturbance: Sequence[float] | None = None,
+    t: float = 0.0,
 ) -> npt.NDArray[np.float64]: ...
 def control(
     state: Sequence[float],
@@ -78,6 +82,7 @@ def control(
     controller: _Controller,
     gains: Sequence[float] | None,
     plant: tuple[float, float, float, float, float, float],
+    u_max: float | None = None,
 ) -> float: ...
 def lyapunov(
     state: Sequence[float],

@@ -41,6 +41,20 @@ def _dim(controller: Any, gains: Any) -> int:
     return REGISTRY[_validate.controller(controller)].state_dim_of(gains)
 
 
+def _conditions(u_max: Any, plant_true: Any, disturbance: Any, t: Any = 0.0) -> dict:
+    """The conditions of one state as the core takes them, checked as ``batch_sim`` checks a
+    row's (the messages name the argument)."""
+    lim = _validate.u_max(u_max, 1)
+    true = _validate.plant_true(plant_true, 1)
+    dist = _validate.disturbance(disturbance, 1)
+    return {
+        "u_max": None if lim is None else float(lim[0]),
+        "plant_true": None if true is None else [float(v) for v in true[0]],
+        "disturbance": None if dist is None else [float(v) for v in dist[0]],
+        "t": _validate.real("t", t),
+    }
+
+
 def closed_loop_rhs(
     state: Any,
     theta: Any,
@@ -48,8 +62,13 @@ def closed_loop_rhs(
     controller: str = "ii",
     plant: PlantParams | None = None,
     gains: Gains | None = None,
+    u_max: Any = None,
+    plant_true: Any = None,
+    disturbance: Any = None,
+    t: float = 0.0,
 ) -> np.ndarray:
-    """Time derivative of the closed-loop state.
+    """Time derivative of the closed-loop state, under the conditions of a row of
+    :func:`ii_manip.batch_sim` at time ``t``.
 
     Parameters
     ----------
@@ -61,6 +80,13 @@ def closed_loop_rhs(
     controller, plant, gains
         As in :func:`ii_manip.batch_sim` (a name of :data:`ii_manip.CONTROLLERS` and an
         instance of its gains class).
+    u_max, plant_true, disturbance
+        One row's conditions, as in :func:`ii_manip.batch_sim` (a number, a PlantParams or
+        ``(D, M, B, Km, H, N)``, and ``(d0, d1, omega)``; None: none): the plant receives
+        ``clip(u, -u_max, u_max)``, moves as ``plant_true`` and meets the load torque
+        ``d0 + d1*sin(omega*t)``; the controller computes from ``plant``.
+    t : float
+        The time, for the load's ``sin(omega*t)`` (the closed loop is otherwise autonomous).
 
     Returns
     -------
@@ -82,10 +108,16 @@ def closed_loop_rhs(
     ((6,), False)
     >>> bool(np.all(ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3]) == 0.0))
     True
+
+    A constant load of 1 N m adds D0 * d0 to x2' (D0 = 1 here):
+
+    >>> float(ii_manip.closed_loop_rhs([0.0] * 6, [0.1, 0.2, 0.3], disturbance=(1, 0, 0))[1])
+    1.0
     """
     s = _state(state, controller, gains)
     th = _validate.vector("theta", theta, 3)
-    return _ii_core.closed_loop_rhs(s, th, **_common(controller, gains, plant))
+    cond = _conditions(u_max, plant_true, disturbance, t)
+    return _ii_core.closed_loop_rhs(s, th, **_common(controller, gains, plant), **cond)
 
 
 def control(
@@ -94,9 +126,13 @@ def control(
     controller: str = "ii",
     plant: PlantParams | None = None,
     gains: Gains | None = None,
+    u_max: Any = None,
 ) -> float:
-    """The control input ``u`` at ``state`` (shape (6,), or (7,) for "ii_ext", whose ``u`` is
-    the state's last value).
+    """The control input the plant receives at ``state`` (shape (6,), or (7,) for "ii_ext",
+    whose ``u`` is its x4; one more value with a load estimate): the law's, within the voltage
+    limit ``u_max`` (a number, as in :func:`ii_manip.batch_sim`; None: no limit). "ii_ext"
+    with anti-windup also takes the limit into its law. The true plant and the load do not
+    enter the control.
 
     Examples
     --------
@@ -105,7 +141,8 @@ def control(
     0.0
     """
     s = _state(state, controller, gains)
-    return _ii_core.control(s, **_common(controller, gains, plant))
+    lim = _conditions(u_max, None, None)["u_max"]
+    return _ii_core.control(s, **_common(controller, gains, plant), u_max=lim)
 
 
 def lyapunov(
@@ -143,7 +180,8 @@ def lyapunov(
     """
     s = _state(state, controller, gains)
     th = _validate.vector("theta", theta, 3)
-    d0 = 0.0 if disturbance is None else _validate.vector("disturbance", disturbance, 3)[0]
+    dist = _conditions(None, None, disturbance)["disturbance"]
+    d0 = 0.0 if dist is None else dist[0]
     return _ii_core.lyapunov(s, th, **_common(controller, gains, plant), d0=d0)
 
 

@@ -6,7 +6,9 @@
 //! is [`ControllerSpec::state_dim`] (the entry's `state_dim` in
 //! [`crate::controller::CONTROLLERS`], and one more column, last, for a load estimate).
 
+use crate::batch::BatchInputs;
 use crate::closed_loop::ClosedLoop;
+use crate::conditions::Conditions;
 use crate::controller::{Controller, ControllerSpec};
 use crate::error::CoreError;
 use crate::plant::{Constants, PlantParams};
@@ -52,37 +54,72 @@ fn prepare(
     plant.constants()
 }
 
+/// The conditions at one state: those of a row of a batch ([`BatchInputs`]' `u_max`,
+/// `plant_true` and `disturbance`, `None` for none), at the time `t`.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct At<'a> {
+    /// The time, for the load's sin(ω·t).
+    pub t: f64,
+    pub u_max: Option<f64>,
+    /// `(D, M, B, Km, H, N)`.
+    pub plant_true: Option<&'a [f64]>,
+    /// `(d0, d1, ω)`.
+    pub disturbance: Option<&'a [f64]>,
+}
+
+/// The [`Conditions`] of `at`, checked as a batch checks a row's (naming the argument).
+fn conditions(at: &At<'_>, k: &Constants) -> Result<Conditions, CoreError> {
+    checked("t", &[at.t])?;
+    let u_max = at.u_max.map(|u| [u]);
+    let inputs = BatchInputs {
+        theta: &[0.0; 3],
+        x0: &[0.0; 3],
+        theta_hat0: &[0.0; 3],
+        u_max: u_max.as_ref().map(|u| &u[..]),
+        plant_true: at.plant_true,
+        disturbance: at.disturbance,
+    };
+    inputs.validate()?;
+    Ok(inputs.conditions(0, k))
+}
+
 /// `state` as the controller's state vector (its length checked by [`prepare`]).
 fn state_of<const N: usize, C: Controller<N>>(_c: &C, state: &[f64]) -> State<N> {
     State::from_column_slice(state)
 }
 
-/// d/dt of the closed-loop state at `state` for true parameters `theta`.
+/// d/dt of the closed-loop state at `state` for true parameters `theta`, under the
+/// conditions `at` (the batch's right-hand side of such a row).
 pub fn rhs(
     spec: &ControllerSpec,
     plant: &PlantParams,
     state: &[f64],
     theta: &[f64; 3],
+    at: &At<'_>,
 ) -> Result<Vec<f64>, CoreError> {
     let k = prepare(spec, plant, state, theta)?;
+    let cond = conditions(at, &k)?;
     with_controller!(*spec, |c| {
         let s = state_of(&c, state);
-        let sys = ClosedLoop::new(k, Vec3::from(*theta), c);
-        let e = sys.eval(0.0, &s).map_err(|_| singular())?;
+        let sys = ClosedLoop::with_conditions(k, Vec3::from(*theta), c, cond);
+        let e = sys.eval(at.t, &s).map_err(|_| singular())?;
         Ok(e.ds.as_slice().to_vec())
     })
 }
 
-/// The control `u` at `state`.
+/// The control the plant receives at `state` under the conditions `at` (the law's within the
+/// voltage limit; the true plant and the load do not enter it).
 pub fn control(
     spec: &ControllerSpec,
     plant: &PlantParams,
     state: &[f64],
+    at: &At<'_>,
 ) -> Result<f64, CoreError> {
     let k = prepare(spec, plant, state, &[0.0; 3])?;
+    let cond = conditions(at, &k)?;
     with_controller!(*spec, |c| {
         let s = state_of(&c, state);
-        let sys = ClosedLoop::new(k, Vec3::zeros(), c);
+        let sys = ClosedLoop::with_conditions(k, Vec3::zeros(), c, cond);
         sys.control(&s).map_err(|_| singular())
     })
 }

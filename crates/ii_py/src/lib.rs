@@ -238,7 +238,11 @@ fn batch_sim<'py>(
 }
 
 #[pyfunction]
-#[pyo3(signature = (state, theta, *, controller, gains, plant))]
+#[pyo3(signature = (
+    state, theta, *, controller, gains, plant, u_max=None, plant_true=None, disturbance=None,
+    t=0.0
+))]
+#[allow(clippy::too_many_arguments)]
 fn closed_loop_rhs<'py>(
     py: Python<'py>,
     state: Vec<f64>,
@@ -246,22 +250,38 @@ fn closed_loop_rhs<'py>(
     controller: &str,
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
+    u_max: Option<f64>,
+    plant_true: Option<[f64; 6]>,
+    disturbance: Option<[f64; 3]>,
+    t: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    let ds = guarded(|| pointwise::rhs(&spec, &PlantParams::from_array(plant), &state, &theta))?;
+    let at = pointwise::At {
+        t,
+        u_max,
+        plant_true: plant_true.as_ref().map(|p| &p[..]),
+        disturbance: disturbance.as_ref().map(|d| &d[..]),
+    };
+    let plant = PlantParams::from_array(plant);
+    let ds = guarded(|| pointwise::rhs(&spec, &plant, &state, &theta, &at))?;
     Ok(PyArray1::from_slice(py, &ds))
 }
 
 #[pyfunction]
-#[pyo3(signature = (state, *, controller, gains, plant))]
+#[pyo3(signature = (state, *, controller, gains, plant, u_max=None))]
 fn control(
     state: Vec<f64>,
     controller: &str,
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
+    u_max: Option<f64>,
 ) -> PyResult<f64> {
     let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
-    guarded(|| pointwise::control(&spec, &PlantParams::from_array(plant), &state))
+    let at = pointwise::At {
+        u_max,
+        ..Default::default()
+    };
+    guarded(|| pointwise::control(&spec, &PlantParams::from_array(plant), &state, &at))
 }
 
 #[pyfunction]
