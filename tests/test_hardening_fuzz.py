@@ -377,24 +377,39 @@ II_GAINS = (
     im.IIGains(2.0, 0.5, 3.0),
     im.IIGains(1e308, 1e308, 1e308),
     im.IIGains(TINY, TINY, TINY),
+    im.IIGains(k_load=1.0),
+    im.IIGains(2.0, 0.5, 3.0, TINY),
 )
 BS_GAINS = (
     im.BSGains(),
     im.BSGains((2.0, 3.0, 4.0), (0.5, 0.5, 0.5), 0.1),
     im.BSGains((1e308,) * 3, (1e308,) * 3, 1e308),
     im.BSGains(theta3_min=-1.0),
+    im.BSGains(gamma_load=2.0),
+    im.BSGains((1e308,) * 3, (1e308,) * 3, 1e308, 1e308),
 )
 EXT_GAINS = (
     im.IIExtGains(),
     im.IIExtGains(2.0, 0.5, 3.0, 0.3, 0.01, 1.0),
     im.IIExtGains(1e308, 1e308, 1e308, 1e308, 1e308, 1e308),
     im.IIExtGains(TINY, TINY, TINY, TINY, TINY, TINY),
+    im.IIExtGains(k_load=0.5),
 )
 #: Each gains class's pool; a gains class of the registry missing here is a KeyError at
 #: import, so no controller's gains can be left out of the oracle.
 POOL_OF_CLASS = {im.IIGains: II_GAINS, im.BSGains: BS_GAINS, im.IIExtGains: EXT_GAINS}
+
+
+def _admits(name: str, gains: Any) -> bool:
+    """Whether ``name`` takes ``gains`` of its class: the printed law has no load estimate."""
+    return not (name == "ii_paper" and gains.k_load != 0.0)
+
+
 #: Each controller's gains pool, from the controller registry.
-GAINS_OF = {name: POOL_OF_CLASS[entry.gains] for name, entry in REGISTRY.items()}
+GAINS_OF = {
+    name: tuple(g for g in POOL_OF_CLASS[entry.gains] if _admits(name, g))
+    for name, entry in REGISTRY.items()
+}
 #: Every gains class of the registry.
 GAINS_CLASSES = tuple(dict.fromkeys(entry.gains for entry in REGISTRY.values()))
 ALL_GAINS = tuple(g for pool in POOL_OF_CLASS.values() for g in pool)
@@ -417,7 +432,7 @@ def gains_arg(draw, controller: Arg, corrupt: bool) -> Arg:
     first, but a gains error would be correct too)."""
     name = controller.value if controller.kind == GOOD else None
     if corrupt and name is not None:
-        wrong = tuple(g for g in ALL_GAINS if name not in controllers_taking(g))
+        wrong = tuple(g for g in ALL_GAINS if g not in GAINS_OF[str(name)])
         pool = (*wrong, {"delta": 1.0}, (1.0, 1.0, 1.0), 1.0, "ii")
         return Arg(draw(st.sampled_from(pool)), BAD)
     if corrupt:
@@ -603,6 +618,9 @@ class Expect:
     t_eval: np.ndarray | None
     moderate: bool
     dt: float
+    #: The length of the closed-loop state under the call's gains (one more with a load
+    #: estimate).
+    dim: int
 
 
 def expect_from(call: Call, n: int) -> Expect:
@@ -621,7 +639,9 @@ def expect_from(call: Call, n: int) -> Expect:
         and float(call.get("dt", 1e-3)) <= 1e-2
     )
     ms = call.get("max_steps")
+    ctrl = str(call.get("controller", "ii"))
     return Expect(
+        dim=REGISTRY[ctrl].state_dim_of(call.get("gains")),
         n=n,
         t_final=float(call.get("t_final")),
         method=str(call.get("method", "dopri5")),
@@ -653,7 +673,7 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         assert fields[name].dtype == np.int64 and fields[name].shape == (n,), name
         assert np.all(fields[name] >= 0), (name, fields[name])
     sf = fields["state_final"]
-    dim = REGISTRY[e.controller].state_dim
+    dim = e.dim
     # A sweep keeps the six states every controller has; batch_sim and simulate all of them.
     full = sf.shape == (n, dim)
     assert sf.dtype == np.float64 and (full or sf.shape == (n, 6)), sf.shape
@@ -696,6 +716,14 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
         assert np.array_equal(sf[:, 5], e.theta_hat0[:, 2]), "theta_hat3 changed under I&I"
         sing = status == 5
         assert np.all(e.theta_hat0[sing, 2] < 0), "SINGULAR_INPUT with theta_hat3 >= 0"
+    # The load estimate: NaN exactly where the gains estimate none, else from the final state.
+    if "load_estimate" in fields:
+        est = fields["load_estimate"]
+        assert est.dtype == np.float64 and est.shape == (n,)
+        if dim > REGISTRY[e.controller].state_dim:
+            assert not np.any(np.isnan(est)), est
+        else:
+            assert np.all(np.isnan(est)), est
     # NaN only where the API allows it.
     settle = fields["settling_time"]
     assert np.all(np.isnan(settle[~ok])), "settling_time must be NaN for a failed row"
@@ -723,7 +751,7 @@ def check_samples(t: Any, states: Any, u: Any, fields: dict[str, np.ndarray], e:
     tt = e.t_eval
     T = tt.shape[0]
     assert t.dtype == np.float64 and np.array_equal(t, tt)
-    dim = REGISTRY[e.controller].state_dim
+    dim = e.dim
     assert states.dtype == np.float64 and states.shape == (e.n, T, dim)
     assert u.dtype == np.float64 and u.shape == (e.n, T)
     for i in range(e.n):
@@ -772,7 +800,7 @@ def run_batch_case(case: BatchCase) -> None:
         return
     assert isinstance(res, im.BatchResult) and len(res) == case.n
     e = expect_from(case.call, case.n)
-    fields = {f: getattr(res, f) for f in ROW_FIELDS}
+    fields = {f: getattr(res, f) for f in (*ROW_FIELDS, "load_estimate")}
     check_rows(fields, e)
     check_samples(res.t, res.states, res.u, fields, e)
 
@@ -860,14 +888,18 @@ def pointwise_case(draw) -> tuple[str, Call]:
     if "controller" in bad or draw(st.booleans()):
         a["controller"] = POOLS["controller"].arg(draw, "controller" in bad)
     ctrl = a.get("controller", Arg("ii"))
-    dim = REGISTRY[str(ctrl.value)].state_dim if ctrl.kind == GOOD else 6
+    a["plant"] = plant_arg(draw, "plant" in bad)
+    a["gains"] = gains_arg(draw, ctrl, "gains" in bad)
+    dim = 6
+    if ctrl.kind == GOOD:
+        good_gains = a["gains"].kind == GOOD
+        info = REGISTRY[str(ctrl.value)]
+        dim = info.state_dim_of(a["gains"].value) if good_gains else info.state_dim
     for name, size in {"state": dim, "theta": 3}.items():
         if name not in names:
             continue
         wrong = [(size - 1,), (1, size), (), (0,), (size, 1), (size + 3,)]
         a[name] = draw(array_arg((size,), lambda s, k=size: s == (k,), wrong, name in bad))
-    a["plant"] = plant_arg(draw, "plant" in bad)
-    a["gains"] = gains_arg(draw, a.get("controller", Arg("ii")), "gains" in bad)
     s = a["state"].f64
     if fn != "lyapunov" and a["state"].kind == GOOD and dim != 6:
         # "ii_ext"'s input gain 1 + vartheta3*x3^2 depends on the plant and the gains: a
@@ -894,7 +926,7 @@ def test_fuzz_pointwise(case: tuple[str, Call]) -> None:
         return
     if fn == "closed_loop_rhs":
         ctrl = str(vals.get("controller", "ii"))
-        dim = REGISTRY[ctrl].state_dim
+        dim = REGISTRY[ctrl].state_dim_of(vals.get("gains"))
         assert isinstance(out, np.ndarray) and out.dtype == np.float64 and out.shape == (dim,)
         if ctrl in ("ii", "ii_paper"):
             assert out[5] == 0.0, "theta_hat3' must be 0 under I&I"
@@ -1096,6 +1128,7 @@ def test_fuzz_sweep(call: Call) -> None:
             t_eval=None,
             moderate=False,
             dt=float(vals.get("dt", 1e-3)),
+            dim=REGISTRY[c].state_dim,
         )
         check_rows(res.outputs[c], e)
 

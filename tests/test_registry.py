@@ -23,6 +23,11 @@ def _distinct_gains(gains_class: type) -> tuple[object, tuple[float, ...]]:
     kwargs, flat = {}, []
     value = 1.25
     for field in dataclasses.fields(gains_class):
+        if isinstance(field.default, bool):
+            # a flag (IIExtGains.anti_windup): the core takes it as 1.0 or 0.0
+            kwargs[field.name] = not field.default
+            flat.append(float(kwargs[field.name]))
+            continue
         if isinstance(field.default, tuple):
             kwargs[field.name] = tuple(value + i for i in range(len(field.default)))
         else:

@@ -20,7 +20,7 @@ import dataclasses
 from collections.abc import Mapping
 from dataclasses import dataclass
 from types import MappingProxyType
-from typing import Any
+from typing import Any, cast
 
 from . import _ii_core
 from .params import BSGains, IIExtGains, IIGains
@@ -78,7 +78,8 @@ class ControllerInfo:
                 f"gains: controller {self.name!r} takes {self.gains.__name__} (or None), "
                 f"got {type(gains).__name__}"
             )
-        return int(_ii_core.state_dim(controller=self.name, gains=list(gains.as_tuple())))
+        flat = list(cast(Any, gains).as_tuple())
+        return int(_ii_core.state_dim(controller=cast(Any, self.name), gains=flat))
 
 
 _LINE = {"linewidth": 1.9}
