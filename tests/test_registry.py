@@ -25,8 +25,9 @@ def _distinct_gains(gains_class: type) -> tuple[object, tuple[float, ...]]:
     value = 1.25
     for field in dataclasses.fields(gains_class):
         if isinstance(field.default, bool):
+            # a flag (IIExtGains.anti_windup): the core takes it as 1.0 or 0.0
             kwargs[field.name] = not field.default
-            flat.append(1.0 if kwargs[field.name] else 0.0)
+            flat.append(float(kwargs[field.name]))
             continue
         if isinstance(field.default, tuple):
             kwargs[field.name] = tuple(value + i for i in range(len(field.default)))
