@@ -15,6 +15,7 @@ import ii_manip as im
 import numpy as np
 import pytest
 import reference_models as rm
+from ii_manip.controllers import REGISTRY
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -38,7 +39,8 @@ def test_anti_windup_must_be_a_boolean(bad):
 def test_anti_windup_is_on_by_default_and_a_flag_for_the_core():
     assert im.IIExtGains().anti_windup is True
     assert im.IIExtGains(anti_windup=np.bool_(False)).anti_windup is False
-    assert im.IIExtGains().as_tuple()[-1] == 1.0 and OFF.as_tuple()[-1] == 0.0
+    at = REGISTRY[EXT].gain_names.index("anti_windup")
+    assert im.IIExtGains().as_tuple()[at] == 1.0 and OFF.as_tuple()[at] == 0.0
 
 
 def test_without_a_limit_anti_windup_changes_no_bit():
