@@ -29,8 +29,13 @@ __all__ = [
     "mode_of",
 ]
 
-#: Samples per cell (condition, theta3 mode) in ``ii-manip reproduce``.
-DEFAULT_N = 10_000
+#: Samples per cell (condition, theta3 mode) in ``ii-manip reproduce``: chosen to keep the
+#: command within a few minutes on two cores with the eight controllers (the remedies cost:
+#: "ii_ext" riding a voltage limit takes up to 85 000 steps in rows that succeed, and the
+#: load-estimating controllers run on the scalar path). The 95 % Wilson interval is then
+#: +-3.1 percentage points at a rate of 50 %, +-0.6 at 99 %, [99.62, 100] at 100 %;
+#: ``--robustness-n 10000`` runs the full study (intervals a third as wide).
+DEFAULT_N = 1_000
 #: Seed of every cell: the same draws of theta and x0 under every condition.
 SEED = 0
 #: The figure written next to the report.
