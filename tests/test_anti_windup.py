@@ -15,9 +15,9 @@ import ii_manip as im
 import numpy as np
 import pytest
 import reference_models as rm
-from ii_manip.controllers import REGISTRY
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from ii_manip.controllers import REGISTRY
 
 EXT = "ii_ext"
 OFF = im.IIExtGains(anti_windup=False)

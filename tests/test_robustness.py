@@ -36,6 +36,7 @@ EXPECTED_OPTIONS = {
     "u5": {"u_max": 5.0},
     "mismatch": {"plant_factor": Uniform((0.9,) * 6, (1.1,) * 6)},
     "load": {"disturbance": (1.0, 0.5, 2.0)},
+    "load_const": {"disturbance": (1.0, 0.0, 0.0)},
     "all": {
         "u_max": 12.0,
         "plant_factor": Uniform((0.9,) * 6, (1.1,) * 6),
@@ -421,7 +422,7 @@ def test_reproduce_default_runs_the_study_s_default_samples_per_cell():
     sub = parser.add_subparsers(dest="command")
     reproduce_command.add_parser(sub)
     assert parser.parse_args(["reproduce"]).robustness_n == robustness.DEFAULT_N
-    assert robustness.DEFAULT_N >= 1_000
+    assert robustness.DEFAULT_N >= 500
     assert parser.parse_args(["reproduce", "--robustness-n", "0"]).robustness_n == 0
     with pytest.raises(SystemExit), contextlib.redirect_stderr(io.StringIO()):
         parser.parse_args(["reproduce", "--robustness-n", "-1"])

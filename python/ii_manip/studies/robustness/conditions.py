@@ -30,12 +30,13 @@ __all__ = [
 ]
 
 #: Samples per cell (condition, theta3 mode) in ``ii-manip reproduce``: chosen to keep the
-#: command within a few minutes on two cores with the eight controllers (the remedies cost:
-#: "ii_ext" riding a voltage limit takes up to 85 000 steps in rows that succeed, and the
-#: load-estimating controllers run on the scalar path). The 95 % Wilson interval is then
-#: +-3.1 percentage points at a rate of 50 %, +-0.6 at 99 %, [99.62, 100] at 100 %;
-#: ``--robustness-n 10000`` runs the full study (intervals a third as wide).
-DEFAULT_N = 1_000
+#: command within about three minutes on two cores with the eight controllers (measured at
+#: 1,000 per cell: 397 s of CPU; the remedies cost: "ii_ext" riding a voltage limit takes up
+#: to 85 000 steps in rows that succeed, and the load-estimating controllers run on the scalar
+#: path). The 95 % Wilson interval is then +-4.4 percentage points at a rate of 50 %, +-0.9
+#: at 99 %, [99.24, 100] at 100 %; ``--robustness-n 10000`` runs the full study (intervals
+#: under a third as wide).
+DEFAULT_N = 500
 #: Seed of every cell: the same draws of theta and x0 under every condition.
 SEED = 0
 #: The figure written next to the report.
@@ -114,8 +115,7 @@ ENTRIES: tuple[Entry, ...] = (
     Entry(
         "ii_ext",
         "ii_ext",
-        description="I&I adapting theta3, with anti-windup (its input state kept within the "
-        "limit)",
+        description="I&I adapting theta3, with anti-windup (its input state kept within the limit)",
     ),
     Entry(
         "ii_ext_load",
@@ -185,6 +185,13 @@ CONDITIONS: tuple[Condition, ...] = (
         "load torque",
         f"tau_d = {LOAD[0]:g} + {LOAD[1]:g} sin({LOAD[2]:g} t) N m on the joint",
         {"disturbance": LOAD},
+    ),
+    Condition(
+        "load_const",
+        "constant load",
+        f"tau_d = {LOAD[0]:g} N m on the joint, the constant part of the load alone (what a "
+        "constant load estimate can cancel)",
+        {"disturbance": (LOAD[0], 0.0, 0.0)},
     ),
     Condition(
         "all",
