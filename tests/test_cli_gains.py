@@ -11,6 +11,7 @@ import numpy as np
 import pytest
 from ii_manip.cli import main
 from ii_manip.cli._args import gains_of
+from ii_manip.names import csv_columns
 from ii_manip.studies import paper
 from ii_manip.sweep import SweepResult
 
@@ -115,3 +116,15 @@ def test_every_integrating_command_takes_gains():
     for module in (simulate, sweep, roa):
         module.add_parser(sub)
     assert parser.parse_args([*SIM, "--gains", "k1=2"]).gains == [("k1", "2")]
+
+
+def test_simulate_with_a_load_estimate_writes_its_column_and_plots(tmp_path, capsys):
+    """k_load > 0 adds the estimator's state column: the CSV names it and the plot's
+    estimates are computed under the run's gains."""
+    path, png = tmp_path / "run.csv", tmp_path / "run.png"
+    args = [*SIM, "--t-final", "1", "--gains", "k_load=1", "--csv", str(path), "--plot", str(png)]
+    assert main(args) == 0
+    header = path.read_text().splitlines()[0].split(",")
+    assert header == list(csv_columns("ii", im.IIGains(k_load=1.0)))
+    assert header[-2] == "th4_hat" and len(header) == 9
+    assert png.stat().st_size > 0

@@ -73,10 +73,10 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
     return parser
 
 
-def write_csv(path: Path, traj: Any, controller: str) -> Path:
+def write_csv(path: Path, traj: Any, controller: str, gains: Any = None) -> Path:
     """Write the samples of `traj` to `path`, one column per name of
-    :func:`ii_manip.names.csv_columns` of `controller`."""
-    columns = csv_columns(controller)
+    :func:`ii_manip.names.csv_columns` of `controller` under `gains`."""
+    columns = csv_columns(controller, gains)
     table = np.column_stack([traj.t, traj.states, traj.u])
     if table.shape[1] != len(columns):
         raise ValueError(
@@ -109,7 +109,7 @@ def _plot(args: argparse.Namespace, traj: Any, record: dict[str, Any], options: 
         f"x0 = {vector(args.x0)},\ntheta_hat(0) = {vector(theta_hat0)}; "
         f"status {record['status']}"
     )
-    series = series_of(traj, args.controller)
+    series = series_of(traj, args.controller, options["gains"])
     fig = figure_trajectory(series, theta, title, lyapunov=lyap, t_final=args.t_final)
     return save(fig, args.plot)
 
@@ -124,7 +124,7 @@ def run(args: argparse.Namespace) -> int:
     if gains:
         options["gains"] = gains[args.controller]
     traj = simulate(theta, x0, theta_hat0, **options)
-    record = run_record(traj, args.controller)
+    record = run_record(traj, args.controller, options["gains"])
 
     print(
         f"controller {args.controller}, theta = {vector(theta)}, x0 = {vector(x0)}, "
@@ -136,7 +136,7 @@ def run(args: argparse.Namespace) -> int:
     print(text_table(("quantity", "value"), rows))
 
     if args.csv is not None:
-        print(f"wrote {write_csv(args.csv, traj, args.controller)}")
+        print(f"wrote {write_csv(args.csv, traj, args.controller, options['gains'])}")
     if args.plot is not None:
         print(f"wrote {_plot(args, traj, record, options)}")
     return 0

@@ -110,10 +110,11 @@ def run_all(
 
 
 def parameter_estimates(
-    states: Any, controller: str, plant: PlantParams | None = None
+    states: Any, controller: str, plant: PlantParams | None = None, gains: Any = None
 ) -> np.ndarray:
-    """The controller's estimate of theta (:func:`ii_manip.estimate`, default gains) at
-    closed-loop states (..., state_dim); NaN where a state is not finite (after a failure).
+    """The controller's estimate of theta (:func:`ii_manip.estimate`, under `gains`, None for
+    the defaults) at closed-loop states (..., state length under the gains); NaN where a state
+    is not finite (after a failure).
 
     Raises
     ------
@@ -121,16 +122,16 @@ def parameter_estimates(
         For a name that is not a controller, or states of another length.
     """
     states = np.asarray(states, dtype=float)
-    dim = REGISTRY[controller].state_dim if controller in REGISTRY else states.shape[-1]
+    known = controller in REGISTRY
+    dim = REGISTRY[controller].state_dim_of(gains) if known else states.shape[-1]
     if states.ndim == 0 or states.shape[-1] != dim:
         # estimate() names the controller and the expected length.
-        return estimate(states, controller=controller, plant=plant)
+        return estimate(states, controller=controller, plant=plant, gains=gains)
     out = np.full((*states.shape[:-1], 3), np.nan)
     finite = np.all(np.isfinite(states), axis=-1)
     if np.any(finite):
-        out[finite] = estimate(
-            states[finite], controller=controller, plant=plant, gains=default_gains(controller)
-        )
+        used = default_gains(controller) if gains is None else gains
+        out[finite] = estimate(states[finite], controller=controller, plant=plant, gains=used)
     return out
 
 
@@ -140,8 +141,9 @@ def finite_or_none(value: float) -> float | None:
     return value if math.isfinite(value) else None
 
 
-def run_record(traj: Any, controller: str) -> dict[str, Any]:
-    """The JSON-ready record of one trajectory: every field of :data:`RECORD_FIELDS`.
+def run_record(traj: Any, controller: str, gains: Any = None) -> dict[str, Any]:
+    """The JSON-ready record of one trajectory under `gains` (None: the defaults): every
+    field of :data:`RECORD_FIELDS`.
 
     NaN (a settling time that does not exist, ...) becomes None, written as null.
     """
@@ -160,13 +162,14 @@ def run_record(traj: Any, controller: str) -> dict[str, Any]:
     state_final = np.asarray(traj.state_final, dtype=float)
     record["state_final"] = [finite_or_none(v) for v in state_final]
     record["estimate_final"] = [
-        finite_or_none(v) for v in parameter_estimates(state_final, controller)
+        finite_or_none(v) for v in parameter_estimates(state_final, controller, gains=gains)
     ]
     return record
 
 
-def series_of(traj: Any, controller: str) -> Any:
-    """A :class:`ii_manip.plotting.trajectories.Series` of one trajectory."""
+def series_of(traj: Any, controller: str, gains: Any = None) -> Any:
+    """A :class:`ii_manip.plotting.trajectories.Series` of one trajectory under `gains`
+    (None: the defaults)."""
     from ...plotting.trajectories import Series
 
     failed = Status(int(traj.status)) != Status.OK
@@ -177,10 +180,12 @@ def series_of(traj: Any, controller: str) -> Any:
         label=CONTROLLER_LABELS.get(controller, controller),
         t=np.asarray(traj.t, dtype=float),
         states=np.asarray(traj.states, dtype=float),
-        estimates=parameter_estimates(traj.states, controller),
+        estimates=parameter_estimates(traj.states, controller, gains=gains),
         u=np.asarray(traj.u, dtype=float),
         settling_time=settling if math.isfinite(settling) else None,
         escape_time=float(traj.t_reached) if failed else None,
         final_state=state_final if failed else None,
-        final_estimates=parameter_estimates(state_final, controller) if failed else None,
+        final_estimates=(
+            parameter_estimates(state_final, controller, gains=gains) if failed else None
+        ),
     )
