@@ -214,6 +214,7 @@ def test_batch_result_layout():
         "n_rhs": ((n,), np.int64),
         "n_jac": ((n,), np.int64),
         "n_lu": ((n,), np.int64),
+        "load_estimate": ((n,), np.float64),
         "t": ((n_t,), np.float64),
         "states": ((n, n_t, 6), np.float64),
         "u": ((n, n_t), np.float64),

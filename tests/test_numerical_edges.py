@@ -263,6 +263,10 @@ def test_singular_input_gain_is_a_status_and_leaves_other_rows_intact(controller
         assert res.status[i] == Status.OK
         row = one_row(res, i)
         for name, v in row.items():
+            if name == "load_estimate":
+                # NaN by definition for these gains (no load estimate)
+                assert np.all(np.isnan(v)), f"row {i}: load_estimate {v}"
+                continue
             assert np.all(np.isfinite(v)), f"row {i}: {name} not finite"
         assert_rows_equal(row, one_row(alone, j))
 

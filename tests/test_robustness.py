@@ -359,27 +359,33 @@ def test_study_counts_equal_direct_sweeps_with_the_same_draws(study):
 
 @pytest.mark.parametrize("key", ["u12", "u5", "all"])
 def test_the_step_floor_changes_no_success_of_the_laws_it_applies_to(key):
-    """The floor only shortens runs that fail anyway (under a voltage limit, ii_ext's wind-up
-    escapes): with and without it the same samples succeed."""
+    """The floor only shortens runs that fail anyway: with and without it the same samples
+    succeed, for every entry of a law with a floor (under a voltage limit the unaware
+    "ii_ext"'s wind-up escapes, which the floor ends at once as STEP_TOO_SMALL instead of
+    letting them run into the step budget)."""
     cond = next(c for c in robustness.CONDITIONS if c.key == key)
-    for c, floor in robustness.STEP_FLOOR.items():
+    for e in robustness.ENTRIES:
+        floor = robustness.STEP_FLOOR.get(e.controller)
+        if floor is None:
+            continue
         for theta_hat0 in THETA_HAT0.values():
             runs = [
                 im.sweep(
                     48,
-                    controllers=(c,),
+                    controllers=(e.controller,),
                     theta_hat0=theta_hat0,
                     seed=robustness.SEED,
                     progress=False,
+                    gains=e.gains,
                     **dict(cond.options),
                     **extra,
-                ).outputs[c]["status"]
+                ).outputs[e.controller]["status"]
                 for extra in ({}, {"min_step": floor})
             ]
-            assert np.any(runs[0] != 0), "no failing run to shorten"
-            np.testing.assert_array_equal(runs[0] == 0, runs[1] == 0)
-            # Without the floor the failures run into the step budget; with it they end at once.
-            assert np.any(runs[1] == int(im.Status.STEP_TOO_SMALL))
+            np.testing.assert_array_equal(runs[0] == 0, runs[1] == 0, err_msg=e.key)
+            if e.key == "ii_ext_windup":
+                assert np.any(runs[0] != 0), "no failing run to shorten"
+                assert np.any(runs[1] == int(im.Status.STEP_TOO_SMALL))
 
 
 def test_study_verdicts_follow_from_its_records(study):

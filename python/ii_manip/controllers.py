@@ -148,7 +148,7 @@ def flat_gain_names(gains_class: type) -> tuple[str, ...]:
     Examples
     --------
     >>> flat_gain_names(BSGains)
-    ('c1', 'c2', 'c3', 'gamma1', 'gamma2', 'gamma3', 'theta3_min')
+    ('c1', 'c2', 'c3', 'gamma1', 'gamma2', 'gamma3', 'theta3_min', 'gamma_load')
     """
     names: list[str] = []
     for field in dataclasses.fields(gains_class):
