@@ -1127,6 +1127,10 @@ def sweep_case(draw) -> Call:
         # One gains object applies to the controllers of its kind and must fit one of them.
         kinds = controllers_taking(g.value)
         g.kind = GOOD if any(c in kinds for c in ctrls) else BAD
+        # ... and must be admissible for each of them: "ii_paper" shares "ii"'s gains class
+        # but refuses a load estimate (naming gains.k_load).
+        if getattr(g.value, "k_load", 0.0) > 0.0 and "ii_paper" in ctrls:
+            g.kind = BAD
     a["gains"] = g
     _cap_work(draw, call)
     return call

@@ -33,6 +33,7 @@ from .distributions import (
     distribution_to_config,
 )
 from .sampling import CONDITION_STREAMS, _check_seed, describe_sampler
+from .stored import _gains_config, _plain
 
 __all__ = [
     "FORMAT",
@@ -72,11 +73,6 @@ def default_chunk_size(n: int) -> int:
     return int(min(2000, max(256, -(-n // 50))))
 
 
-def _plain(value: Any) -> Any:
-    """JSON round trip: tuples become lists, floats keep their exact repr."""
-    return json.loads(json.dumps(value, allow_nan=True))
-
-
 def _plain_option(key: str, value: Any) -> Any:
     """An option value as JSON sees it: numpy and other number types become int or float.
 
@@ -110,48 +106,6 @@ def _controller_names(controllers: Any) -> tuple[Any, ...]:
             "controllers must be a controller name or a sequence of names, "
             f"got {type(controllers).__name__}"
         ) from None
-
-
-#: Gains added after sweeps began to store their gains: kept out of a configuration while at
-#: their defaults, so that a configuration (and its digest) without them is the one a sweep
-#: stored before they existed, and those sweeps still resume; the gains classes fill them in
-#: with their defaults when a configuration is read back.
-_LATER_GAINS = ("anti_windup", "k_load", "gamma_load")
-
-
-def _gains_entry(gains: Any) -> dict[str, Any]:
-    """A gains object as stored in a configuration (:data:`_LATER_GAINS` left out at their
-    defaults)."""
-    defaults = dataclasses.asdict(type(gains)())
-    plain = dataclasses.asdict(gains)
-    return _plain({k: v for k, v in plain.items() if not (k in _LATER_GAINS and v == defaults[k])})
-
-
-def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
-    out: dict[str, Any] = {}
-    if gains is None:
-        return {c: None for c in controllers}
-    if isinstance(gains, dict):
-        unknown = set(gains) - set(controllers)
-        if unknown:
-            raise ValueError(f"gains: controllers {sorted(unknown)} are not in {controllers}")
-        for c in controllers:
-            g = gains.get(c)
-            out[c] = None if g is None else _gains_entry(g)
-        return out
-    # One gains object: it applies to the controllers of its kind, defaults to the others.
-    kinds = tuple(c for c, entry in REGISTRY.items() if isinstance(gains, entry.gains))
-    if not kinds:
-        classes = ", ".join(dict.fromkeys(entry.gains.__name__ for entry in REGISTRY.values()))
-        raise TypeError(
-            f"gains must be {classes}, a dict {{controller: gains}} or None, "
-            f"got {type(gains).__name__}"
-        )
-    if not any(c in kinds for c in controllers):
-        raise ValueError(f"gains of type {type(gains).__name__} fit none of {controllers}")
-    for c in controllers:
-        out[c] = _gains_entry(gains) if c in kinds else None
-    return out
 
 
 def build_config(

@@ -21,10 +21,11 @@ from ..formatting import map_conditions
 from ..names import PLANT_FIELDS
 from ..params import PlantParams
 from ..simulate import batch_sim
-from .config import BATCH_OPTIONS, _gains_config, _u_max_config, batch_kwargs
+from .config import BATCH_OPTIONS, _u_max_config, batch_kwargs
 from .distributions import THETA_HAT0_MODES, Distribution
 from .execution import run_tasks
 from .progress import ProgressBar
+from .stored import _gains_config
 
 __all__ = ["roa", "RoaResult", "plot_roa", "describe_map_conditions"]
 
