@@ -14,6 +14,7 @@ import ii_manip as im
 import numpy as np
 import pytest
 from ii_manip.sweep import Fixed, Normal, SweepConfigError, SweepResult, Uniform, roa, sweep
+from ii_manip.sweep.columns import COLUMNS, CONDITION_COLUMNS, OUTPUT_FIELDS, table_columns
 from ii_manip.sweep.config import (
     PLANT_FIELDS,
     batch_kwargs,
@@ -22,7 +23,6 @@ from ii_manip.sweep.config import (
     decode_conditions,
 )
 from ii_manip.sweep.distributions import NORMAL_REACH, distribution_from_dict
-from ii_manip.sweep.result import COLUMNS, CONDITION_COLUMNS, OUTPUT_FIELDS, table_columns
 from ii_manip.sweep.sampling import (
     CONDITION_STREAMS,
     philox4x32,

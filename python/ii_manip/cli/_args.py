@@ -128,12 +128,14 @@ def initial_estimates(values: list[str], modes: tuple[str, ...]) -> Any:
 
 _U_MAX_HELP = (
     "input bound [V]: the plant receives the control clipped to [-V, V] (an amplifier's "
-    "saturation); the controllers compute with the unclipped value; inf for no bound "
-    "(default: no bound)"
+    "saturation); the controllers compute with the unclipped value, except ii_ext with "
+    "anti-windup (its default), which keeps its voltage state within the bound; inf for no "
+    "bound (default: no bound)"
 )
 _DISTURBANCE_HELP = (
     "load torque d0 + d1 sin(omega t) [N m] on the joint, omega in rad/s, unknown to the "
-    "controllers (default: none)"
+    "controllers (those whose gains estimate a load, k_load or gamma_load > 0, estimate a "
+    "constant one) (default: none)"
 )
 
 

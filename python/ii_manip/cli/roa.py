@@ -81,7 +81,7 @@ def add_parser(subparsers: argparse._SubParsersAction) -> argparse.ArgumentParse
         type=Path,
         default=None,
         metavar="FILE.npz",
-        help="write the grids, status and settling times as .npz",
+        help="write the grids, status and settling times (and load estimates) as .npz",
     )
     add_solver_options(parser)
     return parser
@@ -172,6 +172,8 @@ def run(args: argparse.Namespace) -> int:
         for r in results:
             arrays[f"status_{r.controller}"] = r.status
             arrays[f"settling_time_{r.controller}"] = r.settling_time
+            if r.load_estimate is not None:
+                arrays[f"load_estimate_{r.controller}"] = r.load_estimate
         np.savez_compressed(args.data, **arrays)
         print(f"wrote {args.data}")
     return 0

@@ -5,7 +5,8 @@ as preallocated numpy columns (about 355 bytes per sample with two controllers),
 10^6 samples fits in a few hundred MB. The long table (one row per sample and controller) is
 built on demand by :meth:`SweepResult.columns` and :meth:`SweepResult.to_pandas`, and is the
 layout of the Parquet parts. The columns of the optional conditions (plant factors, input
-bound, disturbance) are in the table only when the sweep has them.
+bound, disturbance) are in the table only when the sweep has them, and so is the column of the
+load estimate (``load_estimate``), when one of its controllers' gains estimates a load torque.
 """
 
 from __future__ import annotations
@@ -17,6 +18,17 @@ from typing import Any
 import numpy as np
 
 from ..names import METRICS, STATUS_NAMES
+from .columns import (
+    CONDITION_COLUMNS,
+    FINAL_COLUMNS,
+    INPUT_COLUMNS,
+    LOAD_COLUMN,
+    OUTPUT_FIELDS,
+    condition_names,
+    has_load_estimate,
+    output_fields,
+    table_columns,
+)
 from .summary import format_summary, summary_frame, summary_records, wilson_interval
 
 __all__ = [
@@ -26,69 +38,13 @@ __all__ = [
     "INPUT_COLUMNS",
     "CONDITION_COLUMNS",
     "OUTPUT_FIELDS",
+    "LOAD_COLUMN",
     "STATUS_NAMES",
     "format_summary",
     "summary_frame",
 ]
 
-#: Scalar outputs of batch_sim kept per row, with their dtypes (state_final is split in the six
-#: states every controller has; a controller's own states, such as "ii_ext"'s x4 = u, are not kept).
-OUTPUT_FIELDS: dict[str, Any] = {
-    "status": np.int8,
-    "t_reached": np.float64,
-    "n_steps": np.int64,
-    "n_rejected": np.int64,
-    "n_rhs": np.int64,
-    **{m: np.float64 for m in METRICS},
-}
-STATE_NAMES = ("x1", "x2", "x3", "theta_hat1", "theta_hat2", "theta_hat3")
-FINAL_COLUMNS = tuple(f"{s}_final" for s in STATE_NAMES)
-INPUT_COLUMNS = {
-    "theta": ("theta1", "theta2", "theta3"),
-    "x0": ("x1_0", "x2_0", "x3_0"),
-    "theta_hat0": ("theta_hat1_0", "theta_hat2_0", "theta_hat3_0"),
-}
-#: Columns of the optional conditions, each in the table only when the sweep has it:
-#: the factors on the nominal plant's (D, M, B, Km, H, N), the input bound u_max [V] and the
-#: load torque tau_d(t) = d0 + d1 sin(omega t) (d0, d1 [N m], omega [rad/s]).
-CONDITION_COLUMNS = {
-    "plant_factor": ("factor_D", "factor_M", "factor_B", "factor_Km", "factor_H", "factor_N"),
-    "u_max": ("u_max",),
-    "disturbance": ("d0", "d1", "omega"),
-}
-#: Column order of the long table and of the Parquet parts of a sweep without conditions; the
-#: columns of its conditions follow those of θ̂(0) (:func:`table_columns`).
-COLUMNS = (
-    "controller",
-    "sample",
-    *INPUT_COLUMNS["theta"],
-    *INPUT_COLUMNS["x0"],
-    *INPUT_COLUMNS["theta_hat0"],
-    "status",
-    "t_reached",
-    *FINAL_COLUMNS,
-    "n_steps",
-    "n_rejected",
-    "n_rhs",
-    *METRICS,
-)
 
-
-def condition_names(config: dict[str, Any]) -> tuple[str, ...]:
-    """The conditions a sweep configuration has, in :data:`CONDITION_COLUMNS` order."""
-    return tuple(name for name in CONDITION_COLUMNS if name in config)
-
-
-def table_columns(config: dict[str, Any]) -> tuple[str, ...]:
-    """Column order of a sweep's long table: :data:`COLUMNS` with its condition columns."""
-    extra = tuple(c for name in condition_names(config) for c in CONDITION_COLUMNS[name])
-    if not extra:
-        return COLUMNS
-    at = COLUMNS.index(INPUT_COLUMNS["theta_hat0"][-1]) + 1
-    return (*COLUMNS[:at], *extra, *COLUMNS[at:])
-
-
-#: The status names in code order, as the compiled core lists them.
 class SweepResult:
     """Per-sample summaries of a sweep: one row per sample and controller.
 
@@ -106,6 +62,7 @@ class SweepResult:
         :attr:`plant_true`, :attr:`u_max`, :attr:`disturbance`.
     outputs : dict
         ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
+        (and :data:`LOAD_COLUMN` where a controller of the sweep estimates a load torque)
         and ``"state_final"`` of shape (m, 6): the six states every controller has.
     """
 
@@ -134,7 +91,7 @@ class SweepResult:
         m = len(samples)
         outputs = {}
         for c in config["controllers"]:
-            out = {name: np.empty(m, dtype=dt) for name, dt in OUTPUT_FIELDS.items()}
+            out = {name: np.empty(m, dtype=dt) for name, dt in output_fields(config).items()}
             out["state_final"] = np.empty((m, 6))
             outputs[c] = out
         conditions = {}
@@ -178,8 +135,9 @@ class SweepResult:
             elif not np.array_equal(self.sample[sl], samples):
                 raise ValueError("chunk columns: controllers cover different samples")
             out = self.outputs[c]
-            for name in OUTPUT_FIELDS:
-                out[name][sl] = columns[name][rows]
+            for name in out:
+                if name != "state_final":
+                    out[name][sl] = columns[name][rows]
             for j, name in enumerate(FINAL_COLUMNS):
                 out["state_final"][sl, j] = columns[name][rows]
 
@@ -249,6 +207,14 @@ class SweepResult:
         return self.conditions.get("disturbance")
 
     @property
+    def load_estimate(self) -> dict[str, np.ndarray] | None:
+        """``{controller: (m,) estimate of the load torque d0 [N m] at the end}`` (NaN for a
+        controller that does not estimate one), or None for a sweep without load estimation."""
+        if not has_load_estimate(self.config):
+            return None
+        return {c: self.outputs[c][LOAD_COLUMN] for c in self.controllers}
+
+    @property
     def n_samples(self) -> int:
         return int(len(self.sample))
 
@@ -278,7 +244,7 @@ class SweepResult:
         for _input, names, arr in self.input_arrays():
             for j, name in enumerate(names):
                 cols[name] = np.tile(arr[:, j], len(ctrls))
-        for name, dt in OUTPUT_FIELDS.items():
+        for name, dt in output_fields(self.config).items():
             cols[name] = np.concatenate([self.outputs[c][name] for c in ctrls]).astype(dt)
         for j, fname in enumerate(FINAL_COLUMNS):
             cols[fname] = np.concatenate([self.outputs[c]["state_final"][:, j] for c in ctrls])

@@ -25,7 +25,7 @@ from .config import BATCH_OPTIONS, _u_max_config, batch_kwargs
 from .distributions import THETA_HAT0_MODES, Distribution
 from .execution import run_tasks
 from .progress import ProgressBar
-from .stored import _gains_config
+from .stored import _gains_config, load_estimators
 
 __all__ = ["roa", "RoaResult", "plot_roa", "describe_map_conditions"]
 
@@ -49,6 +49,9 @@ class RoaResult:
     plant_factor : (6,) factors on the plant's (D, M, B, Km, H, N), or None
     u_max : input bound [V] (``inf`` allowed), or None
     disturbance : (3,) (d0, d1, omega) of the load torque, or None
+    load_estimate : (ny, nx) float64 estimate of a constant load torque d0 [N m] at the end
+        of each cell's run, where the controller's gains estimate one (``k_load`` or
+        ``gamma_load`` above 0); None otherwise
     """
 
     controller: str
@@ -65,6 +68,7 @@ class RoaResult:
     plant_factor: np.ndarray | None = None
     u_max: float | None = None
     disturbance: np.ndarray | None = None
+    load_estimate: np.ndarray | None = None
 
     @property
     def plant_true(self) -> np.ndarray | None:
@@ -199,11 +203,18 @@ def _run_rows(task: _RowsTask) -> dict[str, np.ndarray]:
         **batch_kwargs(spec, spec["controller"]),
         **_condition_kwargs(spec),
     )
-    return {
+    out: dict[str, np.ndarray] = {
         "status": np.asarray(res.status, dtype=np.int8),
         "settling_time": np.asarray(res.settling_time, dtype=np.float64),
         "t_reached": np.asarray(res.t_reached, dtype=np.float64),
     }
+    if _estimates_load(spec):
+        out["load_estimate"] = np.asarray(res.load_estimate, dtype=np.float64)
+    return out
+
+
+def _estimates_load(spec: dict[str, Any]) -> bool:
+    return bool(load_estimators((spec["controller"],), spec["options"]["gains"]))
 
 
 def roa(
@@ -294,12 +305,15 @@ def roa(
     status = np.empty((ny, nx), dtype=np.int8)
     settling = np.empty((ny, nx))
     t_reached = np.empty((ny, nx))
+    load = np.empty((ny, nx)) if _estimates_load(spec) else None
 
     def on_result(task: _RowsTask, out: dict[str, np.ndarray]) -> None:
         shape = (task.stop - task.start, nx)
         status[task.start : task.stop] = out["status"].reshape(shape)
         settling[task.start : task.stop] = out["settling_time"].reshape(shape)
         t_reached[task.start : task.stop] = out["t_reached"].reshape(shape)
+        if load is not None:
+            load[task.start : task.stop] = out["load_estimate"].reshape(shape)
 
     bar = ProgressBar(nx * ny, label=f"roa {controller}", unit="cells", enabled=progress)
     try:
@@ -332,6 +346,7 @@ def roa(
         disturbance=None
         if "disturbance" not in conditions
         else np.asarray(conditions["disturbance"]),
+        load_estimate=load,
     )
 
 

@@ -18,11 +18,12 @@ import numpy as np
 from .._ii_core import __version__
 from .._memory import refuse_beyond
 from ..simulate import batch_sim, simulate
+from .columns import CONDITION_COLUMNS, FINAL_COLUMNS, INPUT_COLUMNS, output_fields
 from .config import batch_kwargs, build_config, decode_conditions, decode_inputs
 from .distributions import Uniform
 from .execution import run_tasks
 from .progress import ProgressBar
-from .result import CONDITION_COLUMNS, FINAL_COLUMNS, INPUT_COLUMNS, OUTPUT_FIELDS, SweepResult
+from .result import SweepResult
 from .sampling import sample_all
 from .store import chunk_ranges, finished_chunks, open_store, read_manifest, read_part, write_part
 
@@ -131,7 +132,7 @@ def run_chunk(task: ChunkTask) -> dict[str, np.ndarray]:
         )
         for c in controllers
     ]
-    for name, dtype in OUTPUT_FIELDS.items():
+    for name, dtype in output_fields(config).items():
         cols[name], blocks = column(dtype)
         for c, r in enumerate(results):
             blocks[c] = np.asarray(getattr(r, name), dtype=dtype)

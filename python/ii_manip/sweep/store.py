@@ -25,6 +25,7 @@ from typing import Any
 
 import numpy as np
 
+from .columns import table_columns
 from .config import config_differences, config_hash
 
 __all__ = [
@@ -173,18 +174,21 @@ def _part_meta(file: Path) -> dict[str, Any] | None:
         return None
     meta = json.loads(kv[_META_KEY])
     meta["num_rows"] = md.num_rows
+    meta["columns"] = tuple(md.schema.to_arrow_schema().names)
     return meta
 
 
 def finished_chunks(directory: Path, config: dict[str, Any]) -> set[int]:
     """Indices of the chunks whose parts are present and valid for ``config``.
 
-    A part that cannot be read, or that does not match the chunk layout, is deleted (it will be
-    recomputed); a part of another configuration is an error.
+    A part that cannot be read, or that does not match the chunk layout or the table's columns
+    (such as a part written before its sweep's table had a load-estimate column), is deleted
+    (it will be recomputed); a part of another configuration is an error.
     """
     ranges = chunk_ranges(config["n"], config["chunk_size"])
     n_ctrl = len(config["controllers"])
     digest = config_hash(config)
+    columns = set(table_columns(config))
     done: set[int] = set()
     for file in sorted((directory / PARTS).glob("part-*.parquet")):
         try:
@@ -200,6 +204,7 @@ def finished_chunks(directory: Path, config: dict[str, Any]) -> set[int]:
             and meta.get("chunk") == chunk
             and (meta.get("start"), meta.get("stop")) == ranges[chunk]
             and meta["num_rows"] == (ranges[chunk][1] - ranges[chunk][0]) * n_ctrl
+            and set(meta["columns"]) == columns
         )
         if valid:
             done.add(chunk)

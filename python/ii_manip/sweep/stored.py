@@ -9,7 +9,7 @@ from typing import Any
 
 from ..controllers import REGISTRY
 
-__all__ = ["_plain", "_gains_config"]
+__all__ = ["_plain", "_gains_config", "load_estimators"]
 
 
 def _plain(value: Any) -> Any:
@@ -57,3 +57,16 @@ def _gains_config(controllers: tuple[str, ...], gains: Any) -> dict[str, Any]:
     for c in controllers:
         out[c] = _gains_entry(gains) if c in kinds else None
     return out
+
+
+def load_estimators(controllers: Any, stored: dict[str, Any]) -> tuple[str, ...]:
+    """The controllers among ``controllers`` whose stored gains (``stored``, as
+    :func:`_gains_config` makes them) estimate a load torque: their tables gain a
+    ``load_estimate`` column."""
+    out = []
+    for c in controllers:
+        entry = REGISTRY[c]
+        g = stored.get(c)
+        if g is not None and entry.state_dim_of(entry.gains(**g)) > entry.state_dim:
+            out.append(c)
+    return tuple(out)
