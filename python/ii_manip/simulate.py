@@ -212,7 +212,9 @@ def batch_sim(
     u_max : float or array_like, shape (N,), optional
         Voltage limit of the drive (> 0, ``inf`` for none): the plant receives
         ``clip(u, -u_max, u_max)``. ``u``, ``u_peak`` and ``u_energy`` report that received
-        input; the controllers' own equations keep the commanded one. None: no limit.
+        input; the controllers' own equations keep the commanded one, except "ii_ext" with
+        anti-windup (its default), which keeps its voltage state x4 within the limit.
+        None: no limit.
     plant_true : PlantParams or array_like, shape (N, 6), optional
         The true plant, ``(D, M, B, Km, H, N)`` per row; ``plant`` stays the controllers'
         nominal model. None: the true plant is ``plant``.
