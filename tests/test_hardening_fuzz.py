@@ -473,6 +473,14 @@ def _gains_max(value: Any) -> float:
     return 0.0
 
 
+def _gains_min_positive(value: Any) -> float:
+    """The smallest nonzero gain (inf for default or no gains): the Lyapunov functions divide
+    by the adaptation gains, so 1/(2·5e-324) overflows to inf, as it should."""
+    if isinstance(value, GAINS_CLASSES):
+        return min((abs(v) for v in value.as_tuple() if v != 0), default=math.inf)
+    return math.inf
+
+
 @st.composite
 def t_eval_arg(draw, t_final: float, corrupt: bool) -> Arg:
     tf = t_final
@@ -967,6 +975,7 @@ def test_fuzz_pointwise(case: tuple[str, Call]) -> None:
         all(np.all(np.abs(call.args[k].f64) <= 2.0) for k in ("state", "theta") if k in call.args)
         and vals.get("plant") is None
         and _gains_max(vals.get("gains")) <= 10.0
+        and _gains_min_positive(vals.get("gains")) >= 1e-6
     )
     if moderate:
         assert np.all(np.isfinite(out)), out
