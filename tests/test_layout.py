@@ -1,5 +1,6 @@
 """The layout of the package: relative imports only, an import graph without circles (every
-import, those inside functions included), and no file over 400 lines.
+import, those inside functions included), and no file over 400 lines; and every file of the
+core's integration tests compiled into their one test binary.
 
 Every module under ``python/ii_manip`` is parsed with ``ast``; nothing is imported.
 """
@@ -148,3 +149,16 @@ def test_matplotlib_is_imported_only_under_plotting():
 def test_no_file_is_over_the_limit(module):
     lines = len(MODULES[module].read_text().splitlines())
     assert lines <= MAX_LINES, f"{MODULES[module].relative_to(PACKAGE.parent)}: {lines} lines"
+
+
+def test_every_core_test_file_is_in_the_test_binary():
+    # The core's integration tests are one binary (autotests = false): a file that
+    # tests/suite.rs does not declare as a module would never be compiled nor run.
+    tests = PACKAGE.parents[1] / "crates" / "ii_core" / "tests"
+    declared = {
+        line.removeprefix("mod ").removesuffix(";").strip()
+        for line in (tests / "suite.rs").read_text().splitlines()
+        if line.startswith("mod ")
+    }
+    files = {p.stem for p in tests.glob("*.rs")} - {"suite"}
+    assert declared == files

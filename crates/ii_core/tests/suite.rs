@@ -1,0 +1,12 @@
+//! The integration tests of the core, one module per concern, compiled into one test binary
+//! (see `autotests` in Cargo.toml). A new file in tests/ is a module here, or it is never
+//! compiled; the Python layout test checks that every file is listed.
+
+mod anti_windup;
+mod batch;
+mod integrators;
+mod jacobian;
+mod lanes;
+mod lists;
+mod no_panic;
+mod rodas5p;
