@@ -103,8 +103,8 @@ def sym() -> SimpleNamespace:
     return SimpleNamespace(**locals())
 
 
-def _zero(expr: Any) -> bool:
-    """Exact test of a rational identity in x1's sines and cosines as symbols."""
+def _trig_as_symbols(expr: Any) -> Any:
+    """``expr`` with x1's sines and cosines as symbols of their own."""
     m = sym()
     trig = {
         sp.sin(m.tenth * m.x1): sp.Symbol("s01"),
@@ -112,7 +112,18 @@ def _zero(expr: Any) -> bool:
         sp.sin(m.x1): sp.Symbol("s1"),
         sp.cos(m.x1): sp.Symbol("c1_"),
     }
-    return sp.expand(sp.numer(sp.together(expr.subs(trig)))) == 0
+    return expr.subs(trig)
+
+
+def _zero(expr: Any) -> bool:
+    """Exact test of a rational identity in x1's sines and cosines as symbols."""
+    return sp.expand(sp.numer(sp.together(_trig_as_symbols(expr)))) == 0
+
+
+def _laurent_zero(expr: Any) -> bool:
+    """Exact test of an identity whose denominators are all monomials (a Laurent polynomial
+    in the symbols and x1's sines and cosines): expanding it gives its canonical form."""
+    return sp.expand(_trig_as_symbols(expr)) == 0
 
 
 def test_alpha2_falls_by_one_with_the_load_estimate() -> None:
@@ -130,9 +141,15 @@ def test_the_input_never_enters_v() -> None:
 def test_lyapunov_derivative_is_minus_the_c_terms() -> None:
     m = sym()
     grad = sp.Matrix([m.V]).jacobian(m.S)
-    v_dot = (grad * m.rhs_u)[0].subs(m.u, m.u_law)
+    v_dot = (grad * m.rhs_u)[0]
     want = -m.c1 * m.z1**2 - m.c2 * m.z2**2 - m.c3 * m.z3**2
-    assert _zero(v_dot - want)
+    # V' is affine in u: V' = a + b u. With u = v / (M0 (1 + h3 x3^2)) the identity
+    # V' = want is (a - want) M0 (1 + h3 x3^2) + b v = 0, a Laurent polynomial (the other
+    # denominators are monomials in D0 and the gammas), so expanding it decides it exactly
+    # without bringing the whole expression over one denominator.
+    a, b = v_dot.subs(m.u, 0), v_dot.diff(m.u)
+    assert b.diff(m.u) == 0
+    assert _laurent_zero((a - want) * m.M0 * (1 + m.h3 * m.x3**2) + b * m.v)
 
 
 def test_without_the_load_it_is_bs() -> None:
