@@ -21,14 +21,21 @@ import math
 from types import SimpleNamespace
 from typing import Any
 
-import mpmath
 import numpy as np
 import pytest
 import reference_models as rm
 import sympy as sp
+from exact_oracle import (
+    assert_rel,
+    constants,
+    evaluate,
+    evaluator,
+    random_plant,
+    random_state,
+    random_theta,
+)
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
-from test_sympy_derivation import assert_rel, magnitude
 
 #: Relative tolerance for float64 evaluations against the exact (50-digit) value.
 RTOL = 1e-12
@@ -415,11 +422,6 @@ def _args() -> tuple:
     return (*m.S, *m.T, *m.K, *m.G)
 
 
-def _consts(plant: Any) -> tuple:
-    k = rm.consts(plant)
-    return (k.D0, k.B0, k.N0, k.M0, k.Km0, k.H0)
-
-
 def _gain_values(gains: Any) -> tuple:
     return (gains.delta, gains.k1, gains.k2, gains.gamma3, gains.kappa, gains.c4)
 
@@ -438,23 +440,9 @@ def _udot_numeric() -> tuple:
 def random_case(rng: np.random.Generator) -> tuple:
     """A random 7-state, true theta, plant and gains (estimated input gain >= 0.1)."""
     while True:
-        s = np.concatenate(
-            [
-                rng.uniform(-1.5, 1.5, 3),
-                rng.uniform(-1.0, 1.0, 2),
-                rng.uniform(0.0, 1.0, 1),
-                rng.uniform(-10.0, 10.0, 1),
-            ]
-        )
-        theta = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 1.0, 1)])
-        plant = rm.Plant(
-            D=rng.uniform(0.5, 2.0),
-            M=rng.uniform(0.02, 0.2),
-            B=rng.uniform(0.5, 2.0),
-            Km=rng.uniform(5.0, 20.0),
-            H=rng.uniform(0.2, 1.0),
-            N=rng.uniform(5.0, 15.0),
-        )
+        s = random_state(rng, 1.5, 10.0)
+        theta = random_theta(rng)
+        plant = random_plant(rng, rm.Plant)
         gains = rm.IIExtGains(
             delta=rng.uniform(0.5, 3.0),
             k1=rng.uniform(0.3, 3.0),
@@ -500,7 +488,7 @@ def test_lyapunov_bound_at_random_states(u: list) -> None:
     )
     assume(rm.ii_ext_input_gain(s, plant, gains) > 0.05)
     grad_f, rhs_f, ze_f = _udot_numeric()
-    args = (*s, *theta, *_consts(plant), *_gain_values(gains))
+    args = (*s, *theta, *constants(plant), *_gain_values(gains))
     grad = np.asarray(grad_f(*args), float).ravel()
     rhs = np.asarray(rhs_f(*args), float).ravel()
     zeta, e4 = (float(v) for v in ze_f(*args))
@@ -518,18 +506,12 @@ def test_lyapunov_bound_at_random_states(u: list) -> None:
 @functools.cache
 def exact_fn(name: str) -> Any:
     """A 50-digit evaluator of a named expression of ``sym()`` (``mag_`` + name: its scale)."""
-    m = sym()
-    expr = magnitude(getattr(m, name[4:])) if name.startswith("mag_") else getattr(m, name)
-    return sp.lambdify(_args(), expr, modules="mpmath", cse=True)
+    return evaluator(sym(), name, _args())
 
 
 def exact(name: str, s, theta, plant, gains) -> np.ndarray:
-    vals = (*s, *theta, *_consts(plant), *_gain_values(gains))
-    with mpmath.workdps(50):
-        out = exact_fn(name)(*(mpmath.mpf(float(v)) for v in vals))
-        if isinstance(out, (sp.Matrix, mpmath.matrix)) or hasattr(out, "tolist"):
-            return np.array([float(v) for v in np.array(out.tolist(), dtype=object).ravel()])
-        return np.array([float(out)])
+    vals = (*s, *theta, *constants(plant), *_gain_values(gains))
+    return evaluate(exact_fn(name), vals)
 
 
 def check(got, name: str, s, theta, plant, gains, rtol: float = RTOL) -> None:

@@ -25,12 +25,19 @@ import functools
 from types import SimpleNamespace
 from typing import Any
 
-import mpmath
 import numpy as np
 import pytest
 import reference_models as rm
 import sympy as sp
-from test_sympy_derivation import assert_rel, magnitude
+from exact_oracle import (
+    assert_rel,
+    constants,
+    evaluate,
+    evaluator,
+    random_plant,
+    random_state,
+    random_theta,
+)
 
 RTOL = 1e-12
 
@@ -168,33 +175,12 @@ def test_without_the_load_estimate_it_is_the_ii_design() -> None:
 @functools.cache
 def _fn(name: str) -> Any:
     m = sym()
-    expr = magnitude(getattr(m, name[4:])) if name.startswith("mag_") else getattr(m, name)
-    args = (*m.S, *m.T, m.d0, *m.K, *m.G)
-    return sp.lambdify(args, expr, modules="mpmath", cse=True)
+    return evaluator(m, name, (*m.S, *m.T, m.d0, *m.K, *m.G))
 
 
 def _exact(name: str, s, theta, d0, plant, gains) -> np.ndarray:
-    k = rm.consts(plant)
-    vals = (
-        *s,
-        *theta,
-        d0,
-        k.D0,
-        k.B0,
-        k.N0,
-        k.M0,
-        k.Km0,
-        k.H0,
-        gains.delta,
-        gains.k1,
-        gains.k2,
-        gains.k_load,
-    )
-    with mpmath.workdps(50):
-        out = _fn(name)(*(mpmath.mpf(float(v)) for v in vals))
-        if hasattr(out, "tolist"):
-            return np.array([float(v) for v in np.array(out.tolist(), dtype=object).ravel()])
-        return np.array([float(out)])
+    vals = (*s, *theta, d0, *constants(plant), gains.delta, gains.k1, gains.k2, gains.k_load)
+    return evaluate(_fn(name), vals)
 
 
 def _check(got, name, s, theta, d0, plant, gains, what) -> None:
@@ -207,23 +193,9 @@ def _cases(n: int, seed: int, plant_cls, gains_cls) -> list:
     rng = np.random.default_rng(seed)
     out = []
     for _ in range(n):
-        s = np.concatenate(
-            [
-                rng.uniform(-1.5, 1.5, 3),
-                rng.uniform(-1.0, 1.0, 2),
-                rng.uniform(0.0, 1.0, 1),
-                rng.uniform(-2.0, 2.0, 1),
-            ]
-        )
-        theta = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 1.0, 1)])
-        plant = plant_cls(
-            D=rng.uniform(0.5, 2.0),
-            M=rng.uniform(0.02, 0.2),
-            B=rng.uniform(0.5, 2.0),
-            Km=rng.uniform(5.0, 20.0),
-            H=rng.uniform(0.2, 1.0),
-            N=rng.uniform(5.0, 15.0),
-        )
+        s = random_state(rng, 1.5, 2.0)
+        theta = random_theta(rng)
+        plant = random_plant(rng, plant_cls)
         gains = gains_cls(
             delta=rng.uniform(0.5, 3.0),
             k1=rng.uniform(0.3, 3.0),

@@ -23,12 +23,18 @@ import functools
 from types import SimpleNamespace
 from typing import Any
 
-import mpmath
 import numpy as np
 import pytest
-import reference_models as rm
 import sympy as sp
-from test_sympy_derivation import assert_rel, magnitude
+from exact_oracle import (
+    assert_rel,
+    constants,
+    evaluate,
+    evaluator,
+    random_plant,
+    random_state,
+    random_theta,
+)
 from test_sympy_derivation import sym as bs_sym
 
 RTOL = 1e-11
@@ -151,19 +157,13 @@ def test_without_the_load_it_is_bs() -> None:
 @functools.cache
 def _fn(name: str) -> Any:
     m = sym()
-    expr = magnitude(getattr(m, name[4:])) if name.startswith("mag_") else getattr(m, name)
-    return sp.lambdify((*m.S, *m.T, m.d0, *m.K, *m.G), expr, modules="mpmath", cse=True)
+    return evaluator(m, name, (*m.S, *m.T, m.d0, *m.K, *m.G))
 
 
 def _exact(name: str, s, theta, d0, plant, g) -> np.ndarray:
-    k = rm.consts(plant)
     gv = (*g.c, *g.gamma, g.gamma_load)
-    vals = (*s, *theta, d0, k.D0, k.B0, k.N0, k.M0, k.Km0, k.H0, *gv)
-    with mpmath.workdps(50):
-        out = _fn(name)(*(mpmath.mpf(float(x)) for x in vals))
-        if hasattr(out, "tolist"):
-            return np.array([float(x) for x in np.array(out.tolist(), dtype=object).ravel()])
-        return np.array([float(out)])
+    vals = (*s, *theta, d0, *constants(plant), *gv)
+    return evaluate(_fn(name), vals)
 
 
 @pytest.fixture(scope="module")
@@ -174,23 +174,9 @@ def im() -> Any:
 def test_core_matches_sympy(im: Any) -> None:
     rng = np.random.default_rng(31)
     for _ in range(25):
-        s = np.concatenate(
-            [
-                rng.uniform(-1.5, 1.5, 3),
-                rng.uniform(-1.0, 1.0, 2),
-                rng.uniform(0.0, 1.0, 1),
-                rng.uniform(-2.0, 2.0, 1),
-            ]
-        )
-        theta = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 1.0, 1)])
-        plant = im.PlantParams(
-            D=rng.uniform(0.5, 2.0),
-            M=rng.uniform(0.02, 0.2),
-            B=rng.uniform(0.5, 2.0),
-            Km=rng.uniform(5.0, 20.0),
-            H=rng.uniform(0.2, 1.0),
-            N=rng.uniform(5.0, 15.0),
-        )
+        s = random_state(rng, 1.5, 2.0)
+        theta = random_theta(rng)
+        plant = random_plant(rng, im.PlantParams)
         # theta3_min below th_hat3: the projection is inactive
         g = im.BSGains(
             c=tuple(rng.uniform(0.5, 3.0, 3)),

@@ -17,12 +17,18 @@ import functools
 from types import SimpleNamespace
 from typing import Any
 
-import mpmath
 import numpy as np
 import pytest
-import reference_models as rm
 import sympy as sp
-from test_sympy_derivation import assert_rel, magnitude
+from exact_oracle import (
+    assert_rel,
+    constants,
+    evaluate,
+    evaluator,
+    random_plant,
+    random_state,
+    random_theta,
+)
 
 RTOL = 1e-11
 
@@ -211,42 +217,21 @@ def test_the_v_term_of_th3_hat_cancels_with_the_load_as_without() -> None:
 @functools.cache
 def _fn(name: str) -> Any:
     m = sym()
-    expr = magnitude(getattr(m, name[4:])) if name.startswith("mag_") else getattr(m, name)
-    return sp.lambdify((*m.S, *m.T, m.d0, *m.K, *m.G), expr, modules="mpmath", cse=True)
+    return evaluator(m, name, (*m.S, *m.T, m.d0, *m.K, *m.G))
 
 
 def _exact(name: str, s, theta, d0, plant, g) -> np.ndarray:
-    k = rm.consts(plant)
     gv = (g.delta, g.k1, g.k2, g.gamma3, g.kappa, g.c4, g.k_load)
-    vals = (*s, *theta, d0, k.D0, k.B0, k.N0, k.M0, k.Km0, k.H0, *gv)
-    with mpmath.workdps(50):
-        out = _fn(name)(*(mpmath.mpf(float(x)) for x in vals))
-        if hasattr(out, "tolist"):
-            return np.array([float(x) for x in np.array(out.tolist(), dtype=object).ravel()])
-        return np.array([float(out)])
+    vals = (*s, *theta, d0, *constants(plant), *gv)
+    return evaluate(_fn(name), vals)
 
 
 def _cases(im: Any, n: int, seed: int) -> list:
     rng = np.random.default_rng(seed)
     out = []
     while len(out) < n:
-        s = np.concatenate(
-            [
-                rng.uniform(-1.2, 1.2, 3),
-                rng.uniform(-1.0, 1.0, 2),
-                rng.uniform(0.0, 1.0, 1),
-                rng.uniform(-5.0, 5.0, 1),
-                rng.uniform(-2.0, 2.0, 1),
-            ]
-        )
-        plant = im.PlantParams(
-            D=rng.uniform(0.5, 2.0),
-            M=rng.uniform(0.02, 0.2),
-            B=rng.uniform(0.5, 2.0),
-            Km=rng.uniform(5.0, 20.0),
-            H=rng.uniform(0.2, 1.0),
-            N=rng.uniform(5.0, 15.0),
-        )
+        s = random_state(rng, 1.2, 5.0, 2.0)
+        plant = random_plant(rng, im.PlantParams)
         g = im.IIExtGains(
             delta=rng.uniform(0.5, 3.0),
             k1=rng.uniform(0.3, 3.0),
@@ -259,7 +244,7 @@ def _cases(im: Any, n: int, seed: int) -> list:
         vt3 = s[5] + g.gamma3 * plant.M0 * s[2] ** 3 * s[6] / 3
         if 1 + vt3 * s[2] ** 2 < 0.1:
             continue
-        theta = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 1.0, 1)])
+        theta = random_theta(rng)
         out.append((s, theta, float(rng.uniform(-2.0, 2.0)), plant, g))
     return out
 

@@ -14,16 +14,22 @@ import functools
 from types import SimpleNamespace
 from typing import Any
 
-import mpmath
 import numpy as np
 import pytest
 import reference_models as rm
 import sympy as sp
+from exact_oracle import (
+    RTOL,
+    assert_rel,
+    constants,
+    evaluate,
+    evaluator,
+    random_plant,
+    random_state,
+    random_theta,
+)
 
 CONTROLLERS = ("ii", "ii_paper", "bs")
-
-#: Relative tolerance for float64 evaluations against the exact (50-digit) value.
-RTOL = 1e-12
 
 # --------------------------------------------------------------------------------------------
 # The symbolic model
@@ -170,14 +176,7 @@ def _args(controller: str) -> tuple:
 @functools.cache
 def exact_fn(name: str, controller: str) -> Any:
     """A 50-digit evaluator of a named expression of ``sym()``."""
-    m = sym()
-    expr = magnitude(getattr(m, name[4:])) if name.startswith("mag_") else getattr(m, name)
-    return sp.lambdify(_args(controller), expr, modules="mpmath", cse=True)
-
-
-def _consts(plant: Any) -> tuple:
-    k = rm.consts(plant)
-    return (k.D0, k.B0, k.N0, k.M0, k.Km0, k.H0)
+    return evaluator(sym(), name, _args(controller))
 
 
 def _gain_values(controller: str, gains: Any) -> tuple:
@@ -188,12 +187,8 @@ def _gain_values(controller: str, gains: Any) -> tuple:
 
 def exact(name: str, controller: str, s, theta, plant, gains) -> np.ndarray:
     """Evaluate a symbolic expression exactly (50 digits) and round to float64."""
-    vals = (*s, *theta, *_consts(plant), *_gain_values(controller, gains))
-    with mpmath.workdps(50):
-        out = exact_fn(name, controller)(*(mpmath.mpf(float(v)) for v in vals))
-        if isinstance(out, (sp.Matrix, mpmath.matrix)) or hasattr(out, "tolist"):
-            return np.array([float(v) for v in np.array(out.tolist(), dtype=object).ravel()])
-        return np.array([float(out)])
+    vals = (*s, *theta, *constants(plant), *_gain_values(controller, gains))
+    return evaluate(exact_fn(name, controller), vals)
 
 
 def project(controller: str, s, rhs: np.ndarray, gains: Any) -> np.ndarray:
@@ -202,47 +197,6 @@ def project(controller: str, s, rhs: np.ndarray, gains: Any) -> np.ndarray:
     if controller == "bs" and s[5] <= gains.theta3_min and out[5] < 0.0:
         out[5] = 0.0
     return out
-
-
-def magnitude(expr: Any) -> Any:
-    """The condition scale of evaluating ``expr`` in floating point.
-
-    Every sum is replaced by the sum of the magnitudes of its terms (recursively), so the value
-    bounds what the terms were before they cancelled; the rounding error of any sensible float
-    evaluation is a modest multiple of machine epsilon times this. A quotient's relative error
-    is that of its denominator, hence the ``|b|**e * |b|_mag/|b|`` rule for negative powers.
-    """
-    if isinstance(expr, sp.MatrixBase):
-        return expr.applyfunc(magnitude)
-    if expr.is_Number or expr.is_Symbol:
-        return sp.Abs(expr)
-    if expr.is_Add:
-        return sp.Add(*(magnitude(a) for a in expr.args))
-    if expr.is_Mul:
-        return sp.Mul(*(magnitude(a) for a in expr.args))
-    if expr.is_Pow and expr.exp.is_Number:
-        base, e = expr.args
-        if e > 0:
-            return magnitude(base) ** e
-        return sp.Abs(base) ** e * sp.Abs(e) * magnitude(base) / sp.Abs(base)
-    if isinstance(expr, (sp.sin, sp.cos)):
-        # |f(a)| plus the propagated error of the argument (|f'| <= 1)
-        return sp.Abs(expr) + magnitude(expr.args[0])
-    raise TypeError(f"no magnitude rule for {expr.func}")
-
-
-def assert_rel(got, want, mag, rtol: float = RTOL, what: str = "") -> None:
-    """Component-wise agreement relative to the condition scale ``mag`` (see :func:`magnitude`).
-
-    Plain relative error would be meaningless for a component that is small only because its
-    large terms cancel (x3' sums terms of size M0*|u| and Km0*|x2| in the hundreds).
-    """
-    got = np.atleast_1d(np.asarray(got, float))
-    want = np.atleast_1d(np.asarray(want, float))
-    mag = np.atleast_1d(np.asarray(mag, float))
-    scale = np.maximum(np.maximum(np.abs(want), mag), np.finfo(float).tiny)
-    err = np.abs(got - want) / scale
-    assert np.all(err <= rtol), f"{what}: rel err {err.max():.3e} > {rtol:.0e}\n{got}\n{want}"
 
 
 def check(got, name: str, controller: str, s, theta, plant, gains, rtol=RTOL, what="") -> None:
@@ -256,18 +210,9 @@ def check(got, name: str, controller: str, s, theta, plant, gains, rtol=RTOL, wh
 
 def random_case(rng: np.random.Generator, controller: str, plant_cls, ii_cls, bs_cls):
     """A random state, true theta, plant and gains (input gain kept away from singular)."""
-    s = np.concatenate(
-        [rng.uniform(-1.5, 1.5, 3), rng.uniform(-1.0, 1.0, 2), rng.uniform(0.0, 1.0, 1)]
-    )
-    theta = np.concatenate([rng.uniform(-0.5, 0.5, 2), rng.uniform(0.0, 1.0, 1)])
-    plant = plant_cls(
-        D=rng.uniform(0.5, 2.0),
-        M=rng.uniform(0.02, 0.2),
-        B=rng.uniform(0.5, 2.0),
-        Km=rng.uniform(5.0, 20.0),
-        H=rng.uniform(0.2, 1.0),
-        N=rng.uniform(5.0, 15.0),
-    )
+    s = random_state(rng, 1.5)
+    theta = random_theta(rng)
+    plant = random_plant(rng, plant_cls)
     if controller in ("ii", "ii_paper"):
         gains = ii_cls(
             delta=rng.uniform(0.5, 3.0), k1=rng.uniform(0.3, 3.0), k2=rng.uniform(0.3, 3.0)
@@ -448,7 +393,7 @@ def test_bs_lyapunov_derivative_concrete_numeric() -> None:
     """The same identity with the true partials, numerically (a check of the lambdified loop)."""
     rhs_f, grad_f, z_f = _bs_numeric()
     for s, theta, plant, gains in ref_cases("bs", 30, seed=105):
-        args = (*s, *theta, *_consts(plant), *_gain_values("bs", gains))
+        args = (*s, *theta, *constants(plant), *_gain_values("bs", gains))
         r = np.asarray(rhs_f(*args), float).ravel()
         grad = np.asarray(grad_f(*args), float).ravel()
         z = np.asarray(z_f(*args), float)
