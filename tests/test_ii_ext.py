@@ -16,6 +16,7 @@ import numpy as np
 import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shared_strategies import finite, plant_st, seven_states, theta_st
 
 EXT = "ii_ext"
 
@@ -57,7 +58,6 @@ def alpha_zeta(s: np.ndarray, g: im.IIExtGains, p: im.PlantParams) -> tuple[floa
     return num / (k["M0"] * (1.0 + est3 * x3**2)), zeta
 
 
-finite = {"allow_nan": False, "allow_infinity": False}
 gains_st = st.builds(
     im.IIExtGains,
     delta=st.floats(0.2, 3.0, **finite),
@@ -67,25 +67,7 @@ gains_st = st.builds(
     kappa=st.floats(1e-3, 1.0, **finite),
     c4=st.floats(0.5, 5.0, **finite),
 )
-plant_st = st.builds(
-    im.PlantParams,
-    D=st.floats(0.5, 2.0),
-    M=st.floats(0.02, 0.1),
-    B=st.floats(0.5, 2.0),
-    Km=st.floats(5.0, 15.0),
-    H=st.floats(0.2, 1.0),
-    N=st.floats(5.0, 15.0),
-)
-state_st = st.tuples(
-    st.floats(-1.2, 1.2),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(0.0, 1.0),
-    st.floats(-20.0, 20.0),
-)
-theta_st = st.tuples(st.floats(0.0, 0.5), st.floats(0.0, 0.5), st.floats(0.0, 0.5))
+state_st = seven_states(20.0)
 
 
 @settings(max_examples=300, deadline=None)

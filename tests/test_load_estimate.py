@@ -18,10 +18,10 @@ import pytest
 import reference_models as rm
 from hypothesis import given, settings
 from hypothesis import strategies as st
+from shared_strategies import finite, plant_st, seven_states, theta_st
 
 LOAD = im.IIGains(k_load=1.0)
 
-finite = {"allow_nan": False, "allow_infinity": False}
 gains_st = st.builds(
     im.IIGains,
     delta=st.floats(0.2, 3.0, **finite),
@@ -29,25 +29,7 @@ gains_st = st.builds(
     k2=st.floats(0.2, 3.0, **finite),
     k_load=st.floats(0.05, 5.0, **finite),
 )
-plant_st = st.builds(
-    im.PlantParams,
-    D=st.floats(0.5, 2.0),
-    M=st.floats(0.02, 0.1),
-    B=st.floats(0.5, 2.0),
-    Km=st.floats(5.0, 15.0),
-    H=st.floats(0.2, 1.0),
-    N=st.floats(5.0, 15.0),
-)
-state_st = st.tuples(
-    st.floats(-1.2, 1.2),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(-1.0, 1.0),
-    st.floats(0.0, 1.0),
-    st.floats(-3.0, 3.0),
-)
-theta_st = st.tuples(st.floats(0.0, 0.5), st.floats(0.0, 0.5), st.floats(0.0, 0.5))
+state_st = seven_states(3.0)
 
 
 def _errors(s, theta, d0, g):
