@@ -160,6 +160,8 @@ macro_rules! __dispatch_lane_controller {
 
 /// Calls `f` with the concrete controller of `spec`, so that code generic over
 /// [`Controller`] is monomorphised once per controller and the step loop has no dynamic dispatch.
+///
+/// [`Controller`]: crate::controller::Controller
 #[macro_export]
 macro_rules! with_controller {
     ($spec:expr, |$c:ident| $body:expr) => {
