@@ -6,6 +6,7 @@
 //! own failures (step budget, minimum step, a right-hand side it cannot evaluate).
 
 pub mod dopri5;
+mod guard;
 pub mod linearize;
 pub mod lu;
 mod rk4;

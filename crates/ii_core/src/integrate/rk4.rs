@@ -1,5 +1,6 @@
 //! Classic fourth-order Runge–Kutta with a fixed step.
 
+use super::guard::begin;
 use super::{
     all_finite, overflowed, Counters, Dense, Integrator, Observer, OdeSystem, Outcome, Quad,
     StepView,
@@ -42,12 +43,12 @@ impl Integrator for Rk4 {
         let mut c = Counters::default();
         let mut y = y0;
         let mut q = Quad::zeros();
-        if let Some(out) = c.flow(obs.start(t0, &y), t0, y, q) {
-            return out;
-        }
-        c.n_rhs += 1;
-        let Ok((mut f, mut g)) = sys.rhs_quad(t0, &y) else {
-            return c.outcome(Status::SingularInput, t0, y, q);
+        let (mut f, mut g) = match begin(&mut c, obs, t0, &y, |c| {
+            c.n_rhs += 1;
+            sys.rhs_quad(t0, &y)
+        }) {
+            Ok(start) => start,
+            Err(out) => return out,
         };
         let n = self.n_steps(t_final - t0);
         let mut t = t0;

@@ -20,11 +20,13 @@
 
 pub mod tableau;
 
-use super::dopri5::{error_norm, step_floor, step_scale, FAC_MAX, FAC_MIN};
+use super::dopri5::{accepted_factor, error_norm, step_scale, FAC_MIN};
+use super::guard::{begin, next_attempt, Fault};
 use super::linearize::{linearize, Field, Linearization};
 use super::lu::Lu;
-use super::StepView;
-use super::{all_finite, overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad};
+use super::{
+    all_finite, overflowed, Counters, Dense, Dopri5, Observer, OdeSystem, Outcome, Quad, StepView,
+};
 use crate::Status;
 use nalgebra::SVector;
 use tableau::{A, C, D, GAMMA, M, NODES, S};
@@ -48,14 +50,6 @@ pub struct Attempt<const N: usize> {
     pub dq: Quad,
     pub err: f64,
     pub n_rhs: u64,
-}
-
-/// Why the last attempt was rejected, to name the status if the step then collapses.
-#[derive(Clone, Copy, PartialEq, Eq)]
-enum Fault {
-    Accuracy,
-    Singular,
-    NonFinite,
 }
 
 impl Rodas5p {
@@ -146,6 +140,72 @@ impl Rodas5p {
         })
     }
 
+    /// An attempt from `(t, y)`, whose linearization is `lin`, judged: the attempt and the
+    /// new point's linearization (the next step's Jacobian and the slope at the end of this
+    /// one), or why it was rejected and the factor on its step. Counts the evaluations,
+    /// Jacobians and factorisations made.
+    #[inline(always)]
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn try_step<const N: usize, Sys: OdeSystem<N> + Field<N>>(
+        &self,
+        sys: &Sys,
+        t: f64,
+        y: &SVector<f64, N>,
+        lin: &Linearization<N>,
+        h: f64,
+        t1: f64,
+        c: &mut Counters,
+    ) -> Result<(Attempt<N>, Linearization<N>), (Fault, f64)> {
+        c.n_lu += 1;
+        let a = match self.attempt(sys, t, y, lin, h) {
+            Ok(a) => a,
+            Err(n) => {
+                c.n_rhs += n;
+                return Err((Fault::Singular, FAC_MIN));
+            }
+        };
+        c.n_rhs += a.n_rhs;
+        if !a.err.is_finite() || !all_finite(&a.y1) {
+            return Err((Fault::NonFinite, FAC_MIN));
+        }
+        if a.err > 1.0 {
+            return Err((Fault::Accuracy, step_scale(a.err).max(FAC_MIN)));
+        }
+        // Where the new point's linearization fails the step is rejected, as Dormand–Prince
+        // rejects a step whose last stage fails.
+        c.n_jac += 1;
+        match linearize(sys, t1, &a.y1) {
+            Ok(l) if all_finite(&l.f) => Ok((a, l)),
+            Ok(_) => Err((Fault::NonFinite, FAC_MIN)),
+            Err(_) => Err((Fault::Singular, FAC_MIN)),
+        }
+    }
+
+    /// The step view of an accepted step from `(t, y)` with linearization `lin` to `t1`.
+    #[allow(clippy::too_many_arguments)]
+    pub(crate) fn view<'a, const N: usize>(
+        t: f64,
+        t1: f64,
+        y: &'a SVector<f64, N>,
+        step: &'a Attempt<N>,
+        lin: &'a Linearization<N>,
+        lin1: &'a Linearization<N>,
+        q1: &'a Quad,
+    ) -> StepView<'a, N> {
+        StepView {
+            t0: t,
+            t1,
+            y0: y,
+            y1: &step.y1,
+            f0: &lin.f,
+            f1: &lin1.f,
+            g0: &lin.g,
+            g1: &lin1.g,
+            q1,
+            dense: Dense::HermiteIncrement,
+        }
+    }
+
     /// Integrates `sys` from `(t0, y0)` to `t_final`, as [`super::Integrator::integrate`]:
     /// the same statuses, step budget (attempts) and counters, plus the Jacobians (`n_jac`)
     /// and LU factorisations (`n_lu`) made.
@@ -161,12 +221,13 @@ impl Rodas5p {
         let mut c = Counters::default();
         let mut y = y0;
         let mut q = Quad::zeros();
-        if let Some(out) = c.flow(obs.start(t0, &y), t0, y, q) {
-            return out;
-        }
-        c.n_jac += 1;
-        let Ok(mut lin) = linearize(sys, t0, &y) else {
-            return c.outcome(Status::SingularInput, t0, y, q);
+        let start = begin(&mut c, obs, t0, &y, |c| {
+            c.n_jac += 1;
+            linearize(sys, t0, &y)
+        });
+        let mut lin = match start {
+            Ok(lin) => lin,
+            Err(out) => return out,
         };
         if !all_finite(&lin.f) {
             return c.outcome(Status::NonFinite, t0, y, q);
@@ -174,62 +235,19 @@ impl Rodas5p {
         let span = t_final - t0;
         let mut h = match self.h0 {
             Some(h) => h.min(span),
-            None => Dopri5 {
-                rtol: self.rtol,
-                atol: self.atol,
-                min_step: self.min_step,
-                h0: None,
-            }
-            .initial_step(sys, t0, &y, &lin.f, span, &mut c),
+            None => self
+                .explicit()
+                .initial_step(sys, t0, &y, &lin.f, span, &mut c),
         };
         let mut t = t0;
         let mut last_rejected = false;
         let mut fault = Fault::Accuracy;
         while t < t_final {
-            if c.n_steps + c.n_rejected >= max_steps {
-                return c.outcome(Status::MaxSteps, t, y, q);
-            }
-            let h_min = step_floor(self.min_step, t, t_final);
-            if h < h_min || !h.is_finite() {
-                let status = match fault {
-                    Fault::Singular => Status::SingularInput,
-                    Fault::NonFinite => Status::NonFinite,
-                    Fault::Accuracy => Status::StepTooSmall,
-                };
-                return c.outcome(status, t, y, q);
-            }
-            let last = t + 1.01 * h >= t_final;
-            if last {
-                h = t_final - t;
-            }
-            let t1 = if last { t_final } else { t + h };
-
-            c.n_lu += 1;
-            let rejected = match self.attempt(sys, t, &y, &lin, h) {
-                Err(n) => {
-                    c.n_rhs += n;
-                    Err((Fault::Singular, FAC_MIN))
-                }
-                Ok(a) => {
-                    c.n_rhs += a.n_rhs;
-                    if !a.err.is_finite() || !all_finite(&a.y1) {
-                        Err((Fault::NonFinite, FAC_MIN))
-                    } else if a.err > 1.0 {
-                        Err((Fault::Accuracy, step_scale(a.err).max(FAC_MIN)))
-                    } else {
-                        // The new point's linearization: the next step's Jacobian and the
-                        // slope at the end of this one. Where it fails the step is rejected,
-                        // as Dormand–Prince rejects a step whose last stage fails.
-                        c.n_jac += 1;
-                        match linearize(sys, t1, &a.y1) {
-                            Ok(l) if all_finite(&l.f) => Ok((a, l)),
-                            Ok(_) => Err((Fault::NonFinite, FAC_MIN)),
-                            Err(_) => Err((Fault::Singular, FAC_MIN)),
-                        }
-                    }
-                }
+            let t1 = match next_attempt(&c, max_steps, self.min_step, fault, t, t_final, &mut h) {
+                Ok((t1, _)) => t1,
+                Err(status) => return c.outcome(status, t, y, q),
             };
-            let (step, lin1) = match rejected {
+            let (step, lin1) = match self.try_step(sys, t, &y, &lin, h, t1, &mut c) {
                 Ok(accepted) => accepted,
                 Err((cause, fac)) => {
                     c.n_rejected += 1;
@@ -238,36 +256,27 @@ impl Rodas5p {
                     continue;
                 }
             };
-
             c.n_steps += 1;
             let q1 = (q + step.dq).map(overflowed);
-            let view = StepView {
-                t0: t,
-                t1,
-                y0: &y,
-                y1: &step.y1,
-                f0: &lin.f,
-                f1: &lin1.f,
-                g0: &lin.g,
-                g1: &lin1.g,
-                q1: &q1,
-                dense: Dense::HermiteIncrement,
-            };
-            let flow = obs.step(&view);
+            let flow = obs.step(&Self::view(t, t1, &y, &step, &lin, &lin1, &q1));
             (t, y, q, lin) = (t1, step.y1, q1, lin1);
             if let Some(out) = c.flow(flow, t, y, q) {
                 return out;
             }
-            let fac_max = if last_rejected { 1.0 } else { FAC_MAX };
-            let fac = if step.err == 0.0 {
-                fac_max
-            } else {
-                step_scale(step.err).clamp(FAC_MIN, fac_max)
-            };
-            h *= fac;
+            h *= accepted_factor(step.err, last_rejected);
             last_rejected = false;
             fault = Fault::Accuracy;
         }
         c.outcome(Status::Ok, t, y, q)
+    }
+
+    /// Dormand–Prince with the same settings, whose starting step Rodas5P takes.
+    pub(crate) fn explicit(&self) -> Dopri5 {
+        Dopri5 {
+            rtol: self.rtol,
+            atol: self.atol,
+            min_step: self.min_step,
+            h0: None,
+        }
     }
 }
