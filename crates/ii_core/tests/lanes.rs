@@ -1,7 +1,8 @@
 //! The lane paths give every row exactly (bit for bit) what the scalar integrators give it
 //! alone, for every controller, both explicit methods, the paper's and other plants and gains,
-//! ordinary and failing rows, with and without outputs. Rodas5P's rows run on the scalar path
-//! in every batch; they too match the integrator run alone, whatever the threads and chunks.
+//! ordinary and failing rows, with and without outputs. Rodas5P's and "auto"'s rows run on the
+//! scalar path in every batch; they too match the integrator run alone, whatever the threads
+//! and chunks.
 
 #![allow(clippy::needless_range_loop)]
 
@@ -9,7 +10,7 @@ use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec}
 use ii_core::closed_loop::ClosedLoop;
 use ii_core::conditions::Conditions;
 use ii_core::controller::{BsGains, IiExtGains, IiGains, CONTROLLERS};
-use ii_core::integrate::{Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
+use ii_core::integrate::{Auto, Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
 use ii_core::observe::{RowSummary, TrajectoryObserver};
 use std::sync::Mutex;
 
@@ -74,7 +75,7 @@ impl Row {
     }
 }
 
-/// A method run on one row's closed loop: the explicit integrators and Rodas5P.
+/// A method run on one row's closed loop: the explicit integrators, Rodas5P and "auto".
 trait RowMethod {
     fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
         &self,
@@ -102,7 +103,7 @@ macro_rules! row_method {
         }
     )*};
 }
-row_method!(Dopri5, Rk4, Rodas5p);
+row_method!(Dopri5, Rk4, Rodas5p, Auto);
 
 fn scalar_row<I: RowMethod>(
     integ: &I,
@@ -385,6 +386,22 @@ fn assert_rows_match_under(
                 min_step,
             } => scalar_row(
                 &Rodas5p {
+                    rtol,
+                    atol,
+                    min_step,
+                    h0: None,
+                },
+                spec,
+                budget,
+                row,
+                cond,
+            ),
+            MethodSpec::Auto {
+                rtol,
+                atol,
+                min_step,
+            } => scalar_row(
+                &Auto {
                     rtol,
                     atol,
                     min_step,

@@ -12,7 +12,10 @@ fn metrics_are_the_output_fields_after_the_counters_in_order() {
         .position(|f| *f == METRICS[0])
         .expect("the first metric is an output");
     assert_eq!(&OUTPUT_FIELDS[start..start + METRICS.len()], &METRICS[..]);
-    assert_eq!(OUTPUT_FIELDS[start - 3..start], ["n_rhs", "n_jac", "n_lu"]);
+    assert_eq!(
+        OUTPUT_FIELDS[start - 4..start],
+        ["n_rhs", "n_jac", "n_lu", "n_switch"]
+    );
 }
 
 #[test]

@@ -116,6 +116,11 @@ fn method_spec(name: &str, rtol: f64, atol: f64, dt: f64, min_step: f64) -> PyRe
             atol,
             min_step,
         }),
+        Some(&"auto") => Some(MethodSpec::Auto {
+            rtol,
+            atol,
+            min_step,
+        }),
         _ => None,
     };
     spec.ok_or_else(|| {
@@ -206,6 +211,7 @@ fn batch_sim<'py>(
         ("n_rhs", out.n_rhs.into_pyarray(py).into_any()),
         ("n_jac", out.n_jac.into_pyarray(py).into_any()),
         ("n_lu", out.n_lu.into_pyarray(py).into_any()),
+        ("n_switch", out.n_switch.into_pyarray(py).into_any()),
         (
             "settling_time",
             out.settling_time.into_pyarray(py).into_any(),

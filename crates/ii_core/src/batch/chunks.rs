@@ -3,10 +3,9 @@
 
 use std::sync::OnceLock;
 
-use super::output::BatchOutput;
+use super::output::{BatchOutput, RowResult};
 use super::spec::BatchSpec;
 use crate::error::CoreError;
-use crate::observe::RowSummary;
 use crate::workers;
 
 /// One worker per available core, looked up once: the lookup reads the cgroup limits from
@@ -26,14 +25,14 @@ pub(crate) struct RowChunk<'a> {
 
 /// Splits the rows into chunks, runs `chunk_rows` on each on the worker threads and gathers
 /// the rows' summaries. `chunk_rows` gives one summary per row, `None` when cancelled.
-pub(crate) fn run_chunks<const N: usize, F>(
+pub(crate) fn run_chunks<const N: usize, R: RowResult<N> + Send, F>(
     spec: &BatchSpec,
     n: usize,
     chunk: usize,
     chunk_rows: F,
 ) -> Result<BatchOutput, CoreError>
 where
-    F: Fn(RowChunk<'_>) -> Vec<Option<RowSummary<N>>> + Sync,
+    F: Fn(RowChunk<'_>) -> Vec<Option<R>> + Sync,
 {
     let n_t = spec.t_eval.len();
     let mut states = vec![f64::NAN; n * n_t * N];

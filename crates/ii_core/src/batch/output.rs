@@ -2,6 +2,32 @@
 
 use crate::observe::RowSummary;
 
+/// What a chunk gives for one row: its summary, and the switches between methods the
+/// summary does not carry (none on the paths that run one method).
+pub(crate) trait RowResult<const N: usize> {
+    fn summary(&self) -> &RowSummary<N>;
+    fn n_switch(&self) -> u64;
+}
+
+impl<const N: usize> RowResult<N> for RowSummary<N> {
+    fn summary(&self) -> &RowSummary<N> {
+        self
+    }
+    fn n_switch(&self) -> u64 {
+        0
+    }
+}
+
+/// A row of the scalar path: the summary and its switches.
+impl<const N: usize> RowResult<N> for (RowSummary<N>, u64) {
+    fn summary(&self) -> &RowSummary<N> {
+        &self.0
+    }
+    fn n_switch(&self) -> u64 {
+        self.1
+    }
+}
+
 /// Column-oriented outputs, row-major: `state_final` is `rows × state_dim`, `states`
 /// `rows × T × state_dim` and `u` `rows × T`.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -17,6 +43,8 @@ pub struct BatchOutput {
     pub n_rhs: Vec<i64>,
     pub n_jac: Vec<i64>,
     pub n_lu: Vec<i64>,
+    /// Switches between Dormand–Prince and Rodas5P ("auto"; zero for the other methods).
+    pub n_switch: Vec<i64>,
     pub settling_time: Vec<f64>,
     pub overshoot: Vec<f64>,
     pub iae: Vec<f64>,
@@ -44,6 +72,7 @@ impl BatchOutput {
             n_rhs: Vec::with_capacity(n),
             n_jac: Vec::with_capacity(n),
             n_lu: Vec::with_capacity(n),
+            n_switch: Vec::with_capacity(n),
             settling_time: v(),
             overshoot: v(),
             iae: v(),
@@ -57,8 +86,9 @@ impl BatchOutput {
         }
     }
 
-    pub(crate) fn push<const N: usize>(&mut self, r: &RowSummary<N>) {
+    pub(crate) fn push<const N: usize, R: RowResult<N>>(&mut self, row: &R) {
         debug_assert_eq!(N, self.state_dim);
+        let r = row.summary();
         self.status.push(r.status.code());
         self.t_reached.push(r.t_reached);
         self.state_final.extend_from_slice(&r.state_final);
@@ -67,6 +97,7 @@ impl BatchOutput {
         self.n_rhs.push(r.n_rhs as i64);
         self.n_jac.push(r.n_jac as i64);
         self.n_lu.push(r.n_lu as i64);
+        self.n_switch.push(row.n_switch() as i64);
         self.settling_time.push(r.settling_time);
         self.overshoot.push(r.overshoot);
         self.iae.push(r.iae);

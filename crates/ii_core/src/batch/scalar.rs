@@ -1,5 +1,5 @@
-//! The scalar path: each row of a chunk integrated on its own by [`Dopri5`], [`Rk4`] or
-//! [`Rodas5p`].
+//! The scalar path: each row of a chunk integrated on its own by [`Dopri5`], [`Rk4`],
+//! [`Rodas5p`] or [`Auto`].
 
 use super::chunks::{chunk_len, run_chunks};
 use super::output::BatchOutput;
@@ -8,38 +8,58 @@ use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
 use crate::error::CoreError;
-use crate::integrate::{Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
+use crate::integrate::{Auto, Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::plant::Constants;
 use crate::{State, Vec3};
 
-/// A method that integrates one row's closed loop: the explicit [`Integrator`]s, and
-/// [`Rodas5p`], which needs the loop's Jacobian besides its right-hand side.
-trait RowMethod: Sync {
-    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
-        &self,
-        sys: &ClosedLoop<C>,
-        y0: State<N>,
-        t_final: f64,
-        max_steps: u64,
-        obs: &mut O,
-    ) -> Outcome<N>;
+/// The method of a row on the scalar path, with its settings.
+#[derive(Clone, Copy)]
+enum RowMethod {
+    Rk4(Rk4),
+    Dopri5(Dopri5),
+    Rodas5p(Rodas5p),
+    Auto(Auto),
 }
 
-impl<I: Integrator> RowMethod for I {
-    fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
-        &self,
-        sys: &ClosedLoop<C>,
-        y0: State<N>,
-        t_final: f64,
-        max_steps: u64,
-        obs: &mut O,
-    ) -> Outcome<N> {
-        self.integrate(sys, 0.0, y0, t_final, max_steps, obs)
+impl RowMethod {
+    fn new(spec: MethodSpec) -> Self {
+        match spec {
+            MethodSpec::Rk4 { dt } => RowMethod::Rk4(Rk4 { dt }),
+            MethodSpec::Dopri5 {
+                rtol,
+                atol,
+                min_step,
+            } => RowMethod::Dopri5(Dopri5 {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            }),
+            MethodSpec::Rodas5p {
+                rtol,
+                atol,
+                min_step,
+            } => RowMethod::Rodas5p(Rodas5p {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            }),
+            MethodSpec::Auto {
+                rtol,
+                atol,
+                min_step,
+            } => RowMethod::Auto(Auto {
+                rtol,
+                atol,
+                min_step,
+                h0: None,
+            }),
+        }
     }
-}
 
-impl RowMethod for Rodas5p {
+    /// Integrates one row's closed loop from `y0` at `t = 0`.
     fn run<const N: usize, C: Controller<N>, O: Observer<N>>(
         &self,
         sys: &ClosedLoop<C>,
@@ -48,7 +68,12 @@ impl RowMethod for Rodas5p {
         max_steps: u64,
         obs: &mut O,
     ) -> Outcome<N> {
-        self.integrate(sys, 0.0, y0, t_final, max_steps, obs)
+        match self {
+            RowMethod::Rk4(m) => m.integrate(sys, 0.0, y0, t_final, max_steps, obs),
+            RowMethod::Dopri5(m) => m.integrate(sys, 0.0, y0, t_final, max_steps, obs),
+            RowMethod::Rodas5p(m) => m.integrate(sys, 0.0, y0, t_final, max_steps, obs),
+            RowMethod::Auto(m) => m.integrate(sys, 0.0, y0, t_final, max_steps, obs),
+        }
     }
 }
 
@@ -58,8 +83,8 @@ fn row3(v: &[f64], i: usize) -> [f64; 3] {
 
 /// One trajectory: integrate row `i` and write its samples into `states`/`u`.
 #[allow(clippy::too_many_arguments)]
-fn run_row<const N: usize, C: Controller<N>, I: RowMethod>(
-    integrator: &I,
+fn run_row<const N: usize, C: Controller<N>>(
+    method: &RowMethod,
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -69,7 +94,7 @@ fn run_row<const N: usize, C: Controller<N>, I: RowMethod>(
     states: &mut [f64],
     u: &mut [f64],
     cancel: Option<&Cancel<'_>>,
-) -> Option<RowSummary<N>> {
+) -> Option<(RowSummary<N>, u64)> {
     let theta = Vec3::from(row3(inputs.theta, i));
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
@@ -77,15 +102,15 @@ fn run_row<const N: usize, C: Controller<N>, I: RowMethod>(
     let y0 = ctrl.initial_state(k, &x0, &th0, sys.conditions.u_max);
     let mut obs =
         TrajectoryObserver::new(&sys, spec.diverge_above, &spec.t_eval, states, u, cancel);
-    let out = integrator.run(&sys, y0, spec.t_final, max_steps, &mut obs);
+    let out = method.run(&sys, y0, spec.t_final, max_steps, &mut obs);
     if out.cancelled {
         return None;
     }
-    Some(obs.finish(&out))
+    Some((obs.finish(&out), out.n_switch))
 }
 
-fn run_generic<const N: usize, C: Controller<N>, I: RowMethod>(
-    integrator: &I,
+/// Every row on the scalar path, with the integrator `spec` names.
+pub(crate) fn run_scalar<const N: usize, C: Controller<N>>(
     k: &Constants,
     ctrl: C,
     spec: &BatchSpec,
@@ -93,6 +118,7 @@ fn run_generic<const N: usize, C: Controller<N>, I: RowMethod>(
     n: usize,
     cancel: Option<&Cancel<'_>>,
 ) -> Result<BatchOutput, CoreError> {
+    let method = RowMethod::new(spec.method);
     let n_t = spec.t_eval.len();
     let max_steps = spec.step_budget();
     run_chunks(spec, n, chunk_len(n, spec.num_threads, 1, 64), |c| {
@@ -107,7 +133,7 @@ fn run_generic<const N: usize, C: Controller<N>, I: RowMethod>(
                     )
                 };
                 run_row(
-                    integrator,
+                    &method,
                     k,
                     ctrl,
                     spec,
@@ -121,44 +147,4 @@ fn run_generic<const N: usize, C: Controller<N>, I: RowMethod>(
             })
             .collect()
     })
-}
-
-/// Every row on the scalar path, with the integrator `spec` names.
-pub(crate) fn run_scalar<const N: usize, C: Controller<N>>(
-    k: &Constants,
-    ctrl: C,
-    spec: &BatchSpec,
-    inputs: &BatchInputs<'_>,
-    n: usize,
-    cancel: Option<&Cancel<'_>>,
-) -> Result<BatchOutput, CoreError> {
-    match spec.method {
-        MethodSpec::Rk4 { dt } => run_generic(&Rk4 { dt }, k, ctrl, spec, inputs, n, cancel),
-        MethodSpec::Dopri5 {
-            rtol,
-            atol,
-            min_step,
-        } => {
-            let integ = Dopri5 {
-                rtol,
-                atol,
-                min_step,
-                h0: None,
-            };
-            run_generic(&integ, k, ctrl, spec, inputs, n, cancel)
-        }
-        MethodSpec::Rodas5p {
-            rtol,
-            atol,
-            min_step,
-        } => {
-            let integ = Rodas5p {
-                rtol,
-                atol,
-                min_step,
-                h0: None,
-            };
-            run_generic(&integ, k, ctrl, spec, inputs, n, cancel)
-        }
-    }
 }

@@ -9,11 +9,11 @@ use crate::integrate::Rk4;
 use crate::plant::{Constants, PlantParams};
 
 /// The integration methods' names, as users select them.
-pub const METHODS: [&str; 3] = ["dopri5", "rk4", "rodas5p"];
+pub const METHODS: [&str; 4] = ["dopri5", "rk4", "rodas5p", "auto"];
 
 /// The per-row outputs of a batch, in the order the bindings hand them over: the summaries,
 /// then the samples at the output times.
-pub const OUTPUT_FIELDS: [&str; 18] = [
+pub const OUTPUT_FIELDS: [&str; 19] = [
     "status",
     "t_reached",
     "state_final",
@@ -22,6 +22,7 @@ pub const OUTPUT_FIELDS: [&str; 18] = [
     "n_rhs",
     "n_jac",
     "n_lu",
+    "n_switch",
     "settling_time",
     "overshoot",
     "iae",
@@ -34,12 +35,14 @@ pub const OUTPUT_FIELDS: [&str; 18] = [
     "u",
 ];
 
-/// The integration method and its settings (Rodas5P takes those of Dormand–Prince).
+/// The integration method and its settings (Rodas5P and "auto", Dormand–Prince switching to
+/// Rodas5P where a row turns stiff, take those of Dormand–Prince).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub enum MethodSpec {
     Rk4 { dt: f64 },
     Dopri5 { rtol: f64, atol: f64, min_step: f64 },
     Rodas5p { rtol: f64, atol: f64, min_step: f64 },
+    Auto { rtol: f64, atol: f64, min_step: f64 },
 }
 
 /// RK4's default step budget per row: 10⁷ steps (about 4·10⁷ evaluations, seconds per row).
@@ -53,7 +56,9 @@ impl MethodSpec {
     pub fn default_max_steps(&self) -> u64 {
         match self {
             MethodSpec::Rk4 { .. } => RK4_DEFAULT_MAX_STEPS,
-            MethodSpec::Dopri5 { .. } | MethodSpec::Rodas5p { .. } => 100_000,
+            MethodSpec::Dopri5 { .. } | MethodSpec::Rodas5p { .. } | MethodSpec::Auto { .. } => {
+                100_000
+            }
         }
     }
 
@@ -66,6 +71,11 @@ impl MethodSpec {
                 min_step,
             }
             | MethodSpec::Rodas5p {
+                rtol,
+                atol,
+                min_step,
+            }
+            | MethodSpec::Auto {
                 rtol,
                 atol,
                 min_step,

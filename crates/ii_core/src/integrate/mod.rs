@@ -5,6 +5,7 @@
 //! The observer decides whether the trajectory goes on; the integrator decides only on its
 //! own failures (step budget, minimum step, a right-hand side it cannot evaluate).
 
+pub mod auto;
 pub mod dopri5;
 mod guard;
 pub mod linearize;
@@ -12,6 +13,7 @@ pub mod lu;
 mod rk4;
 pub mod rodas5p;
 
+pub use auto::Auto;
 pub use dopri5::Dopri5;
 pub use linearize::{linearize, Field, Linearization};
 pub use rk4::Rk4;
@@ -171,6 +173,8 @@ pub struct Outcome<const N: usize> {
     pub n_jac: u64,
     /// LU factorisations made (implicit methods; zero for the explicit ones).
     pub n_lu: u64,
+    /// Switches between an explicit and an implicit method ("auto"; zero for the others).
+    pub n_switch: u64,
 }
 
 /// A one-step method with its settings.
@@ -194,6 +198,7 @@ pub(crate) struct Counters {
     pub n_rhs: u64,
     pub n_jac: u64,
     pub n_lu: u64,
+    pub n_switch: u64,
 }
 
 impl Counters {
@@ -215,6 +220,7 @@ impl Counters {
             n_rhs: self.n_rhs,
             n_jac: self.n_jac,
             n_lu: self.n_lu,
+            n_switch: self.n_switch,
         }
     }
 

@@ -129,8 +129,8 @@ fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool
             let rk = Rk4 { dt };
             drive(chunk, regs, outs, results, Method::Rk4(&rk));
         }
-        MethodSpec::Rodas5p { .. } => {
-            unreachable!("the batch runner gives Rodas5P's rows to the scalar path")
+        MethodSpec::Rodas5p { .. } | MethodSpec::Auto { .. } => {
+            unreachable!("the batch runner gives Rodas5P's and auto's rows to the scalar path")
         }
     }
 }
