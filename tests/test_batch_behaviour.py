@@ -31,6 +31,7 @@ PER_ROW = (
     "n_rhs",
     "n_jac",
     "n_lu",
+    "n_switch",
     "settling_time",
     "overshoot",
     "iae",
@@ -191,7 +192,7 @@ def test_simulate_equals_row_zero_of_batch(controller, method):
         got, want = getattr(traj, name), getattr(res, name)[0]
         assert isinstance(got, float), name
         assert got == want or (math.isnan(got) and math.isnan(want)), name
-    for name in ("n_steps", "n_rejected", "n_rhs", "n_jac", "n_lu"):
+    for name in ("n_steps", "n_rejected", "n_rhs", "n_jac", "n_lu", "n_switch"):
         got = getattr(traj, name)
         assert isinstance(got, int) and got == getattr(res, name)[0], name
     assert np.array_equal(traj.state_final, res.state_final[0])
@@ -214,6 +215,7 @@ def test_batch_result_layout():
         "n_rhs": ((n,), np.int64),
         "n_jac": ((n,), np.int64),
         "n_lu": ((n,), np.int64),
+        "n_switch": ((n,), np.int64),
         "load_estimate": ((n,), np.float64),
         "t": ((n_t,), np.float64),
         "states": ((n, n_t, 6), np.float64),

@@ -711,7 +711,7 @@ def check_rows(fields: dict[str, np.ndarray], e: Expect) -> None:
     ok = status == 0
     assert np.all(t_reached[ok] == e.t_final)
     steps, rej = fields["n_steps"], fields["n_rejected"]
-    adaptive = e.method in ("dopri5", "rodas5p")
+    adaptive = e.method in ("dopri5", "rodas5p", "auto")
     budget = e.max_steps if e.max_steps is not None else (100_000 if adaptive else None)
     if budget is not None:
         assert np.all(steps + rej <= budget), (steps, rej, budget)

@@ -8,7 +8,7 @@ import numpy.typing as npt
 
 # The names of CONTROLLERS and METHODS (tests/test_stub.py checks them against the module).
 _Controller = Literal["ii", "ii_paper", "bs", "ii_ext"]
-_Method = Literal["dopri5", "rk4", "rodas5p"]
+_Method = Literal["dopri5", "rk4", "rodas5p", "auto"]
 
 # What the module exports, as pyo3 lists it (stubtest checks the two agree).
 __all__ = [

@@ -33,9 +33,11 @@ class BatchResult:
     n_steps, n_rejected, n_rhs : ndarray, shape (N,), int64
         Accepted steps, rejected steps and right-hand-side evaluations.
     n_jac, n_lu : ndarray, shape (N,), int64
-        Jacobians and LU factorisations of ``rodas5p`` (zero for the explicit methods). A
-        Jacobian (exact, by dual numbers) replaces ``state_dim + 1`` right-hand sides of a
-        finite-difference one; its value also gives the right-hand side at its point.
+        Jacobians and LU factorisations of ``rodas5p`` and ``auto`` (zero for the explicit
+        methods). A Jacobian (exact, by dual numbers) replaces ``state_dim + 1`` right-hand
+        sides of a finite-difference one; its value also gives the right-hand side at its point.
+    n_switch : ndarray, shape (N,), int64
+        Switches of ``auto`` between Dormand-Prince and Rodas5P (zero for the other methods).
     settling_time, overshoot, iae, ise, u_energy, u_peak, est_error : ndarray, shape (N,)
         Metrics. ``settling_time`` is NaN unless the row is OK and ends inside the band; for a
         failed row the integrals and peaks cover ``[0, t_reached]``.
@@ -61,6 +63,7 @@ class BatchResult:
     n_rhs: np.ndarray
     n_jac: np.ndarray
     n_lu: np.ndarray
+    n_switch: np.ndarray
     settling_time: np.ndarray
     overshoot: np.ndarray
     iae: np.ndarray
@@ -109,6 +112,7 @@ class Trajectory:
     n_rhs: int
     n_jac: int
     n_lu: int
+    n_switch: int
     settling_time: float
     overshoot: float
     iae: float
@@ -183,20 +187,25 @@ def batch_sim(
         Rodas5P ("rodas5p", with ``rtol``, ``atol``, ``min_step`` and the step control of
         ``dopri5``; exact Jacobians by dual numbers, output times by cubic Hermite
         interpolation). Use ``rodas5p`` where ``dopri5`` ends rows with ``MAX_STEPS`` on a
-        stiff loop (``ii_ext`` with a large ``gamma3``).
+        stiff loop (``ii_ext`` with a large ``gamma3``). "auto" runs ``dopri5`` and switches
+        a row to Rodas5P where Hairer's stiffness test fires, and back where the stiffness
+        ends (``n_switch`` counts the switches); a row that never turns stiff gets the bits
+        ``dopri5`` gives it. Its rows run on the scalar path of the core.
     rtol, atol : float
-        Tolerances of ``dopri5`` and ``rodas5p`` (RMS norm over the closed-loop states).
+        Tolerances of ``dopri5``, ``rodas5p`` and ``auto`` (RMS norm over the closed-loop
+        states).
     dt : float
         Step of ``rk4`` (the last step is shortened to land on ``t_final``).
     max_steps : int, optional
-        Attempted-step budget per trajectory: default 100 000 for ``dopri5`` and ``rodas5p``,
+        Attempted-step budget per trajectory (both methods' attempts under ``auto``): default
+        100 000 for ``dopri5``, ``rodas5p`` and ``auto``,
         10 000 000 for ``rk4``. Exhausting it gives status ``MAX_STEPS``. An ``rk4`` request
         that needs more steps than the default budget (``t_final / dt`` above 10^7) is refused
         unless ``max_steps`` is given.
     min_step : float
-        Smallest step ``dopri5`` or ``rodas5p`` may take (besides ``16 * eps * |t|`` and the
-        smallest normal double; a last step covering the rest of the span is always allowed);
-        below it the row ends with ``STEP_TOO_SMALL``.
+        Smallest step ``dopri5``, ``rodas5p`` or ``auto`` may take (besides ``16 * eps * |t|``
+        and the smallest normal double; a last step covering the rest of the span is always
+        allowed); below it the row ends with ``STEP_TOO_SMALL``.
     t_eval : array_like, shape (T,), optional
         Strictly increasing output times in ``[0, t_final]``. With it the result holds
         ``t``, ``states`` and ``u``.
@@ -384,6 +393,7 @@ def simulate(theta: Any, x0: Any, theta_hat0: Any = None, **options: Any) -> Tra
         n_rhs=int(res.n_rhs[0]),
         n_jac=int(res.n_jac[0]),
         n_lu=int(res.n_lu[0]),
+        n_switch=int(res.n_switch[0]),
         **{name: float(getattr(res, name)[0]) for name in METRICS},
         load_estimate=float(res.load_estimate[0]),
         t=res.t,

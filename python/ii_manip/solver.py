@@ -24,16 +24,18 @@ class SolverSettings:
     Attributes
     ----------
     method : str
-        "dopri5" (adaptive Dormand-Prince 5(4), with `rtol`, `atol`, `min_step`) or "rk4"
-        (classic Runge-Kutta with the fixed step `dt`).
+        One of :data:`ii_manip.METHODS`: "dopri5" (adaptive Dormand-Prince 5(4), with
+        `rtol`, `atol`, `min_step`), "rk4" (classic Runge-Kutta with the fixed step `dt`),
+        "rodas5p" (the stiff Rosenbrock method Rodas5P) or "auto" (Dormand-Prince switching a
+        row to Rodas5P where it turns stiff); see :func:`ii_manip.batch_sim`.
     rtol, atol : float
-        Tolerances of "dopri5".
+        Tolerances of "dopri5", "rodas5p" and "auto".
     dt : float
         Step of "rk4" [s].
     max_steps : int or None
         Attempted-step budget per trajectory; None: ``batch_sim``'s default per method.
     min_step : float
-        Smallest step "dopri5" may take [s].
+        Smallest step "dopri5", "rodas5p" or "auto" may take [s].
     diverge_above : float
         A state beyond this magnitude ends the run as DIVERGED.
     """

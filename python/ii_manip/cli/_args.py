@@ -242,13 +242,13 @@ def add_solver_options(parser: argparse.ArgumentParser) -> None:
         "--rtol",
         type=positive_float,
         default=DEFAULT.rtol,
-        help="dopri5 and rodas5p relative tolerance (default: %(default)g)",
+        help="dopri5, rodas5p and auto relative tolerance (default: %(default)g)",
     )
     parser.add_argument(
         "--atol",
         type=positive_float,
         default=DEFAULT.atol,
-        help="dopri5 and rodas5p absolute tolerance (default: %(default)g)",
+        help="dopri5, rodas5p and auto absolute tolerance (default: %(default)g)",
     )
     parser.add_argument(
         "--dt", type=positive_float, default=DEFAULT.dt, help="rk4 step [s] (default: %(default)g)"
