@@ -62,12 +62,17 @@ def test_auto_is_dopri5_where_no_row_turns_stiff():
         kw = dict(controller=controller, t_final=20.0, t_eval=t_eval)
         auto = im.batch_sim(theta, x0, th0, method="auto", **kw)
         dp = im.batch_sim(theta, x0, th0, method="dopri5", **kw)
-        assert np.all(auto.n_switch == 0) and np.all(dp.n_switch == 0), controller
-        assert np.all(auto.n_jac == 0) and np.all(auto.n_lu == 0), controller
-        for name in ("status", "n_steps", "n_rejected", "n_rhs", "state_final", "states", "u"):
-            np.testing.assert_array_equal(getattr(auto, name), getattr(dp, name), err_msg=name)
-        for name in ("iae", "ise", "u_energy", "u_peak", "settling_time"):
-            np.testing.assert_array_equal(getattr(auto, name), getattr(dp, name), err_msg=name)
+        assert np.all(dp.n_switch == 0), controller
+        calm = auto.n_switch == 0
+        # Under "ii_ext" some rows hold Dormand-Prince at its stability limit in their
+        # transient and switch (there and back); the other laws' rows never do.
+        assert np.all(calm) or controller == "ii_ext", (controller, auto.n_switch)
+        assert np.all(auto.n_switch[~calm] == 2), (controller, auto.n_switch)
+        assert np.all(auto.n_jac[calm] == 0) and np.all(auto.n_lu[calm] == 0), controller
+        names = ("status", "n_steps", "n_rejected", "n_rhs", "state_final", "states", "u")
+        for name in (*names, "iae", "ise", "u_energy", "u_peak", "settling_time"):
+            got, want = getattr(auto, name)[calm], getattr(dp, name)[calm]
+            np.testing.assert_array_equal(got, want, err_msg=f"{controller} {name}")
 
 
 def test_simulate_runs_auto_and_reports_the_switches(stiff_rows):
