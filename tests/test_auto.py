@@ -65,7 +65,8 @@ def test_auto_is_dopri5_where_no_row_turns_stiff():
         assert np.all(dp.n_switch == 0), controller
         calm = auto.n_switch == 0
         # Under "ii_ext" some rows hold Dormand-Prince at its stability limit in their
-        # transient and switch (there and back); the other laws' rows never do.
+        # transient and switch (there and back); the other laws' rows do not, on these rows
+        # (on 300 rows of the box, 2 under "bs" do).
         assert np.all(calm) or controller == "ii_ext", (controller, auto.n_switch)
         assert np.all(auto.n_switch[~calm] == 2), (controller, auto.n_switch)
         assert np.all(auto.n_jac[calm] == 0) and np.all(auto.n_lu[calm] == 0), controller

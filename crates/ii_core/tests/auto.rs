@@ -261,9 +261,10 @@ fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: &[usize], ctx: &str)
     }
 }
 
-/// On the default box with default gains the test never fires under "ii", "ii_paper" and
-/// "bs"; under "ii_ext" it fires on the rows whose step Dormand–Prince holds at its stability
-/// limit for hundreds of steps (5 of these 24). Every row that does not switch is Dormand–
+/// On these 24 rows of the default box with default gains the test never fires under "ii",
+/// "ii_paper" and "bs" (on 300 rows of the sweep box it fired on 2 under "bs"); under
+/// "ii_ext" it fires on the rows whose step Dormand–Prince holds at its stability limit for
+/// tens to hundreds of steps (5 of these 24). Every row that does not switch is Dormand–
 /// Prince's bit for bit (Dormand–Prince itself runs on the lanes here, which are the scalar
 /// integrator bit for bit).
 #[test]
