@@ -254,7 +254,12 @@ def test_rk4_keeps_theta3_hat_at_the_bound() -> None:
 #: Km0 = 75 here, and the backstepping law's nested derivatives). Observed at most 6e-8
 #: (dopri5, "bs"; 4e-10 under I&I), 9e-9 (rodas5p, whose samples come from the Hermite cubic
 #: of its steps' ends; 5e-9 under I&I) and 3e-10 (rk4).
-U_TOL = {"dopri5": 10 * STATE_TOL, "rodas5p": 10 * STATE_TOL, "rk4": 10 * RK4_STATE_TOL}
+U_TOL = {
+    "dopri5": 10 * STATE_TOL,
+    "rodas5p": 10 * STATE_TOL,
+    "auto": 10 * STATE_TOL,  # each step's samples are its own method's
+    "rk4": 10 * RK4_STATE_TOL,
+}
 #: u at the core's own sampled state, computed by the reference law: the same function of the
 #: same numbers, equal up to the rounding of different operation orders (observed <= 8e-16).
 U_SELF_TOL = 1e-12
