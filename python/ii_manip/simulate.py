@@ -192,16 +192,14 @@ def batch_sim(
         ends (``n_switch`` counts the switches); a row that never turns stiff gets the bits
         ``dopri5`` gives it. Its rows run on the scalar path of the core.
     rtol, atol : float
-        Tolerances of ``dopri5``, ``rodas5p`` and ``auto`` (RMS norm over the closed-loop
-        states).
+        Tolerances of the adaptive methods (RMS norm over the closed-loop states).
     dt : float
         Step of ``rk4`` (the last step is shortened to land on ``t_final``).
     max_steps : int, optional
-        Attempted-step budget per trajectory (both methods' attempts under ``auto``): default
-        100 000 for ``dopri5``, ``rodas5p`` and ``auto``,
-        10 000 000 for ``rk4``. Exhausting it gives status ``MAX_STEPS``. An ``rk4`` request
-        that needs more steps than the default budget (``t_final / dt`` above 10^7) is refused
-        unless ``max_steps`` is given.
+        Attempted-step budget per trajectory (both methods' under ``auto``): default 100 000
+        for the adaptive methods, 10 000 000 for ``rk4``. Exhausting it gives ``MAX_STEPS``.
+        An ``rk4`` request that needs more steps than the default budget (``t_final / dt``
+        above 10^7) is refused unless ``max_steps`` is given.
     min_step : float
         Smallest step ``dopri5``, ``rodas5p`` or ``auto`` may take (besides ``16 * eps * |t|``
         and the smallest normal double; a last step covering the rest of the span is always
