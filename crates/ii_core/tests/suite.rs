@@ -3,6 +3,7 @@
 //! compiled; the Python layout test checks that every file is listed.
 
 mod anti_windup;
+mod auto;
 mod batch;
 mod integrators;
 mod jacobian;
