@@ -44,9 +44,8 @@ class BatchResult:
     load_estimate : ndarray, shape (N,)
         The controller's estimate of a constant load torque ``d0`` (N m) at ``state_final``
         (:func:`ii_manip.load_estimate`); NaN for a controller or gains without a load
-        estimate. The rows of a load-estimating controller are integrated one at a time (the
-        scalar path of the core, not its SIMD lanes); their results are the same whatever
-        ``num_threads``.
+        estimate. A load-estimating controller's rows run one at a time (the core's scalar
+        path, not its SIMD lanes), with the same results whatever ``num_threads``.
     t : ndarray, shape (T,) or None
         The requested output times (``t_eval``).
     states : ndarray, shape (N, T, state length) or None
@@ -219,9 +218,8 @@ def batch_sim(
     u_max : float or array_like, shape (N,), optional
         Voltage limit of the drive (> 0, ``inf`` for none): the plant receives
         ``clip(u, -u_max, u_max)``. ``u``, ``u_peak`` and ``u_energy`` report that received
-        input; the controllers' own equations keep the commanded one, except "ii_ext" with
-        anti-windup (its default), which keeps its voltage state x4 within the limit.
-        None: no limit.
+        input; the laws keep the commanded one, but "ii_ext" with anti-windup (its default)
+        keeps its x4 within the limit. None: no limit.
     plant_true : PlantParams or array_like, shape (N, 6), optional
         The true plant, ``(D, M, B, Km, H, N)`` per row; ``plant`` stays the controllers'
         nominal model. None: the true plant is ``plant``.
