@@ -92,6 +92,16 @@ def test_plot_side_by_side(small):
     assert [ax.get_title().split(":")[0] for ax in maps] == ["ii", "bs"]
     title = fig._suptitle.get_text()
     assert "θ = (0.1, 0.2, 0.3)" in title and "θ̂(0) = (0, 0, 0)" in title and "t_final = 3" in title
+    assert title.endswith(", dopri5")
+
+
+def test_maps_of_two_methods_name_them_per_panel(small):
+    rk4 = roa("ii", THETA, "zero", (-1.0, 1.0), (-2.0, 2.0), (5, 4), method="rk4", **OPTS)
+    fig = plot_roa([small, rk4])
+    maps = [ax for ax in fig.axes if ax.get_title().startswith("ii")]
+    assert [ax.get_title().split(":")[0] for ax in maps] == ["ii, dopri5", "ii, rk4"]
+    title = fig._suptitle.get_text()
+    assert "dopri5" not in title and "rk4" not in title
 
 
 def test_cli_roa(tmp_path, capsys):

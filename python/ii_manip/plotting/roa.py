@@ -32,8 +32,11 @@ def new_axes() -> Any:
     return Figure(figsize=(5.5, 4.5), layout="constrained").subplots()
 
 
-def draw_map(ax: Any, result: Any, *, vmax: float | None, colorbar: bool) -> None:
-    """Draw one region map (a :class:`ii_manip.sweep.RoaResult`) on `ax`."""
+def draw_map(
+    ax: Any, result: Any, *, vmax: float | None, colorbar: bool, method: bool = False
+) -> None:
+    """Draw one region map (a :class:`ii_manip.sweep.RoaResult`) on `ax`; `method` names the
+    integration method in the panel's title."""
     extent = (
         result.x1[0] - 0.5 * (result.x1[1] - result.x1[0]),
         result.x1[-1] + 0.5 * (result.x1[1] - result.x1[0]),
@@ -85,14 +88,16 @@ def draw_map(ax: Any, result: Any, *, vmax: float | None, colorbar: bool) -> Non
         ax.figure.colorbar(image, ax=ax, label="settling time [s]")
     ax.set_xlabel("x1(0) [rad]")
     ax.set_ylabel("x2(0) [rad/s]")
+    name = f"{result.controller}, {result.options['method']}" if method else result.controller
     ax.set_title(
-        f"{result.controller}: {100 * result.success_fraction:.1f}% OK, "
+        f"{name}: {100 * result.success_fraction:.1f}% OK, "
         f"{100 * result.settled_fraction:.1f}% settled"
     )
 
 
 def plot_roa(results: Sequence[Any], *, figure: Any = None) -> Figure:
-    """Side-by-side region maps sharing one settling-time scale, inputs in the title.
+    """Side-by-side region maps sharing one settling-time scale, inputs in the title (and the
+    method in each panel's title where the maps' methods differ).
 
     Returns
     -------
@@ -109,15 +114,16 @@ def plot_roa(results: Sequence[Any], *, figure: Any = None) -> Figure:
     finite = [r.settling_time[(r.status == 0) & np.isfinite(r.settling_time)] for r in results]
     finite = [f for f in finite if f.size]
     vmax = max(float(f.max()) for f in finite) if finite else 1.0
+    methods = {r.options["method"] for r in results}
     for ax, r in zip(axes, results):
-        draw_map(ax, r, vmax=vmax, colorbar=r is results[-1])
+        draw_map(ax, r, vmax=vmax, colorbar=r is results[-1], method=len(methods) > 1)
     first = results[0]
     mode = "" if first.theta_hat0_mode == "given" else f" ({first.theta_hat0_mode})"
     opts = first.options
     title = (
         f"Region of attraction: θ = {vector(first.theta)}, "
         f"θ̂(0) = {vector(first.theta_hat0)}{mode}, x3(0) = {first.x3:g}, "
-        f"t_final = {opts['t_final']:g} s, {opts['method']}"
+        f"t_final = {opts['t_final']:g} s" + (f", {opts['method']}" if len(methods) == 1 else "")
     )
     described = map_conditions(first.plant_factor, first.u_max, first.disturbance)
     fig.suptitle(title if not described else f"{title}\n{described}")
