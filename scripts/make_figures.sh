@@ -16,3 +16,5 @@ done
 # The README's region-of-attraction map: theta3 unknown to every controller.
 "${PYTHON:-python3}" -m ii_manip roa --controllers ii bs ii_ext --grid 121 --no-progress \
     --out "$repo/docs/roa_theta3_unknown.png"
+# The stiff "ii_ext" under Dormand–Prince and "auto" (about 15 minutes on two cores).
+"${PYTHON:-python3}" "$repo/scripts/roa_methods.py" 61 "$repo/docs/roa_ii_ext_stiff.png"

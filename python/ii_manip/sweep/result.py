@@ -62,7 +62,7 @@ class SweepResult:
         :attr:`plant_true`, :attr:`u_max`, :attr:`disturbance`.
     outputs : dict
         ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
-        (and :data:`LOAD_COLUMN` where a controller of the sweep estimates a load torque)
+        (and ``"load_estimate"`` where a controller of the sweep estimates a load torque)
         and ``"state_final"`` of shape (m, 6): the six states every controller has.
     """
 
