@@ -66,8 +66,11 @@ def test_estimation_errors_obey_their_own_equations(s, theta, d0, g, p):
     rates = [sum(d) for d in (d1, d2, d4)]
     v_dot = z1 * rates[0] + z2 * rates[1] / (3 * g.k2) + p.D0 * z4 * rates[2] / g.k_load
     bound = -3 * g.k1 * x1**4 * z1**2 - common**2
-    scale = abs(z1 * rates[0]) + abs(z2 * rates[1] / (3 * g.k2)) + abs(p.D0 * z4 * rates[2])
-    assert abs(v_dot - bound) <= 1e-10 * (scale / min(g.k_load, 1.0) + abs(bound)) + 1e-30
+    # The rates are sums of terms that may cancel (z4' = th4_hat' + k x2', both near 1 where
+    # z4' is 6e-8): their rounding is relative to the terms, and so is V''s.
+    mags = [sum(abs(t) for t in d) for d in (d1, d2, d4)]
+    scale = abs(z1) * mags[0] + abs(z2) * mags[1] / (3 * g.k2) + p.D0 * abs(z4) * mags[2] / g.k_load
+    assert abs(v_dot - bound) <= 1e-10 * (scale + abs(bound)) + 1e-30
     z3 = s[5] - theta[2]
     want_v = 0.5 * (z1**2 + z3**2) + z2**2 / (6 * g.k2) + p.D0 * z4**2 / (2 * g.k_load)
     got_v = im.lyapunov(s, theta, controller="ii", gains=g, plant=p, disturbance=(d0, 0, 0))
