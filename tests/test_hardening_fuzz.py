@@ -1176,9 +1176,17 @@ def test_fuzz_sweep(call: Call) -> None:
             t_eval=None,
             moderate=False,
             dt=float(vals.get("dt", 1e-3)),
-            dim=REGISTRY[c].state_dim,
+            dim=REGISTRY[c].state_dim_of(_gains_of_sweep(vals.get("gains"), c)),
         )
         check_rows(res.outputs[c], e)
+
+
+def _gains_of_sweep(gains: Any, controller: str) -> Any:
+    """The gains a sweep gives ``controller`` (its ``gains=`` rule: a dict by controller, or
+    one gains object for the controllers of its kind)."""
+    if isinstance(gains, dict):
+        return gains.get(controller)
+    return gains if isinstance(gains, REGISTRY[controller].gains) else None
 
 
 # --------------------------------------------------------------------------------------------
@@ -1269,3 +1277,13 @@ def test_sweep_refuses_huge_n_before_allocating():
         [sys.executable, "-c", SWEEP_HUGE_N], capture_output=True, text=True, timeout=60
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr[-2000:]
+
+
+@pytest.mark.parametrize("arg", ["theta", "x0", "theta_hat0", "disturbance"])
+@pytest.mark.parametrize("value", [True, [True, False, True]])
+def test_sweep_refuses_booleans_for_its_vectors(arg: str, value: Any) -> None:
+    # numpy reads True as 1.0, so sweep(disturbance=True) once ran a load of (1, 1, 1).
+    assert_named_refusal(
+        lambda: im.sweep(1, controllers=("ii",), t_final=0.1, progress=False, **{arg: value}),
+        arg,
+    )

@@ -252,6 +252,9 @@ def as_distribution(
         allowed = " or ".join(repr(m) for m in THETA_HAT0_MODES)
         hint = f", {allowed}" if allow_modes else ""
         raise ValueError(f"{name}: expected a Distribution or {what}{hint}, got {value!r}")
+    if _is_boolean(value):
+        # numpy would read True as 1.0: a flag is no value of theta, x(0) or a load.
+        raise TypeError(f"{name}: expected a Distribution or {what}, got the boolean {value!r}")
     try:
         # A scalar stands for that value in every component.
         fixed = Fixed(np.full(size, value, dtype=float) if np.ndim(value) == 0 else value)
@@ -260,6 +263,16 @@ def as_distribution(
     if fixed.size != size:
         raise ValueError(f"{name}: expected a Distribution or {what}, got {value!r}")
     return fixed
+
+
+def _is_boolean(value: Any) -> bool:
+    """A bool, or an array-like of them."""
+    if isinstance(value, (bool, np.bool_)):
+        return True
+    try:
+        return bool(np.asarray(value).dtype == np.bool_)
+    except (TypeError, ValueError):  # not array-like: Fixed names the argument
+        return False
 
 
 def distribution_to_config(value: Distribution | str) -> dict[str, Any] | str:
