@@ -1136,9 +1136,9 @@ def sweep_case(draw) -> Call:
         # One gains object applies to the controllers of its kind and must fit one of them.
         kinds = controllers_taking(g.value)
         g.kind = GOOD if any(c in kinds for c in ctrls) else BAD
-        # ... and must be admissible for each of them: "ii_paper" shares "ii"'s gains class
-        # but refuses a load estimate (naming gains.k_load).
-        if getattr(g.value, "k_load", 0.0) > 0.0 and "ii_paper" in ctrls:
+        # ... and must be admissible for each of them it applies to: "ii_paper" shares "ii"'s
+        # gains class but refuses a load estimate (naming gains.k_load).
+        if not all(_admits(c, g.value) for c in ctrls if c in kinds):
             g.kind = BAD
     a["gains"] = g
     _cap_work(draw, call)
@@ -1283,6 +1283,18 @@ def test_sweep_refuses_huge_n_before_allocating():
 @pytest.mark.parametrize("value", [True, [True, False, True]])
 def test_sweep_refuses_booleans_for_its_vectors(arg: str, value: Any) -> None:
     # numpy reads True as 1.0, so sweep(disturbance=True) once ran a load of (1, 1, 1).
+    assert_named_refusal(
+        lambda: im.sweep(1, controllers=("ii",), t_final=0.1, progress=False, **{arg: value}),
+        arg,
+    )
+
+
+@pytest.mark.parametrize(
+    ("arg", "value"),
+    [("u_max", 10**400), ("t_final", Fraction(10**400)), ("rtol", Fraction(10**400))],
+)
+def test_sweep_refuses_numbers_beyond_float64(arg: str, value: Any) -> None:
+    # float(10**400) raises OverflowError, which once escaped sweep(u_max=10**400) unnamed.
     assert_named_refusal(
         lambda: im.sweep(1, controllers=("ii",), t_final=0.1, progress=False, **{arg: value}),
         arg,

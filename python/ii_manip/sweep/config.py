@@ -81,13 +81,13 @@ def _plain_option(key: str, value: Any) -> Any:
     exact conversions are made for ``max_steps`` (integers), so that a float there is still
     refused by ``batch_sim`` as it would be in a direct call.
     """
-    if isinstance(value, (bool, np.bool_, int, float, str)) or value is None:
-        pass
-    elif isinstance(value, (np.integer, numbers.Integral)):
-        value = int(value)
-    elif key != "max_steps" and isinstance(value, numbers.Real):
-        value = float(value)
     try:
+        if isinstance(value, (bool, np.bool_, int, float, str)) or value is None:
+            pass
+        elif isinstance(value, (np.integer, numbers.Integral)):
+            value = int(value)
+        elif key != "max_steps" and isinstance(value, numbers.Real):
+            value = float(value)  # a Fraction beyond the float64 range overflows here
         return _plain(value)
     except (TypeError, ValueError, OverflowError):
         raise TypeError(
@@ -194,7 +194,13 @@ def _u_max_config(u_max: Any) -> float | dict[str, Any]:
             "u_max must be a positive number (inf allowed), a 1-component Distribution or None, "
             f"got {type(u_max).__name__}"
         )
-    value = float(u_max)
+    try:
+        value = float(u_max)
+    except OverflowError:
+        # An int (or Fraction) beyond the float64 range, e.g. 10**400.
+        raise ValueError(
+            f"u_max must be a float64 (inf allowed), got a {type(u_max).__name__} too large for one"
+        ) from None
     if not value > 0.0:
         raise ValueError(f"u_max must be positive (inf allowed), got {value!r}")
     return value
