@@ -1,5 +1,6 @@
 """The columns of a sweep's long table (and of its Parquet parts): inputs, optional conditions,
-outputs, final states and, for a sweep with load-estimating controllers, the load estimate.
+outputs, final states, for a sweep under a stiff method its counters of Jacobians, LU
+factorisations and switches, and for a sweep with load-estimating controllers the load estimate.
 """
 
 from __future__ import annotations
@@ -19,7 +20,10 @@ __all__ = [
     "CONDITION_COLUMNS",
     "COLUMNS",
     "LOAD_COLUMN",
+    "STIFF_METHODS",
+    "STIFF_COUNTERS",
     "has_load_estimate",
+    "has_stiff_counters",
     "output_fields",
     "condition_names",
     "table_columns",
@@ -50,9 +54,9 @@ CONDITION_COLUMNS = {
     "u_max": ("u_max",),
     "disturbance": ("d0", "d1", "omega"),
 }
-#: Column order of the long table and of the Parquet parts of a sweep without conditions; the
-#: columns of its conditions follow those of θ̂(0), and the load estimate the final states
-#: (:func:`table_columns`).
+#: Column order of the long table and of the Parquet parts of a sweep without conditions under
+#: an explicit method; the columns of its conditions follow those of θ̂(0), the stiff methods'
+#: counters follow ``n_rhs`` and the load estimate the final states (:func:`table_columns`).
 COLUMNS = (
     "controller",
     "sample",
@@ -74,6 +78,13 @@ COLUMNS = (
 #: table of a sweep where at least one controller's gains estimate a load.
 LOAD_COLUMN = "load_estimate"
 
+#: The methods whose rows count Jacobians, LU factorisations and switches.
+STIFF_METHODS = ("rodas5p", "auto")
+#: Their counters (``BatchResult.n_jac``, ``n_lu``, ``n_switch``), in the table of a sweep under
+#: one of :data:`STIFF_METHODS` only: under "dopri5" and "rk4" they are zero in every row, and
+#: the table of such a sweep stays the one it always had.
+STIFF_COUNTERS: dict[str, Any] = {"n_jac": np.int64, "n_lu": np.int64, "n_switch": np.int64}
+
 
 def has_load_estimate(config: dict[str, Any]) -> bool:
     """True when a controller of the sweep configuration estimates a load torque (a
@@ -82,12 +93,21 @@ def has_load_estimate(config: dict[str, Any]) -> bool:
     return bool(load_estimators(config.get("controllers", ()), gains))
 
 
+def has_stiff_counters(config: dict[str, Any]) -> bool:
+    """True when the sweep configuration's method is one of :data:`STIFF_METHODS` (a
+    configuration without options has none)."""
+    return config.get("options", {}).get("method") in STIFF_METHODS
+
+
 def output_fields(config: dict[str, Any]) -> dict[str, Any]:
-    """The per-row outputs a sweep keeps: :data:`OUTPUT_FIELDS`, with :data:`LOAD_COLUMN`
-    where the sweep has it."""
-    if not has_load_estimate(config):
-        return OUTPUT_FIELDS
-    return {**OUTPUT_FIELDS, LOAD_COLUMN: np.float64}
+    """The per-row outputs a sweep keeps: :data:`OUTPUT_FIELDS`, with :data:`STIFF_COUNTERS`
+    and :data:`LOAD_COLUMN` where the sweep has them."""
+    fields = dict(OUTPUT_FIELDS)
+    if has_stiff_counters(config):
+        fields.update(STIFF_COUNTERS)
+    if has_load_estimate(config):
+        fields[LOAD_COLUMN] = np.float64
+    return fields
 
 
 def condition_names(config: dict[str, Any]) -> tuple[str, ...]:
@@ -97,9 +117,13 @@ def condition_names(config: dict[str, Any]) -> tuple[str, ...]:
 
 def table_columns(config: dict[str, Any]) -> tuple[str, ...]:
     """Column order of a sweep's long table: :data:`COLUMNS` with its condition columns after
-    θ̂(0)'s and its load estimate (:data:`LOAD_COLUMN`, where it has one) after the final
+    θ̂(0)'s, the stiff methods' counters (:data:`STIFF_COUNTERS`, where it has them) after
+    ``n_rhs`` and its load estimate (:data:`LOAD_COLUMN`, where it has one) after the final
     states."""
     cols = COLUMNS
+    if has_stiff_counters(config):
+        at = cols.index("n_rhs") + 1
+        cols = (*cols[:at], *STIFF_COUNTERS, *cols[at:])
     if has_load_estimate(config):
         at = cols.index(FINAL_COLUMNS[-1]) + 1
         cols = (*cols[:at], LOAD_COLUMN, *cols[at:])

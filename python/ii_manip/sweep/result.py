@@ -1,12 +1,15 @@
 """SweepResult: the per-sample summaries of a sweep, its statistics, table and plots.
 
 In memory the inputs are stored once per sample and the outputs once per (controller, sample),
-as preallocated numpy columns (about 355 bytes per sample with two controllers), so a sweep of
-10^6 samples fits in a few hundred MB. The long table (one row per sample and controller) is
-built on demand by :meth:`SweepResult.columns` and :meth:`SweepResult.to_pandas`, and is the
-layout of the Parquet parts. The columns of the optional conditions (plant factors, input
-bound, disturbance) are in the table only when the sweep has them, and so is the column of the
-load estimate (``load_estimate``), when one of its controllers' gains estimates a load torque.
+as preallocated numpy columns (about 355 bytes per sample with two controllers, 48 more under
+"rodas5p" or "auto"), so a sweep of 10^6 samples fits in a few hundred MB. The long table (one
+row per sample and controller) is built on demand by :meth:`SweepResult.columns` and
+:meth:`SweepResult.to_pandas`, and is the layout of the Parquet parts. The columns of the
+optional conditions (plant factors, input bound, disturbance) are in the table only when the
+sweep has them, and so are the counters of Jacobians, LU factorisations and switches
+(``n_jac``, ``n_lu``, ``n_switch``), when its method is "rodas5p" or "auto", and the column of
+the load estimate (``load_estimate``), when one of its controllers' gains estimates a load
+torque.
 """
 
 from __future__ import annotations
@@ -62,7 +65,8 @@ class SweepResult:
         :attr:`plant_true`, :attr:`u_max`, :attr:`disturbance`.
     outputs : dict
         ``outputs[controller][field]``: (m,) arrays for the fields of :data:`OUTPUT_FIELDS`
-        (and ``"load_estimate"`` where a controller of the sweep estimates a load torque)
+        (and ``"n_jac"``, ``"n_lu"``, ``"n_switch"`` where the sweep's method is "rodas5p" or
+        "auto", ``"load_estimate"`` where a controller of the sweep estimates a load torque)
         and ``"state_final"`` of shape (m, 6): the six states every controller has.
     """
 
