@@ -28,7 +28,7 @@ THETA = np.array([0.1, 0.2, 0.3])
 X0 = np.array([0.5, 0.0, 0.0])
 TH_A = np.array([0.0, 0.0, 0.3])  # scenario A: theta_3 known
 TH_B = np.zeros(3)  # scenario B: theta_3 unknown
-METHODS = ("dopri5", "rk4", "auto")
+METHODS = im.METHODS
 
 
 def rk4_step(y: np.ndarray, h: float, controller: str) -> np.ndarray:

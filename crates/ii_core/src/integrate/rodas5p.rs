@@ -73,14 +73,16 @@ impl Rodas5p {
         lin: &Linearization<N>,
         h: f64,
     ) -> Result<Attempt<N>, u64> {
+        // The stage equations `(I/(hγ) − J)·uᵢ = f(Yᵢ) + Σ (cᵢⱼ/h)·uⱼ + h·dᵢ·f_t`, multiplied
+        // by `hγ`: no division by the step, so that a step too short for `1/(hγ)` to be
+        // finite (a subnormal span) moves the state by nothing instead of overflowing.
         let hg = h * GAMMA;
-        let inv = 1.0 / hg;
         let mut w = [[0.0; N]; N];
         for i in 0..N {
             for j in 0..N {
-                w[i][j] = -lin.fy[i][j];
+                w[i][j] = -(hg * lin.fy[i][j]);
             }
-            w[i][i] = inv - lin.fy[i][i];
+            w[i][i] = 1.0 - hg * lin.fy[i][i];
         }
         let lu = Lu::new(w);
         let mut u = [SVector::<f64, N>::zeros(); S];
@@ -97,25 +99,26 @@ impl Rodas5p {
                 n += 1;
                 sys.rhs_quad(t + NODES[i] * h, &yi).map_err(|_| n)?
             };
-            let mut r = f;
-            let mut rq = g;
+            let mut r = f * hg;
+            let mut rq = g * hg;
             for j in 0..i {
-                let ch = C[i][j] / h;
-                r += u[j] * ch;
-                rq += uq[j] * ch;
+                let cg = C[i][j] * GAMMA;
+                r += u[j] * cg;
+                rq += uq[j] * cg;
             }
             if D[i] != 0.0 {
-                let hd = h * D[i];
+                let hd = hg * (h * D[i]);
                 r += SVector::from(lin.ft) * hd;
                 rq += Quad::from(lin.gt) * hd;
             }
             u[i] = SVector::from(lu.solve(&r.into()));
+            // The quadratures' rows of the same system (their columns of J are zero).
             for k in 0..3 {
-                let mut acc = rq[k];
+                let mut acc = 0.0;
                 for m in 0..N {
                     acc += lin.gy[k][m] * u[i][m];
                 }
-                uq[i][k] = hg * acc;
+                uq[i][k] = rq[k] + hg * acc;
             }
         }
         let (mut y1, mut dq) = (*y, Quad::zeros());
