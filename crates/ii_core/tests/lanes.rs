@@ -1,6 +1,6 @@
 //! The lane paths give every row exactly (bit for bit) what the scalar integrators give it
-//! alone, for every controller, both explicit methods, the paper's and other plants and gains,
-//! ordinary and failing rows, with and without outputs. Rodas5P's and "auto"'s rows run on the
+//! alone, for every controller, both explicit methods and "auto", the paper's and other plants
+//! and gains, ordinary and failing rows, with and without outputs. Rodas5P's rows run on the
 //! scalar path in every batch; they too match the integrator run alone, whatever the threads
 //! and chunks.
 
@@ -45,6 +45,8 @@ fn rows() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
 struct Row {
     summary: RowSummary<6>,
     state_final: Vec<f64>,
+    /// Switches between Dormand–Prince and Rodas5P ("auto").
+    n_switch: u64,
 }
 
 impl Row {
@@ -71,6 +73,7 @@ impl Row {
                 load_estimate: r.load_estimate,
             },
             state_final: r.state_final.to_vec(),
+            n_switch: 0,
         }
     }
 }
@@ -129,7 +132,10 @@ fn scalar_row<I: RowMethod>(
                 None,
             );
             let out = integ.run(&sys, y0, spec.t_final, max_steps, &mut obs);
-            Row::of(obs.finish(&out))
+            Row {
+                n_switch: out.n_switch,
+                ..Row::of(obs.finish(&out))
+            }
         };
         (summary, s, u)
     })
@@ -422,6 +428,7 @@ fn assert_rows_match_under(
         assert_eq!(batch.n_rhs[i] as u64, r.n_rhs, "{ctx}");
         assert_eq!(batch.n_jac[i] as u64, r.n_jac, "{ctx}");
         assert_eq!(batch.n_lu[i] as u64, r.n_lu, "{ctx}");
+        assert_eq!(batch.n_switch[i] as u64, row_out.n_switch, "{ctx}");
         assert!(same(batch.t_reached[i], r.t_reached), "{ctx}");
         for j in 0..dim {
             assert!(
@@ -696,4 +703,68 @@ fn rodas5p_rows_match_the_integrator_alone_whatever_the_threads() {
         }
         assert!(one.n_jac.iter().any(|&j| j > 1), "{ctx}");
     }
+}
+
+/// "auto" on every lane path, with rows that turn stiff ("ii_ext" at γ3 = 0.7, κ = 0.5,
+/// c4 = 2) beside rows that do not, with and without conditions: the lanes run Dormand–Prince
+/// with the stiffness test and hand a row over to the scalar "auto" where the test fires, so
+/// every row is what `Auto::integrate` gives it alone, switches and samples included.
+#[test]
+fn auto_rows_match_the_scalar_auto_on_every_lane_path() {
+    // The test's rows, then rows of the default box with θ̂(0) = 0, some of which turn stiff
+    // under the stiff gains near t = 0.4 s.
+    let mut rows = rows();
+    for i in 1..=8 {
+        let f = |a: f64| (i as f64 * a).fract();
+        rows.push((
+            [
+                0.3 * f(0.618_033_988_75),
+                0.3 * f(0.414_213_562_37),
+                0.3 * f(0.732_050_807_57),
+            ],
+            [2.0 * f(0.236_067_977_5) - 1.0, 0.0, 0.0],
+            [0.0; 3],
+        ));
+    }
+    let stiff =
+        ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0]));
+    let mut specs = controllers();
+    specs.push(stiff.unwrap());
+    let method = MethodSpec::Auto {
+        rtol: 1e-7,
+        atol: 1e-10,
+        min_step: 0.0,
+    };
+    let _turn = PATHS.lock().unwrap_or_else(|e| e.into_inner());
+    let mut switched = 0;
+    for path in [LanePath::Widest, LanePath::Avx2, LanePath::Portable] {
+        set_lane_path(path);
+        for &controller in &specs {
+            let spec = BatchSpec {
+                t_final: 3.0,
+                t_eval: vec![0.0, 0.3, 0.45, 1.7, 3.0],
+                num_threads: Some(2),
+                diverge_above: 40.0,
+                ..BatchSpec::new(controller, method)
+            };
+            let batch = assert_rows_match(&spec, &rows);
+            let conditions = mixed_conditions(rows.len(), &spec.plant);
+            let under = assert_rows_match_under(&spec, &rows, &conditions);
+            if controller == *specs.last().unwrap() {
+                let n = |b: &BatchOutput| b.n_switch.iter().filter(|&&s| s > 0).count();
+                // Some rows switch and some do not.
+                let b = &batch;
+                assert!(n(b) > 0 && n(b) < rows.len(), "{path:?}: {:?}", b.n_switch);
+                eprintln!(
+                    "{path:?}: switched {} of {} (conditions: {})",
+                    n(b),
+                    rows.len(),
+                    n(&under)
+                );
+                switched += n(b) + n(&under);
+            }
+        }
+    }
+    set_lane_path(LanePath::Widest);
+    assert!(switched > 0);
 }

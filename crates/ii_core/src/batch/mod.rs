@@ -39,15 +39,11 @@ pub fn run_batch(
     // The lane path and the scalar path give identical results (tests/lanes.rs), so the
     // choice is only about speed: lanes pay off once four rows can share them. Two kinds of
     // rows run on the scalar path whatever the batch, where each row is computed by the same
-    // sequential code whatever the threads, the chunks or its neighbours: Rodas5P's and
-    // "auto"'s (they have no lane runner), and those of the controllers with a load estimate
-    // (their lane runners are not instantiated, for the build time).
-    if n >= 4
-        && !matches!(
-            spec.method,
-            MethodSpec::Rodas5p { .. } | MethodSpec::Auto { .. }
-        )
-    {
+    // sequential code whatever the threads, the chunks or its neighbours: Rodas5P's (it has
+    // no lane runner), and those of the controllers with a load estimate (their lane runners
+    // are not instantiated, for the build time). "auto" runs Dormand–Prince on the lanes and
+    // hands a row that turns stiff over to the scalar "auto" where its test fires.
+    if n >= 4 && !matches!(spec.method, MethodSpec::Rodas5p { .. }) {
         return with_lane_controller!(
             spec.controller,
             |c| lanes::run_lanes(&k, c, spec, inputs, n, cancel),

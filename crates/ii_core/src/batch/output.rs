@@ -3,22 +3,13 @@
 use crate::observe::RowSummary;
 
 /// What a chunk gives for one row: its summary, and the switches between methods the
-/// summary does not carry (none on the paths that run one method).
+/// summary does not carry (zero for the methods that do not switch).
 pub(crate) trait RowResult<const N: usize> {
     fn summary(&self) -> &RowSummary<N>;
     fn n_switch(&self) -> u64;
 }
 
-impl<const N: usize> RowResult<N> for RowSummary<N> {
-    fn summary(&self) -> &RowSummary<N> {
-        self
-    }
-    fn n_switch(&self) -> u64 {
-        0
-    }
-}
-
-/// A row of the scalar path: the summary and its switches.
+/// A row: the summary and its switches.
 impl<const N: usize> RowResult<N> for (RowSummary<N>, u64) {
     fn summary(&self) -> &RowSummary<N> {
         &self.0

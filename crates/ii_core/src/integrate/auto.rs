@@ -151,7 +151,7 @@ impl Auto {
         }
     }
 
-    fn explicit(&self) -> Dopri5 {
+    pub(crate) fn explicit(&self) -> Dopri5 {
         Dopri5 {
             rtol: self.rtol,
             atol: self.atol,
@@ -180,20 +180,63 @@ impl Auto {
         max_steps: u64,
         obs: &mut O,
     ) -> Outcome<N> {
-        let (dp, ro) = (self.explicit(), self.implicit());
         let mut c = Counters::default();
-        let mut y = y0;
-        let mut q = Quad::zeros();
-        let (f0, g0, mut h) = match dp.start(sys, t0, &y, t_final, &mut c, obs) {
+        let (f, g, h) = match self.explicit().start(sys, t0, &y0, t_final, &mut c, obs) {
             Ok(start) => start,
             Err(out) => return out,
         };
-        let mut k = [f0; 7];
+        let at = Accepted {
+            t: t0,
+            y: y0,
+            q: Quad::zeros(),
+            f,
+            g,
+            h,
+            c,
+        };
+        let phase = Phase::Explicit(StiffnessTest::default());
+        self.run(sys, at, phase, t_final, max_steps, obs)
+    }
+
+    /// Takes up a row at a point `at` that Dormand–Prince accepted and where the stiffness
+    /// test has just fired (the lanes hand such rows over): the switch to Rodas5P that
+    /// [`Auto::integrate`] makes there, and the rest of the row, with the same bits.
+    pub(crate) fn resume_stiff<const N: usize, Sys: OdeSystem<N> + Field<N>, O: Observer<N>>(
+        &self,
+        sys: &Sys,
+        mut at: Accepted<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        let phase = switch_to_implicit(sys, at.t, &at.y, &mut at.c);
+        self.run(sys, at, phase, t_final, max_steps, obs)
+    }
+
+    /// The steps from the accepted point `at` on, in `phase`.
+    fn run<const N: usize, Sys: OdeSystem<N> + Field<N>, O: Observer<N>>(
+        &self,
+        sys: &Sys,
+        at: Accepted<N>,
+        mut phase: Phase<N>,
+        t_final: f64,
+        max_steps: u64,
+        obs: &mut O,
+    ) -> Outcome<N> {
+        let (dp, ro) = (self.explicit(), self.implicit());
+        let Accepted {
+            mut t,
+            mut y,
+            mut q,
+            f,
+            g: g0,
+            mut h,
+            mut c,
+        } = at;
+        let mut k = [f; 7];
         let mut g = [g0; 7];
-        let mut t = t0;
         let mut last_rejected = false;
         let mut fault = Fault::Accuracy;
-        let mut phase = Phase::Explicit(StiffnessTest::default());
         while t < t_final {
             let t1 = match next_attempt(&c, max_steps, self.min_step, fault, t, t_final, &mut h) {
                 Ok((t1, _)) => t1,
@@ -258,18 +301,10 @@ impl Auto {
             phase = match (phase, implicit) {
                 (Phase::Explicit(mut test), None) => {
                     (k[0], g[0]) = (k[6], g[6]);
-                    if !test.accepted(hr) {
-                        Phase::Explicit(test)
+                    if test.accepted(hr) {
+                        switch_to_implicit(sys, t, &y, &mut c)
                     } else {
-                        c.n_jac += 1;
-                        match linearize(sys, t, &y) {
-                            Ok(lin) if all_finite(&lin.f) => {
-                                c.n_switch += 1;
-                                Phase::Implicit(lin, 0)
-                            }
-                            // Rodas5P cannot start here: Dormand–Prince goes on.
-                            _ => Phase::Explicit(StiffnessTest::default()),
-                        }
+                        Phase::Explicit(test)
                     }
                 }
                 (Phase::Implicit(_, calm), Some((_, lin1))) => {
@@ -290,5 +325,35 @@ impl Auto {
             };
         }
         c.outcome(Status::Ok, t, y, q)
+    }
+}
+
+/// A point Dormand–Prince accepted: time, state, quadratures, the slope and quadrature
+/// integrands there, the step to attempt next and the counts so far.
+pub(crate) struct Accepted<const N: usize> {
+    pub t: f64,
+    pub y: SVector<f64, N>,
+    pub q: Quad,
+    pub f: SVector<f64, N>,
+    pub g: Quad,
+    pub h: f64,
+    pub c: Counters,
+}
+
+/// Where the stiffness test fired at `(t, y)`: the linearization Rodas5P starts from, or
+/// Dormand–Prince once more where there is none (Rodas5P cannot start there).
+fn switch_to_implicit<const N: usize, Sys: Field<N>>(
+    sys: &Sys,
+    t: f64,
+    y: &SVector<f64, N>,
+    c: &mut Counters,
+) -> Phase<N> {
+    c.n_jac += 1;
+    match linearize(sys, t, y) {
+        Ok(lin) if all_finite(&lin.f) => {
+            c.n_switch += 1;
+            Phase::Implicit(lin, 0)
+        }
+        _ => Phase::Explicit(StiffnessTest::default()),
     }
 }

@@ -4,9 +4,13 @@ use super::step_control::add_where;
 
 use super::loop_lanes::LaneVector;
 use super::observe::{observe, TakenSteps};
-use super::registers::{checked_lanes, lin, nonfinite_lanes, step_by, LaneRegisters};
+use super::registers::{
+    checked_lanes, get3, get_state, lin, nonfinite_lanes, step_by, LaneRegisters,
+};
 use super::rows::{Chunk, LaneRows};
+use super::step_control::StepControl;
 use crate::controller::Controller;
+use crate::integrate::auto::Accepted;
 use crate::integrate::dopri5::tableau::{A, C, E};
 use crate::integrate::dopri5::{
     error_norm, scale_newton, scale_start, step_floor, FAC_MAX, FAC_MIN,
@@ -17,12 +21,16 @@ use crate::Status;
 
 /// One Dormand–Prince attempt in every busy lane, mirroring `Dopri5::integrate` step by step
 /// (its branches as masks, see [`StepControl`]); the lanes whose rows ended, with their outcomes
-/// in `rows.ended`.
+/// in `rows.ended`. With `stiff` ("auto"), every accepted step also counts in DOPRI5's
+/// stiffness test as `Auto::integrate` counts it, and a lane whose test fires hands its row
+/// over to the scalar "auto" at the end of the step. (A flag, not a type parameter: one
+/// loop serves both methods, and the chunk runners are not built twice for the test.)
 #[cfg_attr(not(debug_assertions), inline(always))]
 #[cfg_attr(debug_assertions, inline(never))]
 pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool>(
     chunk: &Chunk<'a, '_, C>,
     d: &Dopri5,
+    stiff: bool,
     regs: &mut LaneRegisters<V, C, N, S>,
     rows: &mut LaneRows<'a, C, N>,
 ) -> Mask {
@@ -112,20 +120,19 @@ pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>, 
         ),
     );
     (k[4], g[4], sing[4]) = (k4, g4, s);
-    let (k5, g5, s) = sys.rhs(
-        t + V::splat(C[5]) * h,
-        &step_by(
-            y,
-            &lin(&[
-                (&k[0], A[5][0]),
-                (&k[1], A[5][1]),
-                (&k[2], A[5][2]),
-                (&k[3], A[5][3]),
-                (&k[4], A[5][4]),
-            ]),
-            hv,
-        ),
+    // The sixth stage's argument, kept for the stiffness test.
+    let y5 = step_by(
+        y,
+        &lin(&[
+            (&k[0], A[5][0]),
+            (&k[1], A[5][1]),
+            (&k[2], A[5][2]),
+            (&k[3], A[5][3]),
+            (&k[4], A[5][4]),
+        ]),
+        hv,
     );
+    let (k5, g5, s) = sys.rhs(t + V::splat(C[5]) * h, &y5);
     (k[5], g[5], sing[5]) = (k5, g5, s);
     let y1 = step_by(
         y,
@@ -227,7 +234,68 @@ pub(super) fn dopri5_round<'a, V: LaneVector, const N: usize, C: Controller<N>, 
         stages: Some(k),
     };
     ending |= observe(chunk, ctl, w, rows, accepted, not_ok, &step);
+    let stiff = if stiff {
+        stiff_lanes(ctl, accepted & !ending, k, &y1, &y5, hv)
+    } else {
+        0
+    };
     let (f1, g1) = (k[6], g[6]);
     regs.advance(accepted, &y1, &f1, &q1, &g1);
+    if stiff != 0 {
+        for l in 0..V::N {
+            if has(stiff, l) {
+                let ctl = &regs.ctl;
+                let at = Accepted {
+                    t: ctl.time(l),
+                    y: get_state(&regs.y, l),
+                    q: get3(&regs.q, l),
+                    f: get_state(&regs.k[0], l),
+                    g: get3(&regs.g[0], l),
+                    h: ctl.h.to_array()[l],
+                    c: ctl.counters(l),
+                };
+                ending |= rows.hand_over(l, at);
+            }
+        }
+    }
     ending
+}
+
+/// The lanes of `lanes` (steps accepted, rows going on) whose stiffness test fires with this
+/// step: `h·ρ` as [`crate::integrate::auto::h_rho`] forms it (`y5` the sixth stage's argument), counted in each
+/// lane's test as `Auto::integrate` counts it.
+#[inline(always)]
+fn stiff_lanes<V: LaneVector, const N: usize>(
+    ctl: &mut StepControl<V>,
+    lanes: Mask,
+    k: &[[V; N]; 7],
+    y1: &[V; N],
+    y5: &[V; N],
+    hv: V,
+) -> Mask {
+    if lanes == 0 {
+        return 0;
+    }
+    let (mut num, mut den) = (V::splat(0.0), V::splat(0.0));
+    for i in 0..N {
+        let dk = k[6][i] - k[5][i];
+        let dy = y1[i] - y5[i];
+        num = num + dk * dk;
+        den = den + dy * dy;
+    }
+    let (num, den, h) = (num.to_array(), den.to_array(), hv.to_array());
+    let mut fired: Mask = 0;
+    for l in 0..V::N {
+        if has(lanes, l) {
+            let h_rho = if den[l] > 0.0 {
+                h[l] * (num[l] / den[l]).sqrt()
+            } else {
+                0.0
+            };
+            if ctl.stiffness[l].accepted(h_rho) {
+                fired |= 1 << l;
+            }
+        }
+    }
+    fired
 }

@@ -10,13 +10,13 @@ use super::dopri5::dopri5_round;
 use super::loop_lanes::{LaneVector, LoopLanes};
 use super::registers::{set_conditions_lane, set_lane_of, LaneRegisters};
 use super::rk4::rk4_round;
-use super::rows::{Chunk, LaneRows, Started};
+use super::rows::{Chunk, Ending, Finished, LaneRows, Started};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::conditions::Conditions;
 use crate::controller::Controller;
-use crate::integrate::{Dopri5, Rk4};
-use crate::observe::RowSummary;
+use crate::integrate::{Auto, Dopri5, Rk4};
+
 use crate::plant::Constants;
 use crate::vector::has;
 use crate::Vec3;
@@ -36,7 +36,7 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<RowSummary<N>>> {
+) -> Vec<Option<Finished<N>>> {
     let RowChunk {
         first: first_row,
         len: n,
@@ -73,7 +73,7 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
             .map(Some)
             .collect()
     };
-    let mut results: Vec<Option<RowSummary<N>>> = vec![None; n];
+    let mut results: Vec<Option<Finished<N>>> = vec![None; n];
     // Rows with conditions beyond the ideal plant get the lanes that evaluate them; the others
     // the ideal plant's code alone (the same bits, tests/lanes.rs; see `LoopLanes`).
     if chunk.systems.iter().any(|s| !s.conditions.is_ideal(k)) {
@@ -92,7 +92,7 @@ fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool
     ctrl: C,
     spec: &BatchSpec,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
-    results: &mut [Option<RowSummary<N>>],
+    results: &mut [Option<Finished<N>>],
 ) {
     let regs: LaneRegisters<V, C, N, S> = LaneRegisters {
         sys: LoopLanes {
@@ -108,29 +108,36 @@ fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool
         k: [[V::splat(0.0); N]; 7],
         g: [[V::splat(0.0); 3]; 7],
     };
-    // A call of `drive` per method, each with its method known: the compiler builds a loop
-    // for each, with only that method's round in it (one loop holding both rounds ran RK4
-    // 7-10 % slower on the AVX-512 path).
+    // A call of `drive` per round, each with its round known: the compiler builds a loop for
+    // each, with only that round in it (one loop holding both rounds ran RK4 7-10 % slower on
+    // the AVX-512 path). "dopri5" and "auto" share Dormand–Prince's loop.
     match spec.method {
         MethodSpec::Dopri5 {
             rtol,
             atol,
             min_step,
+        }
+        | MethodSpec::Auto {
+            rtol,
+            atol,
+            min_step,
         } => {
-            let d = Dopri5 {
+            let a = Auto {
                 rtol,
                 atol,
                 min_step,
                 h0: None,
             };
-            drive(chunk, regs, outs, results, Method::Dopri5(&d));
+            let d = a.explicit();
+            let auto = matches!(spec.method, MethodSpec::Auto { .. }).then_some(&a);
+            drive(chunk, regs, outs, results, Method::Dopri5(&d, auto));
         }
         MethodSpec::Rk4 { dt } => {
             let rk = Rk4 { dt };
             drive(chunk, regs, outs, results, Method::Rk4(&rk));
         }
-        MethodSpec::Rodas5p { .. } | MethodSpec::Auto { .. } => {
-            unreachable!("the batch runner gives Rodas5P's and auto's rows to the scalar path")
+        MethodSpec::Rodas5p { .. } => {
+            unreachable!("the batch runner gives Rodas5P's rows to the scalar path")
         }
     }
 }
@@ -139,7 +146,9 @@ fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool
 /// function of its own, outside the AVX2 build of the chunk runner.
 #[derive(Clone, Copy)]
 pub(super) enum Method<'m> {
-    Dopri5(&'m Dopri5),
+    /// Dormand–Prince; with "auto"'s settings, also its stiffness test, and a row whose test
+    /// fires goes on in the scalar [`Auto`].
+    Dopri5(&'m Dopri5, Option<&'m Auto>),
     Rk4(&'m Rk4),
 }
 
@@ -151,11 +160,11 @@ pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>, const S
     chunk: &Chunk<'a, '_, C>,
     mut regs: LaneRegisters<V, C, N, S>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
-    results: &mut [Option<RowSummary<N>>],
+    results: &mut [Option<Finished<N>>],
     method: Method<'_>,
 ) {
     let dopri = match method {
-        Method::Dopri5(d) => Some(d),
+        Method::Dopri5(d, _) => Some(d),
         Method::Rk4(_) => None,
     };
     let n = outs.len();
@@ -198,17 +207,23 @@ pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>, const S
             break;
         }
         let ending = match method {
-            Method::Dopri5(d) => dopri5_round(chunk, d, &mut regs, &mut rows),
+            Method::Dopri5(d, auto) => dopri5_round(chunk, d, auto.is_some(), &mut regs, &mut rows),
             Method::Rk4(rk) => rk4_round(chunk, rk, &mut regs, &mut rows),
         };
         regs.ctl.busy &= !ending;
         // Only the lanes that ended are visited: moving a (large) empty slot out costs too.
         for l in 0..V::N {
             if has(ending, l) {
-                let (mut lane, out) = rows.ended[l].take().expect("an ended lane has its outcome");
+                let (mut lane, ending) = rows.ended[l].take().expect("an ended lane has its end");
                 lane.obs.set_metrics_state(&regs.w.lane(l));
                 let r = lane.row;
-                results[r] = Chunk::finish(lane, out);
+                results[r] = match (ending, method) {
+                    (Ending::Done(out), _) => Chunk::finish(lane, out),
+                    (Ending::Stiff(at), Method::Dopri5(_, Some(a))) => {
+                        chunk.resume_stiff(lane, at, a)
+                    }
+                    (Ending::Stiff(_), _) => unreachable!("only \"auto\" tests stiffness"),
+                };
             }
         }
     }

@@ -10,7 +10,8 @@ use super::registers::{get3, get_state};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
-use crate::integrate::{Counters, Dopri5, Observer, OdeSystem, Outcome, Quad};
+use crate::integrate::auto::Accepted;
+use crate::integrate::{Auto, Counters, Dopri5, Observer, OdeSystem, Outcome, Quad};
 use crate::observe::{RowSummary, TrajectoryObserver};
 use crate::vector::{Mask, MAX_LANES};
 use crate::{State, Status};
@@ -41,7 +42,18 @@ pub(super) enum Started<'a, C, const N: usize> {
         f0: State<N>,
         g0: Quad,
     },
-    Done(Option<RowSummary<N>>),
+    Done(Option<Finished<N>>),
+}
+
+/// A row's result on the lanes: its summary and its switches between methods; `None` when
+/// cancelled.
+pub(super) type Finished<const N: usize> = (RowSummary<N>, u64);
+
+/// How a lane's row left the lanes: ended with an outcome, or handed over to the scalar
+/// "auto" at an accepted point where its stiffness test fired.
+pub(super) enum Ending<const N: usize> {
+    Done(Outcome<N>),
+    Stiff(Accepted<N>),
 }
 
 impl<'a, C> Chunk<'a, '_, C> {
@@ -64,15 +76,36 @@ impl<'a, C> Chunk<'a, '_, C> {
     pub(super) fn finish<const N: usize>(
         lane: Lane<'a, C, N>,
         out: Outcome<N>,
-    ) -> Option<RowSummary<N>>
+    ) -> Option<Finished<N>>
     where
         C: Controller<N>,
     {
         if out.cancelled {
             None
         } else {
-            Some(lane.obs.finish(&out))
+            Some((lane.obs.finish(&out), out.n_switch))
         }
+    }
+
+    /// The rest of a row the lanes handed over at `at`, where its stiffness test fired: the
+    /// scalar "auto" from there, with the lane's observer (its metrics state restored).
+    /// Never inlined: the chunk runners are built once per SIMD width and the scalar
+    /// integrators (Rodas5P's dual-number Jacobians among them) would be built into each;
+    /// out of line they are the scalar path's own code.
+    #[inline(never)]
+    pub(super) fn resume_stiff<const N: usize>(
+        &self,
+        mut lane: Lane<'a, C, N>,
+        at: Accepted<N>,
+        auto: &Auto,
+    ) -> Option<Finished<N>>
+    where
+        C: Controller<N>,
+    {
+        let sys = &self.systems[lane.row];
+        let (t_final, max_steps) = (self.spec.t_final, self.max_steps);
+        let out = auto.resume_stiff(sys, at, t_final, max_steps, &mut lane.obs);
+        Self::finish(lane, out)
     }
 
     /// Starts row `r`: the observer's look at the initial point, the first evaluation and, for
@@ -132,7 +165,7 @@ impl<'a, C> Chunk<'a, '_, C> {
 /// that a round does not build and return this large array each time).
 pub(super) struct LaneRows<'a, C, const N: usize> {
     pub(super) busy: [Option<Lane<'a, C, N>>; MAX_LANES],
-    pub(super) ended: [Option<(Lane<'a, C, N>, Outcome<N>)>; MAX_LANES],
+    pub(super) ended: [Option<(Lane<'a, C, N>, Ending<N>)>; MAX_LANES],
 }
 
 impl<'a, C, const N: usize> LaneRows<'a, C, N> {
@@ -153,7 +186,16 @@ impl<'a, C, const N: usize> LaneRows<'a, C, N> {
     #[inline(always)]
     pub(super) fn end(&mut self, l: usize, out: Outcome<N>) -> Mask {
         let lane = self.busy[l].take().expect("an ending lane is busy");
-        self.ended[l] = Some((lane, out));
+        self.ended[l] = Some((lane, Ending::Done(out)));
+        1 << l
+    }
+
+    /// Hands the row of lane `l` over to the scalar "auto" at the accepted point `at`: the
+    /// lane's bit.
+    #[inline(always)]
+    pub(super) fn hand_over(&mut self, l: usize, at: Accepted<N>) -> Mask {
+        let lane = self.busy[l].take().expect("a stiff lane is busy");
+        self.ended[l] = Some((lane, Ending::Stiff(at)));
         1 << l
     }
 

@@ -6,6 +6,7 @@
 //! (comparisons become masks, branches become blends), so a lane's step sizes and counts
 //! stay bit for bit those of `Dopri5::integrate` and `Rk4::integrate`.
 
+use crate::integrate::auto::StiffnessTest;
 use crate::integrate::Counters;
 use crate::vector::{Mask, Vector, MAX_LANES};
 
@@ -38,6 +39,8 @@ pub(super) struct StepControl<V> {
     pub n_rhs: [u64; MAX_LANES],
     /// RK4: index of each lane's next step.
     pub i: [u64; MAX_LANES],
+    /// "auto": each lane's count of DOPRI5's stiffness test.
+    pub stiffness: [StiffnessTest; MAX_LANES],
 }
 
 impl<V: Vector> StepControl<V> {
@@ -55,6 +58,7 @@ impl<V: Vector> StepControl<V> {
             n_rejected: [0; MAX_LANES],
             n_rhs: [0; MAX_LANES],
             i: [0; MAX_LANES],
+            stiffness: [StiffnessTest::default(); MAX_LANES],
         }
     }
 
@@ -74,6 +78,7 @@ impl<V: Vector> StepControl<V> {
         self.n_rejected[l] = c.n_rejected;
         self.n_rhs[l] = c.n_rhs;
         self.i[l] = 1;
+        self.stiffness[l] = StiffnessTest::default();
     }
 
     #[inline(always)]
