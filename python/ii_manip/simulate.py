@@ -189,8 +189,7 @@ def batch_sim(
         stiff loop (``ii_ext`` with a large ``gamma3``). "auto" runs ``dopri5`` and switches
         a row to Rodas5P where Hairer's stiffness test fires, and back where the stiffness
         ends (``n_switch`` counts the switches); a row that never turns stiff gets the bits
-        ``dopri5`` gives it. Dormand-Prince and its test run on the core's SIMD lanes, and a
-        row whose test fires goes on from there on the scalar path (same bits either way).
+        ``dopri5`` gives it (the test runs on the SIMD lanes; a stiff row goes on alone).
     rtol, atol : float
         Tolerances of the adaptive methods (RMS norm over the closed-loop states).
     dt : float
