@@ -21,8 +21,8 @@ from ii_manip.sweep.columns import (
     STIFF_METHODS,
     table_columns,
 )
-from ii_manip.sweep.config import batch_kwargs, build_config, decode_conditions, decode_inputs
-from ii_manip.sweep.sampling import sample_all
+from ii_manip.sweep.config import build_config
+from sweep_rows import direct
 
 COUNTERS = ("n_jac", "n_lu", "n_switch")
 #: The stiff "ii_ext" gains of the benchmarks: "auto" switches to Rodas5P in some rows.
@@ -87,18 +87,6 @@ def run(method: str, **kwargs) -> SweepResult:
 @pytest.fixture(scope="module", params=STIFF_METHODS)
 def stiff(request) -> SweepResult:
     return run(request.param)
-
-
-def direct(result: SweepResult, controller: str) -> im.BatchResult:
-    """``batch_sim`` on the sweep's rows, as a user would call it."""
-    config = result.config
-    idx = np.arange(config["n"], dtype=np.int64)
-    theta, x0, th_hat, conditions = sample_all(
-        config["seed"], idx, *decode_inputs(config), decode_conditions(config)
-    )
-    return im.batch_sim(
-        theta, x0, th_hat, **batch_kwargs(config, controller, conditions=conditions)
-    )
 
 
 def config_of(method: str) -> dict:

@@ -12,8 +12,7 @@ import pyarrow.parquet as pq
 import pytest
 from ii_manip.sweep import SweepResult, Uniform, roa, sweep
 from ii_manip.sweep.columns import COLUMNS, FINAL_COLUMNS, LOAD_COLUMN, table_columns
-from ii_manip.sweep.config import batch_kwargs, decode_conditions, decode_inputs
-from ii_manip.sweep.sampling import sample_all
+from sweep_rows import direct
 
 THETA = Uniform((0.0, 0.0, 0.0), (0.3, 0.3, 0.3))
 X0 = Uniform((-1.0, 0.0, 0.0), (1.0, 0.0, 0.0))
@@ -35,18 +34,6 @@ N = 12
 @pytest.fixture(scope="module")
 def loaded() -> SweepResult:
     return sweep(N, controllers=("ii", "bs"), gains=GAINS, chunk_size=5, **BASE)
-
-
-def direct(result: SweepResult, controller: str) -> im.BatchResult:
-    """``batch_sim`` on the sweep's rows, as a user would call it."""
-    config = result.config
-    idx = np.arange(config["n"], dtype=np.int64)
-    theta, x0, th_hat, conditions = sample_all(
-        config["seed"], idx, *decode_inputs(config), decode_conditions(config)
-    )
-    return im.batch_sim(
-        theta, x0, th_hat, **batch_kwargs(config, controller, conditions=conditions)
-    )
 
 
 def test_the_column_follows_the_final_states_and_holds_the_estimates(loaded):
