@@ -88,7 +88,7 @@ dist-tools:
 
 dist:
 	rm -rf dist
-	$(MATURIN) build --release --locked --zig --compatibility $(MANYLINUX) --auditwheel check --out dist
+	$(MATURIN) build --profile wheel --locked --zig --compatibility $(MANYLINUX) --auditwheel check --out dist
 	$(MATURIN) sdist --out dist
 	$(PYTHON) scripts/check_dist.py dist
 
