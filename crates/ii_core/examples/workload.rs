@@ -1,19 +1,30 @@
 //! Runs the performance workload once (one thread unless told): `cargo run --release --example workload --
-//! [dopri5|rk4] [N] [threads] [widest|avx2|portable] [controller]`. Meant for profilers (perf,
-//! callgrind), which need a plain binary; the fourth argument picks the SIMD lanes (default:
-//! the widest), the fifth the controller (default "ii").
+//! [dopri5|rk4|rodas5p|auto] [N] [threads] [widest|avx2|portable] [controller]`. Meant for
+//! profilers (perf, callgrind), which need a plain binary; the fourth argument picks the SIMD
+//! lanes (default: the widest), the fifth the controller (default "ii").
 
 use ii_core::batch::{run_batch, BatchInputs, BatchSpec, MethodSpec};
 use ii_core::ControllerSpec;
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    let (rtol, atol, min_step) = (1e-6, 1e-9, 0.0);
     let method = match args.get(1).map(String::as_str) {
         Some("rk4") => MethodSpec::Rk4 { dt: 1e-3 },
+        Some("rodas5p") => MethodSpec::Rodas5p {
+            rtol,
+            atol,
+            min_step,
+        },
+        Some("auto") => MethodSpec::Auto {
+            rtol,
+            atol,
+            min_step,
+        },
         _ => MethodSpec::Dopri5 {
-            rtol: 1e-6,
-            atol: 1e-9,
-            min_step: 0.0,
+            rtol,
+            atol,
+            min_step,
         },
     };
     let n: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1000);
