@@ -1,6 +1,8 @@
 """The layout of the package: relative imports only, an import graph without circles (every
-import, those inside functions included), and no file over 400 lines; and every file of the
-core's integration tests compiled into their one test binary.
+import, those inside functions included), and no file over 400 lines; every file of the
+core's integration tests compiled into their one test binary; and every script,
+benchmark, example and figure that the README, the Makefile and the docs name is in the
+repository.
 
 Every module under ``python/ii_manip`` is parsed with ``ast``; nothing is imported.
 """
@@ -9,6 +11,7 @@ from __future__ import annotations
 
 import ast
 import functools
+import re
 from pathlib import Path
 
 import pytest
@@ -162,3 +165,21 @@ def test_every_core_test_file_is_in_the_test_binary():
     }
     files = {p.stem for p in tests.glob("*.rs")} - {"suite"}
     assert declared == files
+
+
+#: Where the repository's commands and figures are named: what a reader runs or looks at.
+NAMING = ["README.md", "Makefile", "scripts/make_figures.sh", "docs/*.md", "benches/*.md"]
+#: A named script, benchmark, example or figure: ``scripts/x.py``, ``docs/y.png``, ...
+NAMED_FILE = re.compile(r"(?<![\w.])((?:scripts|benches|examples|docs)/[\w./-]+\.(?:py|sh|png))")
+
+
+def test_every_script_and_figure_the_docs_name_exists():
+    root = PACKAGE.parents[1]
+    missing = [
+        f"{source.relative_to(root)}: {name}"
+        for pattern in NAMING
+        for source in sorted(root.glob(pattern))
+        for name in NAMED_FILE.findall(source.read_text())
+        if not (root / name).is_file()
+    ]
+    assert not missing, "\n".join(missing)
