@@ -31,8 +31,8 @@ __all__ = [
 
 #: Samples per cell (condition, theta3 mode) in ``ii-manip reproduce``: chosen to keep the
 #: command within about three minutes on two cores with the eight controllers (the whole
-#: command at 500 per cell, release build, 2-core VM otherwise idle: 2 min 33 s wall, 224 s of
-#: CPU; at 1,000 per cell the study alone took 397 s of CPU; the remedies cost: "ii_ext"
+#: command at 500 per cell, wheel build (fat LTO), 2-core VM otherwise idle: 2 min 33 s wall,
+#: 224 s of CPU; at 1,000 per cell the study alone took 397 s of CPU; the remedies cost: "ii_ext"
 #: riding a voltage limit takes up to 85 000 steps in rows that succeed, and the
 #: load-estimating controllers run on the scalar path). The 95 % Wilson interval is then
 #: +-4.4 percentage points at a rate of 50 %, +-0.9 at 99 %, [99.24, 100] at 100 %;
