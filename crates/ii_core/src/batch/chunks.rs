@@ -25,14 +25,14 @@ pub(crate) struct RowChunk<'a> {
 
 /// Splits the rows into chunks, runs `chunk_rows` on each on the worker threads and gathers
 /// the rows' summaries. `chunk_rows` gives one summary per row, `None` when cancelled.
-pub(crate) fn run_chunks<const N: usize, R: RowResult<N> + Send, F>(
+pub(crate) fn run_chunks<const N: usize, F>(
     spec: &BatchSpec,
     n: usize,
     chunk: usize,
     chunk_rows: F,
 ) -> Result<BatchOutput, CoreError>
 where
-    F: Fn(RowChunk<'_>) -> Vec<Option<R>> + Sync,
+    F: Fn(RowChunk<'_>) -> Vec<Option<RowResult<N>>> + Sync,
 {
     let n_t = spec.t_eval.len();
     let mut states = vec![f64::NAN; n * n_t * N];

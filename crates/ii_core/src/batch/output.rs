@@ -4,19 +4,10 @@ use crate::observe::RowSummary;
 
 /// What a chunk gives for one row: its summary, and the switches between methods the
 /// summary does not carry (zero for the methods that do not switch).
-pub(crate) trait RowResult<const N: usize> {
-    fn summary(&self) -> &RowSummary<N>;
-    fn n_switch(&self) -> u64;
-}
-
-/// A row: the summary and its switches.
-impl<const N: usize> RowResult<N> for (RowSummary<N>, u64) {
-    fn summary(&self) -> &RowSummary<N> {
-        &self.0
-    }
-    fn n_switch(&self) -> u64 {
-        self.1
-    }
+#[derive(Clone, Copy, Debug)]
+pub(crate) struct RowResult<const N: usize> {
+    pub summary: RowSummary<N>,
+    pub n_switch: u64,
 }
 
 /// Column-oriented outputs, row-major: `state_final` is `rows × state_dim`, `states`
@@ -77,9 +68,9 @@ impl BatchOutput {
         }
     }
 
-    pub(crate) fn push<const N: usize, R: RowResult<N>>(&mut self, row: &R) {
+    pub(crate) fn push<const N: usize>(&mut self, row: &RowResult<N>) {
         debug_assert_eq!(N, self.state_dim);
-        let r = row.summary();
+        let r = &row.summary;
         self.status.push(r.status.code());
         self.t_reached.push(r.t_reached);
         self.state_final.extend_from_slice(&r.state_final);
@@ -88,7 +79,7 @@ impl BatchOutput {
         self.n_rhs.push(r.n_rhs as i64);
         self.n_jac.push(r.n_jac as i64);
         self.n_lu.push(r.n_lu as i64);
-        self.n_switch.push(row.n_switch() as i64);
+        self.n_switch.push(row.n_switch as i64);
         self.settling_time.push(r.settling_time);
         self.overshoot.push(r.overshoot);
         self.iae.push(r.iae);

@@ -2,14 +2,14 @@
 //! [`Rodas5p`] or [`Auto`].
 
 use super::chunks::{chunk_len, run_chunks};
-use super::output::BatchOutput;
+use super::output::{BatchOutput, RowResult};
 use super::spec::{BatchInputs, BatchSpec, MethodSpec};
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
 use crate::error::CoreError;
 use crate::integrate::{Auto, Dopri5, Integrator, Observer, Outcome, Rk4, Rodas5p};
-use crate::observe::{RowSummary, TrajectoryObserver};
+use crate::observe::TrajectoryObserver;
 use crate::plant::Constants;
 use crate::{State, Vec3};
 
@@ -94,7 +94,7 @@ fn run_row<const N: usize, C: Controller<N>>(
     states: &mut [f64],
     u: &mut [f64],
     cancel: Option<&Cancel<'_>>,
-) -> Option<(RowSummary<N>, u64)> {
+) -> Option<RowResult<N>> {
     let theta = Vec3::from(row3(inputs.theta, i));
     let x0 = row3(inputs.x0, i);
     let th0 = row3(inputs.theta_hat0, i);
@@ -106,7 +106,10 @@ fn run_row<const N: usize, C: Controller<N>>(
     if out.cancelled {
         return None;
     }
-    Some((obs.finish(&out), out.n_switch))
+    Some(RowResult {
+        summary: obs.finish(&out),
+        n_switch: out.n_switch,
+    })
 }
 
 /// Every row on the scalar path, with the integrator `spec` names.

@@ -10,7 +10,8 @@ use super::dopri5::dopri5_round;
 use super::loop_lanes::{LaneVector, LoopLanes};
 use super::registers::{set_conditions_lane, set_lane_of, LaneRegisters};
 use super::rk4::rk4_round;
-use super::rows::{Chunk, Ending, Finished, LaneRows, Started};
+use super::rows::{Chunk, Ending, LaneRows, Started};
+use crate::batch::output::RowResult;
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::conditions::Conditions;
@@ -36,7 +37,7 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<Finished<N>>> {
+) -> Vec<Option<RowResult<N>>> {
     let RowChunk {
         first: first_row,
         len: n,
@@ -73,7 +74,7 @@ pub(super) fn run_chunk_body<V: LaneVector, const N: usize, C: Controller<N>>(
             .map(Some)
             .collect()
     };
-    let mut results: Vec<Option<Finished<N>>> = vec![None; n];
+    let mut results: Vec<Option<RowResult<N>>> = vec![None; n];
     // Rows with conditions beyond the ideal plant get the lanes that evaluate them; the others
     // the ideal plant's code alone (the same bits, tests/lanes.rs; see `LoopLanes`).
     if chunk.systems.iter().any(|s| !s.conditions.is_ideal(k)) {
@@ -92,7 +93,7 @@ fn run_rounds<'a, V: LaneVector, const N: usize, C: Controller<N>, const S: bool
     ctrl: C,
     spec: &BatchSpec,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
-    results: &mut [Option<Finished<N>>],
+    results: &mut [Option<RowResult<N>>],
 ) {
     let regs: LaneRegisters<V, C, N, S> = LaneRegisters {
         sys: LoopLanes {
@@ -160,7 +161,7 @@ pub(super) fn drive<'a, V: LaneVector, const N: usize, C: Controller<N>, const S
     chunk: &Chunk<'a, '_, C>,
     mut regs: LaneRegisters<V, C, N, S>,
     outs: &mut [Option<(&'a mut [f64], &'a mut [f64])>],
-    results: &mut [Option<Finished<N>>],
+    results: &mut [Option<RowResult<N>>],
     method: Method<'_>,
 ) {
     let dopri = match method {

@@ -37,7 +37,7 @@ use crate::error::CoreError;
 use std::sync::atomic::{AtomicU8, Ordering};
 
 use self::drive::run_chunk_body;
-use self::rows::Finished;
+use crate::batch::output::RowResult;
 use crate::cancel::Cancel;
 use crate::controller::Controller;
 
@@ -140,7 +140,7 @@ pub(crate) fn run_chunk<const N: usize, C: Controller<N>>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<Finished<N>>> {
+) -> Vec<Option<RowResult<N>>> {
     match kind() {
         Kind::Portable => {
             run_chunk_body::<F4, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
@@ -167,7 +167,7 @@ unsafe fn run_chunk_avx2<const N: usize, C: Controller<N>>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<Finished<N>>> {
+) -> Vec<Option<RowResult<N>>> {
     run_chunk_body::<Avx4, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }
 
@@ -184,6 +184,6 @@ unsafe fn run_chunk_avx512<const N: usize, C: Controller<N>>(
     inputs: &BatchInputs<'_>,
     rows: RowChunk<'_>,
     cancel: Option<&Cancel<'_>>,
-) -> Vec<Option<Finished<N>>> {
+) -> Vec<Option<RowResult<N>>> {
     run_chunk_body::<Avx8, N, C>(k, ctrl, spec, max_steps, inputs, rows, cancel)
 }

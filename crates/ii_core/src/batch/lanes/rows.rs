@@ -7,12 +7,13 @@ use super::step_control::StepControl;
 
 use super::loop_lanes::LaneVector;
 use super::registers::{get3, get_state};
+use crate::batch::output::RowResult;
 use crate::cancel::Cancel;
 use crate::closed_loop::ClosedLoop;
 use crate::controller::Controller;
 use crate::integrate::auto::Accepted;
 use crate::integrate::{Auto, Counters, Dopri5, Observer, OdeSystem, Outcome, Quad};
-use crate::observe::{RowSummary, TrajectoryObserver};
+use crate::observe::TrajectoryObserver;
 use crate::vector::{Mask, MAX_LANES};
 use crate::{State, Status};
 
@@ -42,12 +43,8 @@ pub(super) enum Started<'a, C, const N: usize> {
         f0: State<N>,
         g0: Quad,
     },
-    Done(Option<Finished<N>>),
+    Done(Option<RowResult<N>>),
 }
-
-/// A row's result on the lanes: its summary and its switches between methods; `None` when
-/// cancelled.
-pub(super) type Finished<const N: usize> = (RowSummary<N>, u64);
 
 /// How a lane's row left the lanes: ended with an outcome, or handed over to the scalar
 /// "auto" at an accepted point where its stiffness test fired.
@@ -76,14 +73,17 @@ impl<'a, C> Chunk<'a, '_, C> {
     pub(super) fn finish<const N: usize>(
         lane: Lane<'a, C, N>,
         out: Outcome<N>,
-    ) -> Option<Finished<N>>
+    ) -> Option<RowResult<N>>
     where
         C: Controller<N>,
     {
         if out.cancelled {
             None
         } else {
-            Some((lane.obs.finish(&out), out.n_switch))
+            Some(RowResult {
+                summary: lane.obs.finish(&out),
+                n_switch: out.n_switch,
+            })
         }
     }
 
@@ -98,7 +98,7 @@ impl<'a, C> Chunk<'a, '_, C> {
         mut lane: Lane<'a, C, N>,
         at: Accepted<N>,
         auto: &Auto,
-    ) -> Option<Finished<N>>
+    ) -> Option<RowResult<N>>
     where
         C: Controller<N>,
     {
