@@ -32,8 +32,8 @@ one thread, and keeps the ``--rows`` costliest (RHS-equivalents n_rhs + 8·n_jac
 * Where the steps go: "rodas5p"'s accepted steps between checkpoints (from the runs ending
   there), and along the reference, per window and max over the rows: θ̂3, ϑ3 = θ̂3 + β3 and
   x4, the smallest estimated input gain 1 + ϑ3·x3², the states fastest relative to their size,
-  θ̂3' and the stiffest eigenvalue of the closed loop's (central-difference) Jacobian on the
-  costliest row.
+  θ̂3', the law's damping rate of e4 = x4 − α, c4 + κ·Σψj², and the stiffest eigenvalue of
+  the closed loop's (central-difference) Jacobian on the costliest row.
 
 Run: ``python benches/stiff_accuracy.py [--n 1000] [--rows 10] [--scipy-rows 0]
 [--lsoda-rows 1] [--lsoda-rtols 1e-7,1e-8] [--confirm 3] [--dopri 1]``; prints Markdown tables.
@@ -252,7 +252,8 @@ def main() -> None:
                 f"{w:.0f}",
             ]
         )
-    table(["row", "check", "steps", "scaled difference", "abs. difference", "wall (s)"], checks)
+    if checks:
+        table(["row", "check", "steps", "scaled difference", "abs. difference", "wall (s)"], checks)
 
     results = {}
     landed = {}
@@ -414,6 +415,16 @@ def where_steps(theta, pick, grid, y_ref, ends, rm) -> None:
     rate = np.array(
         [[rm.rhs_ii_ext(0.0, y, theta[i], None, STIFF) for y in y_ref[i]] for i in range(len(pick))]
     )
+    # the decay rate of e4 = x4 - alpha from the law's own damping, c4 + kappa*sum(psi^2)
+    damp = np.array(
+        [
+            [
+                STIFF.c4 + STIFF.kappa * sum(p * p for p in rm.ii_ext_terms(y, None, STIFF).psi)
+                for y in y_ref[i]
+            ]
+            for i in range(len(pick))
+        ]
+    )
     rows = []
     for w, (a, b) in enumerate(zip((0.0, *CHECKPOINTS[:-1]), CHECKPOINTS)):
         inside = (grid >= a) & (grid <= b)
@@ -437,6 +448,7 @@ def where_steps(theta, pick, grid, y_ref, ends, rm) -> None:
                 f"{np.min(gain[:, inside]):.4g}",
                 ", ".join(STATE_NAMES[s] for s in fast[:2]),
                 f"{np.max(np.abs(rate[:, inside, 5])):.3g}",
+                f"{np.max(damp[:, inside]):.3g}",
                 f"{low:.3g} (t = {grid[jlow]:.3f})",
             ]
         )
@@ -450,6 +462,7 @@ def where_steps(theta, pick, grid, y_ref, ends, rm) -> None:
             "min 1 + vt3 x3^2",
             "fastest states (relative)",
             "max abs theta3_hat' (1/s)",
+            "max c4 + kappa sum psi^2 (1/s)",
             f"stiffest eigenvalue, row {pick[k0]}",
         ],
         rows,
