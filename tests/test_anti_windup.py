@@ -70,8 +70,10 @@ def test_limited_rows_match_the_reference_with_the_projection(u_max):
         )
         assert ref.status == "ok" and im.Status(int(res.status[0])) == im.Status.OK
         got, want = res.states[0], ref.states
-        # the row rides the limit: x4 enters the projection's layer below it
-        assert (1.0 - rm.AW_LAYER) * u_max <= np.max(np.abs(want[:, 6])) <= u_max
+        # the row rides the limit: x4 enters the projection's layer below it, and stays
+        # within the limit up to the reference's own tolerance (its dense output between
+        # steps can pass the limit by rounding: 5.000000000000011 for u_max = 5 on one CPU)
+        assert (1.0 - rm.AW_LAYER) * u_max <= np.max(np.abs(want[:, 6])) <= u_max * (1 + 1e-10)
         peak = np.maximum.accumulate(np.maximum(np.abs(want), 1.0), axis=0)
         err = np.max(np.abs(got - want) / peak, axis=0)
         assert np.all(err <= 1e-5), (theta, x0, err)
