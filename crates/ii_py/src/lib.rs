@@ -1,136 +1,25 @@
 //! `ii_manip._ii_core`: the Python face of `ii_core`. Each function converts its inputs once,
-//! releases the GIL around the core call, and converts the outputs once. No mathematics here.
+//! releases the GIL around the core call, and converts the outputs once. No mathematics here:
+//! the conversions are in `convert`, the exceptions in `errors`, Ctrl-C in `interrupt`.
 
-use std::panic::{catch_unwind, AssertUnwindSafe};
-use std::sync::{mpsc, Mutex};
-use std::time::Duration;
+mod convert;
+mod errors;
+mod interrupt;
 
-use ii_core::batch::{
-    run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec, METHODS, OUTPUT_FIELDS,
-};
+use ii_core::batch::{BatchSpec, METHODS, OUTPUT_FIELDS};
 use ii_core::controller::CONTROLLERS;
 use ii_core::observe::METRICS;
-use ii_core::{pointwise, Cancel, ControllerSpec, CoreError, PlantParams, Status};
+use ii_core::{pointwise, PlantParams, Status};
 use numpy::ndarray::Array;
 use numpy::{
     IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2, PyUntypedArrayMethods,
 };
-use pyo3::exceptions::{PyKeyboardInterrupt, PyRuntimeError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
 
-/// The one conversion of core errors to Python exceptions.
-fn to_py(e: CoreError) -> PyErr {
-    match e {
-        CoreError::Cancelled => PyKeyboardInterrupt::new_err("batch cancelled"),
-        CoreError::TooLarge { .. } => PyValueError::new_err(format!("t_eval: {e}")),
-        _ => PyValueError::new_err(e.to_string()),
-    }
-}
-
-/// Runs `f`, turning a Rust panic into a Python RuntimeError instead of a PanicException.
-fn guarded<T>(f: impl FnOnce() -> Result<T, CoreError>) -> PyResult<T> {
-    match catch_unwind(AssertUnwindSafe(f)) {
-        Ok(r) => r.map_err(to_py),
-        Err(payload) => {
-            let msg = payload
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| payload.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "unknown panic".into());
-            Err(PyRuntimeError::new_err(format!(
-                "internal error in ii_manip's core (please report): {msg}"
-            )))
-        }
-    }
-}
-
-fn slice<'a>(arg: &'static str, a: &'a PyReadonlyArray2<'_, f64>) -> PyResult<&'a [f64]> {
-    a.as_slice()
-        .map_err(|_| PyValueError::new_err(format!("{arg}: must be a C-contiguous array")))
-}
-
-/// A pending Python signal (Ctrl-C) as an error; takes the GIL for the look.
-fn pending_signal() -> PyResult<()> {
-    Python::attach(|py| py.check_signals())
-}
-
-/// Runs the batch so that Ctrl-C stops it (through the cancel flag) and surfaces as
-/// KeyboardInterrupt. A one-row batch runs on the calling thread and looks for signals from
-/// inside the integration loop; a larger one runs on another thread while this one looks.
-fn run_interruptible(spec: &BatchSpec, inputs: &BatchInputs<'_>) -> PyResult<BatchOutput> {
-    if inputs.rows() <= 1 {
-        let signal: Mutex<Option<PyErr>> = Mutex::new(None);
-        let poll = || match pending_signal() {
-            Ok(()) => false,
-            Err(e) => {
-                *signal.lock().unwrap_or_else(|e| e.into_inner()) = Some(e);
-                true
-            }
-        };
-        let cancel = Cancel::with_poll(&poll);
-        let result = guarded(|| run_batch(spec, inputs, Some(&cancel)));
-        let signal = signal.into_inner().unwrap_or_else(|e| e.into_inner());
-        return signal.map_or(result, Err);
-    }
-    let cancel = Cancel::new();
-    std::thread::scope(|scope| {
-        let (tx, rx) = mpsc::channel();
-        let cancel = &cancel;
-        scope.spawn(move || {
-            let _ = tx.send(guarded(|| run_batch(spec, inputs, Some(cancel))));
-        });
-        let mut interrupt: Option<PyErr> = None;
-        loop {
-            match rx.recv_timeout(Duration::from_millis(50)) {
-                Ok(result) => return interrupt.map_or(result, Err),
-                Err(mpsc::RecvTimeoutError::Timeout) => {
-                    if interrupt.is_none() {
-                        if let Err(e) = pending_signal() {
-                            cancel.cancel();
-                            interrupt = Some(e);
-                        }
-                    }
-                }
-                Err(mpsc::RecvTimeoutError::Disconnected) => {
-                    return Err(PyRuntimeError::new_err(
-                        "batch worker ended without a result",
-                    ))
-                }
-            }
-        }
-    })
-}
-
-/// `name` (one of [`METHODS`]) with its settings; an unknown name is an error listing them.
-fn method_spec(name: &str, rtol: f64, atol: f64, dt: f64, min_step: f64) -> PyResult<MethodSpec> {
-    let spec = match METHODS.iter().find(|&&m| m == name) {
-        Some(&"dopri5") => Some(MethodSpec::Dopri5 {
-            rtol,
-            atol,
-            min_step,
-        }),
-        Some(&"rk4") => Some(MethodSpec::Rk4 { dt }),
-        Some(&"rodas5p") => Some(MethodSpec::Rodas5p {
-            rtol,
-            atol,
-            min_step,
-        }),
-        Some(&"auto") => Some(MethodSpec::Auto {
-            rtol,
-            atol,
-            min_step,
-        }),
-        _ => None,
-    };
-    spec.ok_or_else(|| {
-        let names: Vec<String> = METHODS.iter().map(|m| format!("{m:?}")).collect();
-        PyValueError::new_err(format!(
-            "method: unknown method {name:?}; expected one of {}",
-            names.join(", ")
-        ))
-    })
-}
+use convert::{batch_inputs, controller_spec, method_spec, output_dict, sample_times, state_rows};
+use errors::guarded;
+use interrupt::run_interruptible;
 
 #[pyfunction]
 #[pyo3(signature = (theta, x0, theta_hat0, *, controller, gains, plant, method, t_final, rtol,
@@ -161,93 +50,27 @@ fn batch_sim<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let method = method_spec(method, rtol, atol, dt, min_step)?;
     let spec = BatchSpec {
-        controller: ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?,
+        controller: controller_spec(controller, gains.as_deref())?,
         plant: PlantParams::from_array(plant),
         method,
         t_final,
         max_steps,
-        t_eval: match &t_eval {
-            Some(t) => t
-                .as_slice()
-                .map_err(|_| PyValueError::new_err("t_eval: must be contiguous"))?
-                .to_vec(),
-            None => Vec::new(),
-        },
+        t_eval: sample_times(t_eval.as_ref())?,
         diverge_above,
         num_threads,
     };
-    let inputs = BatchInputs {
-        theta: slice("theta", &theta)?,
-        x0: slice("x0", &x0)?,
-        theta_hat0: slice("theta_hat0", &theta_hat0)?,
-        u_max: u_max
-            .as_ref()
-            .map(|a| {
-                a.as_slice()
-                    .map_err(|_| PyValueError::new_err("u_max: must be contiguous"))
-            })
-            .transpose()?,
-        plant_true: plant_true
-            .as_ref()
-            .map(|a| slice("plant_true", a))
-            .transpose()?,
-        disturbance: disturbance
-            .as_ref()
-            .map(|a| slice("disturbance", a))
-            .transpose()?,
-    };
+    let inputs = batch_inputs(
+        &theta,
+        &x0,
+        &theta_hat0,
+        u_max.as_ref(),
+        plant_true.as_ref(),
+        disturbance.as_ref(),
+    )?;
     let n = inputs.rows();
     let n_t = spec.t_eval.len();
     let out = py.detach(|| run_interruptible(&spec, &inputs))?;
-
-    let dim = out.state_dim;
-    let state_final = Array::from_shape_vec((n, dim), out.state_final).expect("shape");
-    let mut values = vec![
-        ("status", out.status.into_pyarray(py).into_any()),
-        ("t_reached", out.t_reached.into_pyarray(py).into_any()),
-        ("state_final", state_final.into_pyarray(py).into_any()),
-        ("n_steps", out.n_steps.into_pyarray(py).into_any()),
-        ("n_rejected", out.n_rejected.into_pyarray(py).into_any()),
-        ("n_rhs", out.n_rhs.into_pyarray(py).into_any()),
-        ("n_jac", out.n_jac.into_pyarray(py).into_any()),
-        ("n_lu", out.n_lu.into_pyarray(py).into_any()),
-        ("n_switch", out.n_switch.into_pyarray(py).into_any()),
-        (
-            "settling_time",
-            out.settling_time.into_pyarray(py).into_any(),
-        ),
-        ("overshoot", out.overshoot.into_pyarray(py).into_any()),
-        ("iae", out.iae.into_pyarray(py).into_any()),
-        ("ise", out.ise.into_pyarray(py).into_any()),
-        ("u_energy", out.u_energy.into_pyarray(py).into_any()),
-        ("u_peak", out.u_peak.into_pyarray(py).into_any()),
-        ("est_error", out.est_error.into_pyarray(py).into_any()),
-        (
-            "load_estimate",
-            out.load_estimate.into_pyarray(py).into_any(),
-        ),
-    ];
-    if t_eval.is_some() {
-        let states = Array::from_shape_vec((n, n_t, dim), out.states).expect("shape");
-        let u = Array::from_shape_vec((n, n_t), out.u).expect("shape");
-        values.push(("states", states.into_pyarray(py).into_any()));
-        values.push(("u", u.into_pyarray(py).into_any()));
-    }
-    // The dict holds the outputs in the order of OUTPUT_FIELDS (without the samples when no
-    // t_eval was given); an output the list does not name is a bug of this function.
-    let d = PyDict::new(py);
-    for field in OUTPUT_FIELDS {
-        if let Some(i) = values.iter().position(|(name, _)| *name == field) {
-            d.set_item(field, values.swap_remove(i).1)?;
-        }
-    }
-    if let Some((name, _)) = values.first() {
-        return Err(PyRuntimeError::new_err(format!(
-            "internal error in ii_manip's core (please report): output {name:?} is not in \
-             OUTPUT_FIELDS"
-        )));
-    }
-    Ok(d)
+    output_dict(py, out, n, n_t, t_eval.is_some())
 }
 
 #[pyfunction]
@@ -268,7 +91,7 @@ fn closed_loop_rhs<'py>(
     disturbance: Option<[f64; 3]>,
     t: f64,
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     let at = pointwise::At {
         t,
         u_max,
@@ -289,7 +112,7 @@ fn control(
     plant: [f64; 6],
     u_max: Option<f64>,
 ) -> PyResult<f64> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     let at = pointwise::At {
         u_max,
         ..Default::default()
@@ -307,7 +130,7 @@ fn lyapunov(
     plant: [f64; 6],
     d0: f64,
 ) -> PyResult<f64> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     guarded(|| pointwise::lyapunov(&spec, &PlantParams::from_array(plant), &state, &theta, d0))
 }
 
@@ -321,7 +144,7 @@ fn initial_state<'py>(
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     let s = guarded(|| {
         pointwise::initial_state(&spec, &PlantParams::from_array(plant), &x0, &theta_hat0)
     })?;
@@ -337,7 +160,7 @@ fn estimate<'py>(
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     let flat = state_rows(&spec, controller, &states)?;
     let rows = states.shape()[0];
     let est = guarded(|| pointwise::estimate(&spec, &PlantParams::from_array(plant), flat))?;
@@ -354,27 +177,10 @@ fn load_estimate<'py>(
     gains: Option<Vec<f64>>,
     plant: [f64; 6],
 ) -> PyResult<Bound<'py, PyArray1<f64>>> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     let flat = state_rows(&spec, controller, &states)?;
     let est = guarded(|| pointwise::load_estimate(&spec, &PlantParams::from_array(plant), flat))?;
     Ok(PyArray1::from_vec(py, est))
-}
-
-/// The rows of `states`, contiguous, checked to have the controller's state length.
-fn state_rows<'a>(
-    spec: &ControllerSpec,
-    controller: &str,
-    states: &'a PyReadonlyArray2<'_, f64>,
-) -> PyResult<&'a [f64]> {
-    let dim = spec.state_dim();
-    let cols = states.shape()[1];
-    if cols != dim {
-        return Err(PyValueError::new_err(format!(
-            "states: controller {controller:?} has a state of {dim} values with these gains, \
-             got {cols} columns"
-        )));
-    }
-    slice("states", states)
 }
 
 /// The length of the closed-loop state of `controller` under `gains` (one more than
@@ -382,7 +188,7 @@ fn state_rows<'a>(
 #[pyfunction]
 #[pyo3(signature = (*, controller, gains))]
 fn state_dim(controller: &str, gains: Option<Vec<f64>>) -> PyResult<usize> {
-    let spec = ControllerSpec::from_values(controller, gains.as_deref()).map_err(to_py)?;
+    let spec = controller_spec(controller, gains.as_deref())?;
     Ok(spec.state_dim())
 }
 
