@@ -9,37 +9,12 @@ use ii_core::real::Real;
 use ii_core::{ControllerSpec, Status};
 use nalgebra::SVector;
 
+use crate::problems::{default_box_row, stiff_ii_ext, VanDerPol, VDP_REF};
+
 type V2 = SVector<f64, 2>;
 
-/// Van der Pol, y1' = y2, y2' = μ·(1 − y1²)·y2 − y1, with μ = 1000: stiff on its slow
-/// branches, with fast jumps between them.
-struct VanDerPol;
-const MU: f64 = 1000.0;
-
-impl Field<2> for VanDerPol {
-    fn time_dependent(&self) -> bool {
-        false
-    }
-    fn field<T: Real<Cond = bool>>(&self, _t: T, y: &[T; 2]) -> Result<([T; 2], [T; 3]), Singular> {
-        let c = T::splat;
-        let f = [y[1], c(MU) * (c(1.0) - y[0] * y[0]) * y[1] - y[0]];
-        Ok((f, [y[0] * y[0], c(0.0), c(0.0)]))
-    }
-}
-
-impl OdeSystem<2> for VanDerPol {
-    fn rhs(&self, t: f64, y: &V2) -> Result<V2, Singular> {
-        Ok(V2::from(self.field(t, &[y[0], y[1]])?.0))
-    }
-    fn rhs_quad(&self, t: f64, y: &V2) -> Result<(V2, ii_core::integrate::Quad), Singular> {
-        let (f, g) = self.field(t, &[y[0], y[1]])?;
-        Ok((V2::from(f), g.into()))
-    }
-}
-
-/// y(1000) from y(0) = (2, 0), by scipy's Radau IIA of order 5 at rtol 1e-12 (the reference
-/// of the Rodas5P tests).
-const VDP_1000: [f64; 2] = [-1.8636462548081238, 0.0007535430865435507];
+/// y(1000) of Van der Pol from y(0) = (2, 0), the reference of the Rodas5P tests.
+const VDP_1000: [f64; 2] = VDP_REF[0].1;
 
 #[test]
 fn van_der_pol_switches_to_rodas5p_and_agrees_with_radau() {
@@ -156,11 +131,6 @@ fn the_step_budget_counts_the_attempts_of_both_methods() {
     assert!(out.n_switch >= 1 && out.t < 1000.0);
 }
 
-fn stiff_ii_ext() -> ControllerSpec {
-    // γ3 = 0.7, κ = 0.5, c4 = 2, no anti-windup, no load estimate.
-    ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0])).unwrap()
-}
-
 fn batch(
     controller: ControllerSpec,
     method: MethodSpec,
@@ -181,8 +151,8 @@ fn batch(
     run_batch(&spec, &inputs, None).unwrap()
 }
 
-/// Rows of the default box, θ in [0, 0.3]³ and x1(0) in [−1, 1] on a low-discrepancy
-/// sequence, with θ̂(0) = (0, 0, θ3) where θ3 is known, else zero.
+/// Rows of the default box ([`default_box_row`]), with θ̂(0) = (0, 0, θ3) where θ3 is known,
+/// else zero.
 struct Rows {
     theta: Vec<f64>,
     x0: Vec<f64>,
@@ -196,14 +166,9 @@ fn default_box(n: usize, theta3_known: bool) -> Rows {
         theta_hat0: vec![],
     };
     for i in 1..=n {
-        let f = |a: f64| (i as f64 * a).fract();
-        let theta = [
-            0.3 * f(0.618_033_988_75),
-            0.3 * f(0.414_213_562_37),
-            0.3 * f(0.732_050_807_57),
-        ];
+        let (theta, x0) = default_box_row(i);
         r.theta.extend(theta);
-        r.x0.extend([2.0 * f(0.236_067_977_5) - 1.0, 0.0, 0.0]);
+        r.x0.extend(x0);
         r.theta_hat0
             .extend([0.0, 0.0, if theta3_known { theta[2] } else { 0.0 }]);
     }

@@ -8,6 +8,8 @@ use ii_core::controller::{BsGains, Controller, IiExtGains, IiGains};
 use ii_core::integrate::{linearize, Linearization, OdeSystem};
 use ii_core::{with_controller, ControllerSpec, PlantParams, State, Vec3};
 
+use crate::problems::stiff_ii_ext;
+
 struct Rng(u64);
 
 impl Rng {
@@ -54,8 +56,7 @@ fn controllers() -> Vec<ControllerSpec> {
             k_load: 1.0,
             ..IiExtGains::default()
         }),
-        ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0]))
-            .unwrap(),
+        stiff_ii_ext(),
     ]
 }
 

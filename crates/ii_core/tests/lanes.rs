@@ -18,6 +18,8 @@ use ii_core::controller::Controller;
 use ii_core::{set_lane_path, with_controller, ControllerSpec, LanePath, PlantParams};
 use ii_core::{Status, Vec3};
 
+use crate::problems::{default_box_row, stiff_ii_ext};
+
 /// Rows chosen to exercise every ending: regulation, escape (θ̂3 = 0), a singular input gain
 /// (θ̂3 < 0), a tiny step budget is set per spec, plus odd starts.
 fn rows() -> Vec<([f64; 3], [f64; 3], [f64; 3])> {
@@ -651,10 +653,8 @@ fn assert_same_rows(a: &BatchOutput, b: &BatchOutput, rows: Vec<usize>, ctx: &st
 #[test]
 fn rodas5p_rows_match_the_integrator_alone_whatever_the_threads() {
     let rows = rows();
-    let stiff =
-        ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0]));
     let mut specs = controllers();
-    specs.push(stiff.unwrap());
+    specs.push(stiff_ii_ext());
     let method = MethodSpec::Rodas5p {
         rtol: 1e-7,
         atol: 1e-10,
@@ -715,21 +715,11 @@ fn auto_rows_match_the_scalar_auto_on_every_lane_path() {
     // under the stiff gains near t = 0.4 s.
     let mut rows = rows();
     for i in 1..=8 {
-        let f = |a: f64| (i as f64 * a).fract();
-        rows.push((
-            [
-                0.3 * f(0.618_033_988_75),
-                0.3 * f(0.414_213_562_37),
-                0.3 * f(0.732_050_807_57),
-            ],
-            [2.0 * f(0.236_067_977_5) - 1.0, 0.0, 0.0],
-            [0.0; 3],
-        ));
+        let (theta, x0) = default_box_row(i);
+        rows.push((theta, x0, [0.0; 3]));
     }
-    let stiff =
-        ControllerSpec::from_values("ii_ext", Some(&[1.0, 1.0, 1.0, 0.7, 0.5, 2.0, 1.0, 0.0]));
     let mut specs = controllers();
-    specs.push(stiff.unwrap());
+    specs.push(stiff_ii_ext());
     let method = MethodSpec::Auto {
         rtol: 1e-7,
         atol: 1e-10,

@@ -9,6 +9,8 @@ use ii_core::real::Real;
 use ii_core::Status;
 use nalgebra::{SMatrix, SVector};
 
+use crate::problems::{VanDerPol, VDP_REF};
+
 type Mat = SMatrix<f64, S, S>;
 type Vs = SVector<f64, S>;
 
@@ -214,35 +216,6 @@ fn fixed_steps_converge_with_order_five_in_the_state_and_the_quadrature() {
         "quadrature order {pq}, errors {eq:?}"
     );
 }
-
-/// Van der Pol, y1' = y2, y2' = μ·(1 − y1²)·y2 − y1, with μ = 1000.
-struct VanDerPol;
-const MU: f64 = 1000.0;
-
-impl Field<2> for VanDerPol {
-    fn time_dependent(&self) -> bool {
-        false
-    }
-    fn field<T: Real<Cond = bool>>(&self, _t: T, y: &[T; 2]) -> Result<([T; 2], [T; 3]), Singular> {
-        let c = T::splat;
-        let f = [y[1], c(MU) * (c(1.0) - y[0] * y[0]) * y[1] - y[0]];
-        Ok((f, [c(0.0); 3]))
-    }
-}
-
-impl OdeSystem<2> for VanDerPol {
-    fn rhs(&self, t: f64, y: &V2) -> Result<V2, Singular> {
-        Ok(V2::from(self.field(t, &[y[0], y[1]])?.0))
-    }
-}
-
-/// y(t) from y(0) = (2, 0), computed with scipy 1.x's `solve_ivp(method="Radau", rtol=1e-12,
-/// atol=1e-14)` and the exact Jacobian (Radau IIA of order 5, an independent implicit
-/// method); at rtol 1e-11 it agrees to 2e-14 (t = 1000) and 2e-13 (t = 2500).
-const VDP_REF: [(f64, [f64; 2]); 2] = [
-    (1000.0, [-1.8636462548081238, 0.0007535430865435507]),
-    (2500.0, [-1.9465395177970262, 0.0006979303891622711]),
-];
 
 #[test]
 fn van_der_pol_at_mu_1000_agrees_with_radau() {

@@ -10,4 +10,5 @@ mod jacobian;
 mod lanes;
 mod lists;
 mod no_panic;
+mod problems;
 mod rodas5p;
