@@ -1,12 +1,12 @@
 """The switching method "auto": Dormand-Prince with Hairer's stiffness test, handing a row to
-Rodas5P where it turns stiff, against the SciPy reference on the stiff "ii_ext" rows, and
-Dormand-Prince itself, bit for bit, where no row turns stiff."""
+Rodas5P where it turns stiff, against the SciPy reference on the stiff "ii_ext" rows
+(``stiff_reference``), and Dormand-Prince itself, bit for bit, where no row turns stiff."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-from test_rodas5p import STIFF, T_FINAL, box_rows, reference
+from stiff_reference import STIFF, T_FINAL, assert_row_agrees_with_reference, box_rows
 
 im = pytest.importorskip("ii_manip")
 
@@ -25,13 +25,7 @@ def stiff_rows():
 def test_auto_agrees_with_lsoda_on_the_stiff_rows(stiff_rows):
     theta, x0, th0, auto, _ = stiff_rows
     for i in range(ROWS):
-        outcome, y_ref = reference(theta[i], x0[i], th0[i])
-        status = im.Status(int(auto.status[i]))
-        assert status == (im.Status.OK if outcome == "ok" else im.Status.DIVERGED), (i, status)
-        if outcome == "ok":
-            scale = np.maximum(np.abs(y_ref), 1.0)
-            err = np.max(np.abs(auto.state_final[i] - y_ref) / scale)
-            assert err <= 1e-5, (i, err, auto.state_final[i], y_ref)
+        assert_row_agrees_with_reference(auto, i, theta, x0, th0)
 
 
 def test_auto_switches_on_the_stiff_rows_and_counts_the_switches(stiff_rows):

@@ -1,50 +1,16 @@
-"""The stiff method "rodas5p" against an independent SciPy reference on the stiff "ii_ext" rows.
-
-At gamma3 = 0.7, kappa = 0.5, c4 = 2 the "ii_ext" loop is stiff for a short transient
-(closed-loop eigenvalues down to -2e5...-2e8), where Dormand-Prince runs out of steps on a
-quarter of the default box. The reference integrates the specification's right-hand side
-(``reference_models``, which never calls the core) with SciPy's LSODA at rtol 1e-9: an
-implicit multistep method, independent of the core's Rosenbrock method and its Jacobians.
-"""
+"""The stiff method "rodas5p" against an independent SciPy reference on the stiff "ii_ext" rows
+(``stiff_reference``: the rows, the gains and LSODA's solution)."""
 
 from __future__ import annotations
 
 import numpy as np
 import pytest
-import reference_models as rm
-from scipy.integrate import solve_ivp
+from stiff_reference import STIFF, T_FINAL, assert_row_agrees_with_reference, box_rows
 
 im = pytest.importorskip("ii_manip")
 from ii_manip.sweep.runner import DEFAULT_THETA, DEFAULT_X0  # noqa: E402
-from ii_manip.sweep.sampling import sample_inputs  # noqa: E402
 
-STIFF = im.IIExtGains(gamma3=0.7, kappa=0.5, c4=2.0)
 ROWS = 12
-T_FINAL = 20.0
-
-
-def box_rows(n: int):
-    """The default sweep box with theta_hat(0) = 0, as ``ii_manip.sweep`` samples it."""
-    return sample_inputs(0, np.arange(n), DEFAULT_THETA, DEFAULT_X0, "zero")
-
-
-def reference(theta, x0, th0) -> tuple[str, np.ndarray]:
-    """The outcome ("ok" or "diverged") and the final state of LSODA at rtol 1e-9."""
-    u0 = rm.ii_ext_initial_input(x0, th0, None, STIFF)
-    y0 = np.concatenate([x0, th0, [u0]])
-
-    def fun(t, s):
-        return rm.rhs_ii_ext(t, s, theta, None, STIFF)
-
-    def diverged(t, s):
-        return float(np.max(np.abs(s))) - 1e4
-
-    diverged.terminal = True
-    sol = solve_ivp(
-        fun, (0.0, T_FINAL), y0, method="LSODA", rtol=1e-9, atol=1e-12, events=[diverged]
-    )
-    assert sol.status in (0, 1), sol.message
-    return ("diverged" if sol.status == 1 else "ok"), sol.y[:, -1]
 
 
 @pytest.fixture(scope="module")
@@ -61,14 +27,8 @@ def test_rodas5p_agrees_with_lsoda_on_the_stiff_rows(stiff_rows):
     # The rows are stiff: Dormand-Prince, at its defaults, runs out of steps on some of them.
     assert np.any(dp.status == im.Status.MAX_STEPS)
     for i in range(ROWS):
-        outcome, y_ref = reference(theta[i], x0[i], th0[i])
-        status = im.Status(int(ro.status[i]))
-        assert status != im.Status.MAX_STEPS, i
-        assert status == (im.Status.OK if outcome == "ok" else im.Status.DIVERGED), (i, status)
-        if outcome == "ok":
-            scale = np.maximum(np.abs(y_ref), 1.0)
-            err = np.max(np.abs(ro.state_final[i] - y_ref) / scale)
-            assert err <= 1e-5, (i, err, ro.state_final[i], y_ref)
+        assert im.Status(int(ro.status[i])) != im.Status.MAX_STEPS, i
+        assert_row_agrees_with_reference(ro, i, theta, x0, th0)
 
 
 def test_rodas5p_counts_its_jacobians_and_factorisations(stiff_rows):
