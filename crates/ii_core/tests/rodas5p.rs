@@ -1,10 +1,14 @@
-//! Rodas5P: its tableau against the Rosenbrock order conditions, its convergence order, a
-//! classic stiff problem against an independent reference, and its endings (statuses,
-//! step budget, counters).
+//! Rodas5P: its tableau against the Rosenbrock order conditions, its convergence order and
+//! its continuous extension's, a classic stiff problem against an independent reference,
+//! interpolated samples on a stiff problem, and its endings (statuses, step budget,
+//! counters).
 
 use ii_core::controller::Singular;
+use ii_core::integrate::rodas5p::dense;
 use ii_core::integrate::rodas5p::tableau::{A, C, D, GAMMA, M, M_HAT, NODES, S};
-use ii_core::integrate::{linearize, Field, NoObserver, OdeSystem, Rodas5p};
+use ii_core::integrate::{
+    hermite, linearize, Field, Flow, NoObserver, Observer, OdeSystem, Rodas5p, StepView,
+};
 use ii_core::real::Real;
 use ii_core::Status;
 use nalgebra::{SMatrix, SVector};
@@ -214,6 +218,151 @@ fn fixed_steps_converge_with_order_five_in_the_state_and_the_quadrature() {
     assert!(
         (pq - 5.0).abs() < 0.3,
         "quadrature order {pq}, errors {eq:?}"
+    );
+}
+
+/// `Smooth` from `(t, y)` to `t + span` in `n` fixed steps.
+fn smooth_from(t: f64, y: V2, span: f64, n: usize) -> V2 {
+    let integ = Rodas5p::new(1.0, 1.0);
+    let h = span / n as f64;
+    let mut y = y;
+    for i in 0..n {
+        let ti = t + i as f64 * h;
+        let lin = linearize(&Smooth, ti, &y).unwrap();
+        y = integ.attempt(&Smooth, ti, &y, &lin, h).unwrap().y1;
+    }
+    y
+}
+
+#[test]
+fn the_continuous_extension_is_of_order_four() {
+    // One step of length h from (t0, y0), sampled at s = 0.2, 0.5, 0.8 against the solution
+    // there (the method with 400 steps over s·h): the local error of an order-4 interpolant
+    // falls like h⁵; a cubic Hermite's (order 3) like h⁴.
+    let (t0, y0) = (0.3, V2::new(0.8, -0.4));
+    let hs = [0.2, 0.1, 0.05, 0.025];
+    let integ = Rodas5p::new(1.0, 1.0);
+    let mut err = Vec::new();
+    for &h in &hs {
+        let lin = linearize(&Smooth, t0, &y0).unwrap();
+        let a = integ.attempt(&Smooth, t0, &y0, &lin, h).unwrap();
+        let worst = [0.2, 0.5, 0.8]
+            .iter()
+            .map(|&s| (dense(&y0, &a.y1, &a.k, s) - smooth_from(t0, y0, s * h, 400)).norm())
+            .fold(0.0, f64::max);
+        err.push(worst);
+    }
+    let p = slope(&hs, &err);
+    assert!((p - 5.0).abs() < 0.4, "local order {p}, errors {err:?}");
+    // Its ends are the step's ends.
+    let lin = linearize(&Smooth, t0, &y0).unwrap();
+    let a = integ.attempt(&Smooth, t0, &y0, &lin, 0.1).unwrap();
+    assert_eq!(dense(&y0, &a.y1, &a.k, 0.0), y0);
+    assert!((dense(&y0, &a.y1, &a.k, 1.0) - a.y1).norm() < 1e-15);
+}
+
+/// A rotation y0' = −ω·y1, y1' = ω·y0 with a third component slaved to y0 by a stiff
+/// coupling, y2' = λ·(y2 − y0) − ω·y1 (λ = −10⁹): from (1, 0, 1) the solution is
+/// (cos ωt, sin ωt, cos ωt). The steps are set by the rotation's accuracy; along y2 any
+/// departure from y0 is damped at 10⁹ per second.
+struct Slaved;
+
+const SLAVED_OMEGA: f64 = 10.0;
+const SLAVED_LAMBDA: f64 = -1e9;
+
+impl Field<3> for Slaved {
+    fn time_dependent(&self) -> bool {
+        false
+    }
+    fn field<T: Real<Cond = bool>>(&self, _t: T, y: &[T; 3]) -> Result<([T; 3], [T; 3]), Singular> {
+        let w = T::splat(SLAVED_OMEGA);
+        let f2 = T::splat(SLAVED_LAMBDA) * (y[2] - y[0]) - w * y[1];
+        Ok(([-(w * y[1]), w * y[0], f2], [T::splat(0.0); 3]))
+    }
+}
+
+impl OdeSystem<3> for Slaved {
+    fn rhs(&self, t: f64, y: &SVector<f64, 3>) -> Result<SVector<f64, 3>, Singular> {
+        Ok(SVector::from(self.field(t, &[y[0], y[1], y[2]])?.0))
+    }
+    fn rhs_quad(
+        &self,
+        t: f64,
+        y: &SVector<f64, 3>,
+    ) -> Result<(SVector<f64, 3>, ii_core::integrate::Quad), Singular> {
+        let (f, g) = self.field(t, &[y[0], y[1], y[2]])?;
+        Ok((SVector::from(f), g.into()))
+    }
+}
+
+fn slaved_exact(t: f64) -> SVector<f64, 3> {
+    let (s, c) = (SLAVED_OMEGA * t).sin_cos();
+    SVector::from([c, s, c])
+}
+
+/// The largest error of the samples at s = 0.1, 0.2, …, 0.9 of every step against the exact
+/// solution: as the integrator interpolates them, and by a cubic Hermite on the steps' ends
+/// and slopes.
+#[derive(Default)]
+struct SampleErrors {
+    steps: usize,
+    own: f64,
+    hermite: f64,
+}
+
+impl Observer<3> for SampleErrors {
+    fn start(&mut self, _t0: f64, _y0: &SVector<f64, 3>) -> Flow {
+        Flow::Continue
+    }
+    fn step(&mut self, v: &StepView<'_, 3>) -> Flow {
+        self.steps += 1;
+        let h = v.t1 - v.t0;
+        for i in 1..10 {
+            let s = i as f64 / 10.0;
+            let want = slaved_exact(v.t0 + s * h);
+            let cubic = hermite(v.y0, v.y1, &(v.f0 * h), &(v.f1 * h), s);
+            self.own = self.own.max((v.eval(v.t0 + s * h) - want).amax());
+            self.hermite = self.hermite.max((cubic - want).amax());
+        }
+        Flow::Continue
+    }
+}
+
+#[test]
+fn samples_between_steps_are_accurate_where_the_problem_is_stiff() {
+    let (rtol, atol) = (1e-6, 1e-9);
+    let mut obs = SampleErrors::default();
+    let t_end = 2.0;
+    let out = Rodas5p::new(rtol, atol).integrate(
+        &Slaved,
+        0.0,
+        slaved_exact(0.0),
+        t_end,
+        100_000,
+        &mut obs,
+    );
+    assert_eq!(out.status, Status::Ok);
+    let tol = atol + rtol; // every component within [−1, 1]
+    println!(
+        "slaved rotation, λ = {SLAVED_LAMBDA:e}: {} steps; samples off by at most {:.2e} \
+         (Rodas5P's extension), {:.2e} (cubic Hermite); end off by {:.2e}; tolerance {tol:.1e}",
+        obs.steps,
+        obs.own,
+        obs.hermite,
+        (out.y - slaved_exact(t_end)).amax()
+    );
+    // Measured: end 1.8e-7, samples 3.4e-7 (extension) and 3.5e-5 (Hermite) for 1e-6.
+    assert!(
+        (out.y - slaved_exact(t_end)).amax() < 2.0 * tol,
+        "{:?}",
+        out.y
+    );
+    assert!(obs.own < 2.0 * tol, "samples off by {}", obs.own);
+    // The test can tell: the slopes at the steps' ends carry λ times the steps' error.
+    assert!(
+        obs.hermite > 10.0 * tol,
+        "Hermite samples off by only {}",
+        obs.hermite
     );
 }
 

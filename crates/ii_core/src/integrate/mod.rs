@@ -56,11 +56,10 @@ pub enum Flow {
 pub enum Dense<'a, const N: usize> {
     /// Cubic Hermite on the end values and slopes (4th-order accurate locally).
     Hermite,
-    /// The same cubic written on the step's increment ([`hermite_increment`]): a step that
-    /// moves nothing interpolates to its start exactly.
-    HermiteIncrement,
     /// The continuous extension of Dormand–Prince 5(4); holds the seven stage slopes.
     Dopri5(&'a [SVector<f64, N>; 7]),
+    /// The continuous extension of Rodas5P; holds its three vectors ([`rodas5p::dense`]).
+    Rodas5p(&'a [SVector<f64, N>; 3]),
 }
 
 /// One accepted step, from `(t0, y0)` to `(t1, y1)` with slopes `f0`, `f1`, quadrature
@@ -89,10 +88,8 @@ impl<const N: usize> StepView<'_, N> {
         let s = (t - self.t0) / h;
         match self.dense {
             Dense::Hermite => hermite(self.y0, self.y1, &(self.f0 * h), &(self.f1 * h), s),
-            Dense::HermiteIncrement => {
-                hermite_increment(self.y0, self.y1, &(self.f0 * h), &(self.f1 * h), s)
-            }
             Dense::Dopri5(k) => dopri5::dense(self.y0, self.y1, k, h, s),
+            Dense::Rodas5p(k) => rodas5p::dense(self.y0, self.y1, k, s),
         }
     }
 }
@@ -114,26 +111,6 @@ pub fn hermite<const N: usize>(
     let h01 = -2.0 * s3 + 3.0 * s2;
     let h11 = s3 - s2;
     y0 * h00 + m0 * h10 + y1 * h01 + m1 * h11
-}
-
-/// The cubic of [`hermite`] as `y0 + h01·(y1 − y0) + h10·m0 + h11·m1` (its weights of `y0`
-/// and `y1` sum to one): equal to it up to rounding, and exactly `y0` wherever a step leaves
-/// a component unchanged with zero slopes, so an equilibrium's samples are the equilibrium
-/// bit for bit (the sum `h00·y0 + h01·y0` need not round to `y0`).
-#[inline]
-pub fn hermite_increment<const N: usize>(
-    y0: &SVector<f64, N>,
-    y1: &SVector<f64, N>,
-    m0: &SVector<f64, N>,
-    m1: &SVector<f64, N>,
-    s: f64,
-) -> SVector<f64, N> {
-    let s2 = s * s;
-    let s3 = s2 * s;
-    let h10 = s3 - 2.0 * s2 + s;
-    let h01 = -2.0 * s3 + 3.0 * s2;
-    let h11 = s3 - s2;
-    y0 + (y1 - y0) * h01 + m0 * h10 + m1 * h11
 }
 
 /// Receives the trajectory as it is computed.

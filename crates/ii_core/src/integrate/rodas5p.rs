@@ -11,9 +11,10 @@
 //! embedded estimate, safety factor, clamps, floor and step budget. The quadratures are
 //! integrated as further components of the system (they do not feed back into `f`, so their
 //! rows of `W` are solved in closed form) and stay out of the error norm. Between accepted
-//! points the output is the cubic Hermite interpolant on the end values and slopes, written
-//! on the step's increment ([`Dense::HermiteIncrement`], so that an equilibrium's samples are
-//! exact), accurate to O(h⁴) within a step.
+//! points the output is the method's own continuous extension ([`Dense::Rodas5p`], [`dense`]),
+//! a polynomial in the stages: a cubic Hermite on the end slopes would carry a slope error
+//! `λ` times a rounding-sized departure from the slow solution along a direction damped at
+//! rate `λ` (10² to 10³ times the tolerance off on the stiff "ii_ext" rows).
 
 // Matrices are indexed by row and column.
 #![allow(clippy::needless_range_loop)]
@@ -29,7 +30,7 @@ use super::{
 };
 use crate::Status;
 use nalgebra::SVector;
-use tableau::{A, C, D, GAMMA, M, NODES, S};
+use tableau::{A, C, D, GAMMA, H, M, NODES, S};
 
 /// Rodas5P with error tolerance `rtol`, `atol` and a floor on the step, as [`Dopri5`].
 #[derive(Clone, Copy, Debug)]
@@ -42,14 +43,30 @@ pub struct Rodas5p {
     pub h0: Option<f64>,
 }
 
-/// One attempted step: the new point, the quadratures' increment, the error norm and the
-/// right-hand side evaluations made.
+/// One attempted step: the new point, the quadratures' increment, the error norm, the right-
+/// hand side evaluations made and the continuous extension's vectors (`K_j = Σ H_ji·u_i`).
 #[derive(Clone, Copy, Debug)]
 pub struct Attempt<const N: usize> {
     pub y1: SVector<f64, N>,
     pub dq: Quad,
     pub err: f64,
     pub n_rhs: u64,
+    pub k: [SVector<f64, N>; 3],
+}
+
+/// Rodas5P's continuous extension at `s = (t − t0)/h` of a step from `y0` to `y1` with the
+/// vectors `k` ([`Attempt::k`]), written on the increment: `y0 + s·((y1 − y0) + (1 − s)·(k0 +
+/// s·(k1 + s·k2)))`, which equals the published `(1 − s)·y0 + s·(y1 + (1 − s)·(…))` and, where
+/// a step moves nothing, interpolates to its start exactly.
+#[inline]
+pub fn dense<const N: usize>(
+    y0: &SVector<f64, N>,
+    y1: &SVector<f64, N>,
+    k: &[SVector<f64, N>; 3],
+    s: f64,
+) -> SVector<f64, N> {
+    let p = k[0] + (k[1] + k[2] * s) * s;
+    y0 + ((y1 - y0) + p * (1.0 - s)) * s
 }
 
 impl Rodas5p {
@@ -135,11 +152,19 @@ impl Rodas5p {
             self.atol,
             self.rtol,
         );
+        let k = H.map(|h| {
+            let mut kj = SVector::<f64, N>::zeros();
+            for i in 0..S {
+                kj += u[i] * h[i];
+            }
+            kj
+        });
         Ok(Attempt {
             y1,
             dq,
             err,
             n_rhs: n,
+            k,
         })
     }
 
@@ -205,7 +230,7 @@ impl Rodas5p {
             g0: &lin.g,
             g1: &lin1.g,
             q1,
-            dense: Dense::HermiteIncrement,
+            dense: Dense::Rodas5p(&step.k),
         }
     }
 

@@ -165,3 +165,40 @@ pub const M: [f64; S] = {
 
 /// The embedded solution's weights: the last stage's point, row 8 of A.
 pub const M_HAT: [f64; S] = A[S - 1];
+
+/// The continuous extension's coefficients (Steinebach 2023, the `h` rows of the published
+/// tableau): with `K_j = Σ_i H[j][i]·u_i`, the solution at `t + θ·h` is
+/// `(1 − θ)·y + θ·(y1 + (1 − θ)·(K_0 + θ·(K_1 + θ·K_2)))`, built from the stages alone (no
+/// slope at the ends), so that directions the step damps hard are interpolated as damped.
+pub const H: [[f64; S]; 3] = [
+    [
+        25.948786856663858,
+        -2.5579724845846235,
+        10.433815404888879,
+        -2.3679251022685204,
+        0.524948541321073,
+        1.1241088310450404,
+        0.4272876194431874,
+        -0.17202221070155493,
+    ],
+    [
+        -9.91568850695171,
+        -0.9689944594115154,
+        3.0438037242978453,
+        -24.495224566215796,
+        20.176138334709044,
+        15.98066361424651,
+        -6.789040303419874,
+        -6.710236069923372,
+    ],
+    [
+        11.419903575922262,
+        2.8879645146136994,
+        72.92137995996029,
+        80.12511834622643,
+        -52.072871366152654,
+        -59.78993625266729,
+        -0.15582684282751913,
+        4.883087185713722,
+    ],
+];
