@@ -16,7 +16,8 @@ one thread, and keeps the ``--rows`` costliest (RHS-equivalents n_rhs + 8·n_jac
   agree with the reference to their own error, which checks the core's law as well.
 * Scaled global error |y − y_ref| / (atol + rtol·|y_ref|) at the requested rtol 1e-6,
   atol 1e-9, max over the 7 states and (a) the grid, through each solver's dense output
-  (``batch_sim``'s ``t_eval``, cubic Hermite between steps; SciPy's ``dense_output``), and
+  (``batch_sim``'s ``t_eval``: Rodas5P's and Dormand–Prince's continuous extensions; SciPy's
+  ``dense_output``), and
   (b) the checkpoints ``CHECKPOINTS``, where ``ii_manip``'s solution is its own (one run ending
   at each checkpoint: no interpolation) and SciPy's is its dense output; (c) at t = 20 alone.
   1 is the tolerance; a local-error control typically lands its global error at 1..10.
@@ -293,8 +294,8 @@ def main() -> None:
 
     print(
         f"\nScaled global error at rtol {RTOL:g}, atol {ATOL:g} against the reference, max over "
-        "the 7 states and the grid (the solvers' dense output: cubic Hermite for ii_manip, "
-        "each method's own interpolant for SciPy) / the checkpoints "
+        "the 7 states and the grid (each solver's own interpolant between steps) "
+        "/ the checkpoints "
         f"{', '.join(f'{t:g}' for t in CHECKPOINTS)} s (ii_manip's runs end there, SciPy's "
         "dense output), per row:\n"
     )

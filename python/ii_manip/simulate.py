@@ -184,8 +184,8 @@ def batch_sim(
         One of :data:`ii_manip.METHODS`: adaptive Dormand-Prince 5(4) ("dopri5", with ``rtol``,
         ``atol``), classic RK4 with fixed step ``dt`` ("rk4"), or the stiff Rosenbrock method
         Rodas5P ("rodas5p", with ``rtol``, ``atol``, ``min_step`` and the step control of
-        ``dopri5``; exact Jacobians by dual numbers, output times by cubic Hermite
-        interpolation). Use ``rodas5p`` where ``dopri5`` ends rows with ``MAX_STEPS`` on a
+        ``dopri5``; exact Jacobians by dual numbers, output times by its own continuous
+        extension). Use ``rodas5p`` where ``dopri5`` ends rows with ``MAX_STEPS`` on a
         stiff loop (``ii_ext`` with a large ``gamma3``). "auto" runs ``dopri5`` and switches
         a row to Rodas5P where Hairer's stiffness test fires, and back where the stiffness
         ends (``n_switch`` counts the switches); a row that never turns stiff gets the bits

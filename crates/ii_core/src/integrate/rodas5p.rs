@@ -12,9 +12,10 @@
 //! integrated as further components of the system (they do not feed back into `f`, so their
 //! rows of `W` are solved in closed form) and stay out of the error norm. Between accepted
 //! points the output is the method's own continuous extension ([`Dense::Rodas5p`], [`dense`]),
-//! a polynomial in the stages: a cubic Hermite on the end slopes would carry a slope error
-//! `λ` times a rounding-sized departure from the slow solution along a direction damped at
-//! rate `λ` (10² to 10³ times the tolerance off on the stiff "ii_ext" rows).
+//! a polynomial in the stages: a cubic Hermite on the end slopes carries a slope error `λ`
+//! times a rounding-sized departure from the slow solution along a direction damped at rate
+//! `λ` (on the stiff "ii_ext" rows its samples were a median 854 times the tolerance off in
+//! the transient, the extension's are 227; the steps themselves are within 1 to 5).
 
 // Matrices are indexed by row and column.
 #![allow(clippy::needless_range_loop)]
