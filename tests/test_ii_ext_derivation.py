@@ -36,6 +36,7 @@ from exact_oracle import (
 )
 from hypothesis import assume, given, settings
 from hypothesis import strategies as st
+from symbolic import is_zero
 
 #: Relative tolerance for float64 evaluations against the exact (50-digit) value.
 RTOL = 1e-12
@@ -176,15 +177,15 @@ def is_zero_rational(expr: Any) -> bool:
 def test_estimator_is_the_general_update_law() -> None:
     """th_hat' = -(d beta/d x) f_hat - (d beta/d x4) v is the specification's estimator."""
     m = sym()
-    assert sp.simplify(m.omega - m.omega_spec) == sp.zeros(3, 1)
+    assert is_zero(m.omega - m.omega_spec)
 
 
 def test_z_equations_hold_for_any_v() -> None:
     m = sym()
     zdot = m.z.jacobian(m.S) * m.rhs_v  # v is a free symbol here
-    assert sp.simplify(zdot[0] + 3 * m.k1 * m.x1**4 * m.z[0]) == 0
-    assert sp.simplify(zdot[1] + 3 * m.k2 * m.x2**4 * m.z[1]) == 0
-    assert sp.simplify(zdot[2] + m.gm3 * m.phi3**2 * m.z[2]) == 0
+    assert is_zero(zdot[0] + 3 * m.k1 * m.x1**4 * m.z[0])
+    assert is_zero(zdot[1] + 3 * m.k2 * m.x2**4 * m.z[1])
+    assert is_zero(zdot[2] + m.gm3 * m.phi3**2 * m.z[2])
     # z3' does not contain v at all: d beta3/d x4 * v is cancelled by the estimator
     assert sp.expand(zdot[2]).coeff(m.v) == 0
 
@@ -195,7 +196,7 @@ def test_z3_equation_needs_the_v_term_of_the_estimator() -> None:
     rhs = m.rhs_v.copy()
     rhs[5] = -m.gm3 * m.phi3 * m.f_hat[2]
     z3dot = (m.z.jacobian(m.S) * rhs)[2]
-    assert sp.simplify(z3dot + m.gm3 * m.phi3**2 * m.z[2] - m.gm3 * m.M0 * m.x3**3 * m.v / 3) == 0
+    assert is_zero(z3dot + m.gm3 * m.phi3**2 * m.z[2] - m.gm3 * m.M0 * m.x3**3 * m.v / 3)
 
 
 # --------------------------------------------------------------------------------------------
@@ -223,16 +224,16 @@ def test_z_equations_hold_with_the_projected_input_rate() -> None:
     sigma = sp.Symbol("sigma")
     for piece in (0, 1):
         zdot = m.z.jacobian(m.S) * m.loop(piece * m.v)
-        assert sp.simplify(zdot[0] + 3 * m.k1 * m.x1**4 * m.z[0]) == 0
-        assert sp.simplify(zdot[1] + 3 * m.k2 * m.x2**4 * m.z[1]) == 0
-        assert sp.simplify(zdot[2] + m.gm3 * m.phi3**2 * m.z[2]) == 0
+        assert is_zero(zdot[0] + 3 * m.k1 * m.x1**4 * m.z[0])
+        assert is_zero(zdot[1] + 3 * m.k2 * m.x2**4 * m.z[1])
+        assert is_zero(zdot[2] + m.gm3 * m.phi3**2 * m.z[2])
     # projecting x4' but keeping the unprojected v in th3_hat' breaks the identity by exactly
     # (gamma3 M0 x3^3/3)(sigma - 1) v: the estimator must see the x4' the state gets
     rhs = m.loop(sigma * m.v)
     rhs[5] = m.omega_spec[2]
     z3dot = (m.z.jacobian(m.S) * rhs)[2]
     residual = m.gm3 * m.M0 * m.x3**3 / 3 * (sigma - 1) * m.v
-    assert sp.simplify(z3dot + m.gm3 * m.phi3**2 * m.z[2] - residual) == 0
+    assert is_zero(z3dot + m.gm3 * m.phi3**2 * m.z[2] - residual)
 
 
 def test_projection_keeps_x4_within_the_limit() -> None:
@@ -247,11 +248,11 @@ def test_projection_keeps_x4_within_the_limit() -> None:
     assert at_upper.subs(v, pos) == 0 and sp.simplify(at_upper.subs(v, neg) - neg) == 0
     assert at_lower.subs(v, neg) == 0 and sp.simplify(at_lower.subs(v, pos) - pos) == 0
     inside = projected(um * sp.Rational(1, 3), v, um)
-    assert sp.simplify(inside.subs(v, pos) - pos) == 0
-    assert sp.simplify(inside.subs(v, neg) - neg) == 0
+    assert is_zero(inside.subs(v, pos) - pos)
+    assert is_zero(inside.subs(v, neg) - neg)
     # continuity: at the layer's inner edge both pieces give v, and v -> 0 gives 0 everywhere
     edge = um * (1 - AW_LAYER)
-    assert sp.simplify((pos * (um - edge) / (AW_LAYER * um)) - pos) == 0
+    assert is_zero((pos * (um - edge) / (AW_LAYER * um)) - pos)
     for x4 in (um, edge, um * sp.Rational(995, 1000), -um * sp.Rational(995, 1000)):
         assert sp.limit(projected(x4, v, um), v, 0, "+") == 0
         assert sp.limit(projected(x4, v, um), v, 0, "-") == 0
@@ -266,7 +267,7 @@ def test_lyapunov_bound_holds_where_the_limit_is_not_active() -> None:
     scales v by sigma = room/layer, U' gains e4 * (sigma - 1) * v from e4' and nothing else
     (z' does not change)."""
     m = sym()
-    assert sp.simplify(projected(m.x4, m.v, sp.oo) - m.v) == 0
+    assert is_zero(projected(m.x4, m.v, sp.oo) - m.v)
     # with x4' scaled, z' is unchanged (shown above) and zeta' does not contain x4' at all
     zeta_dot_v = sp.expand(sum(m.zeta.diff(si) * ri for si, ri in zip(m.S, m.rhs_v)))
     assert zeta_dot_v.coeff(m.v) == 0
@@ -280,13 +281,13 @@ def test_lyapunov_bound_holds_where_the_limit_is_not_active() -> None:
 def test_alpha_derived_from_the_zeta_requirement() -> None:
     """With exact estimates and x4 = alpha, zeta' = -(delta + kappa phi'^2) zeta."""
     m = sym()
-    assert sp.simplify(m.dphi - m.dphi_spec) == 0
-    assert sp.simplify(m.alpha_derived - m.alpha) == 0
+    assert is_zero(m.dphi - m.dphi_spec)
+    assert is_zero(m.alpha_derived - m.alpha)
 
 
 def test_alpha_is_the_ii_law_without_damping_and_theta3_adaptation() -> None:
     m = sym()
-    assert sp.simplify(m.alpha.subs({m.kappa: 0, m.vt3: m.h3}) - m.u_ii) == 0
+    assert is_zero(m.alpha.subs({m.kappa: 0, m.vt3: m.h3}) - m.u_ii)
 
 
 def test_alpha_along_the_loop_contains_no_v() -> None:
@@ -294,7 +295,7 @@ def test_alpha_along_the_loop_contains_no_v() -> None:
     m = sym()
     grad = sp.Matrix([m.alpha_s]).jacobian(m.S)
     adot = (grad * m.rhs_v)[0]
-    assert sp.simplify(adot.diff(m.v)) == 0
+    assert is_zero(adot.diff(m.v))
 
 
 def test_alpha_dot_is_the_known_part_minus_the_psi_terms() -> None:
@@ -322,7 +323,7 @@ def test_zeta_error_equation() -> None:
         + m.M0 * m.gain * m.e4s
     )
     # an identity in x4 holds in particular at x4 = alpha + e4
-    assert sp.simplify(free_of_trig((zeta_dot - spec).subs(m.x4, m.alpha + m.e4s))) == 0
+    assert is_zero(free_of_trig((zeta_dot - spec).subs(m.x4, m.alpha + m.e4s)))
 
 
 def test_v_derived_from_the_e4_requirement_and_the_e4_error_equation() -> None:
@@ -570,7 +571,7 @@ def test_initial_input_root_symbolic() -> None:
     a, n = sp.symbols("a n", real=True)
     b = sp.Symbol("b", positive=True)
     root = 2 * n / (b + sp.sqrt(b**2 + 4 * a * n))
-    assert sp.simplify(sp.expand(a * root**2 + b * root - n)) == 0
+    assert is_zero(sp.expand(a * root**2 + b * root - n))
     assert sp.limit(root, a, 0) == n / b
 
 

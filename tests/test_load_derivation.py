@@ -38,6 +38,7 @@ from exact_oracle import (
     random_state,
     random_theta,
 )
+from symbolic import is_zero
 
 RTOL = 1e-12
 
@@ -107,7 +108,7 @@ def _in_z(m: SimpleNamespace, expr: Any) -> Any:
 
 def test_estimator_is_the_general_update_law() -> None:
     m = sym()
-    assert sp.simplify(m.omega - m.omega_spec) == sp.zeros(4, 1)
+    assert is_zero(m.omega - m.omega_spec)
 
 
 def test_z_equations_hold_for_any_input() -> None:
@@ -120,14 +121,14 @@ def test_z_equations_hold_for_any_input() -> None:
     ]
     for i in range(4):
         got = _in_z(m, m.along(m.z_expr[i], m.T, m.d0, m.u))
-        assert sp.simplify(got - sp.expand(want[i])) == 0, f"z{i + 1}'"
+        assert is_zero(got - sp.expand(want[i])), f"z{i + 1}'"
 
 
 def test_lyapunov_derivative_is_minus_a_square() -> None:
     m = sym()
     v_dot = _in_z(m, m.along(m.V, m.T, m.d0, m.u))
     want = -3 * m.k1 * m.x1**4 * m.zs[0] ** 2 - m.common**2
-    assert sp.simplify(v_dot - sp.expand(want)) == 0
+    assert is_zero(v_dot - sp.expand(want))
 
 
 def test_law_from_the_zeta_requirement() -> None:
@@ -135,14 +136,14 @@ def test_law_from_the_zeta_requirement() -> None:
     exact = {m.t1: m.est[0], m.t2: m.est[1], m.t3: m.est[2], m.d0: m.est[3]}
     z_dot = m.along(m.zeta, [m.est[0], m.est[1], m.est[2]], m.est[3], m.u).subs(exact)
     (derived,) = sp.solve(sp.Eq(z_dot, -m.delta * m.zeta), m.u)
-    assert sp.simplify(derived - m.u_spec) == 0
+    assert is_zero(derived - m.u_spec)
 
 
 def test_zeta_error_terms_vanish_with_the_estimation_errors() -> None:
     m = sym()
     residual = _in_z(m, m.along(m.zeta, m.T, m.d0, m.u_spec) + m.delta * m.zeta)
     at_zero = residual.subs({z: 0 for z in m.zs})
-    assert sp.simplify(at_zero) == 0
+    assert is_zero(at_zero)
     # the terms: the theta3 mismatch of the input, and the z2, z4 terms of vt2' and vt4'
     vt2 = m.est[1]
     want = (
@@ -151,7 +152,7 @@ def test_zeta_error_terms_vanish_with_the_estimation_errors() -> None:
         - 3 * m.k2 * m.x2**4 * m.common / m.D0
         - m.kl * m.common
     )
-    assert sp.simplify(residual - sp.expand(want)) == 0
+    assert is_zero(residual - sp.expand(want))
 
 
 def test_without_the_load_estimate_it_is_the_ii_design() -> None:
@@ -163,7 +164,7 @@ def test_without_the_load_estimate_it_is_the_ii_design() -> None:
         + m.H0 * m.x3
         - (2 / m.D0) * m.x2 * (m.h2 + m.k2 * m.x2**3) * m.f2h.subs(off)
     ) / m.gain_hat
-    assert sp.simplify(m.u_spec.subs(off) - u_ii) == 0
+    assert is_zero(m.u_spec.subs(off) - u_ii)
     assert m.omega_spec.subs(off)[3] == 0
 
 

@@ -35,6 +35,7 @@ from exact_oracle import (
     random_state,
     random_theta,
 )
+from symbolic import is_zero
 from test_sympy_derivation import sym as bs_sym
 
 RTOL = 1e-11
@@ -134,14 +135,14 @@ def _laurent_zero(expr: Any) -> bool:
 
 def test_alpha2_falls_by_one_with_the_load_estimate() -> None:
     m = sym()
-    assert sp.simplify(m.alpha2.diff(m.h4) + 1) == 0
+    assert is_zero(m.alpha2.diff(m.h4) + 1)
     assert m.alpha1.diff(m.h4) == 0
 
 
 def test_the_input_never_enters_v() -> None:
     """alpha1, alpha2 have no th_hat3: the u in w3[3], tau3[3] drops out of v."""
     m = sym()
-    assert sp.simplify(m.v.diff(m.u)) == 0
+    assert is_zero(m.v.diff(m.u))
 
 
 def test_lyapunov_derivative_is_minus_the_c_terms() -> None:
@@ -162,8 +163,8 @@ def test_without_the_load_it_is_bs() -> None:
     m = sym()
     b = bs_sym()
     off = {m.h4: 0, m.d0: 0, m.gml: 0}
-    assert sp.simplify(m.u_law.subs(off) - b.u_bs) == 0
-    assert sp.simplify(m.upd[:3, 0].subs(off) - b.Gam * b.tau3_bs) == sp.zeros(3, 1)
+    assert is_zero(m.u_law.subs(off) - b.u_bs)
+    assert is_zero(m.upd[:3, 0].subs(off) - b.Gam * b.tau3_bs)
 
 
 # --------------------------------------------------------------------------------------------

@@ -29,6 +29,7 @@ from exact_oracle import (
     random_state,
     random_theta,
 )
+from symbolic import is_zero
 
 RTOL = 1e-11
 
@@ -151,8 +152,8 @@ def test_z_equations_hold_for_any_v() -> None:
 
 def test_the_partial_in_th4_hat_is_the_closed_form() -> None:
     m = sym()
-    assert sp.simplify(m.a_h4 - m.a_h4_spec) == 0
-    assert sp.simplify(m.dphi - m.dphi_spec) == 0
+    assert is_zero(m.a_h4 - m.a_h4_spec)
+    assert is_zero(m.dphi - m.dphi_spec)
 
 
 def test_zeta_error_equation() -> None:

@@ -28,6 +28,7 @@ from exact_oracle import (
     random_state,
     random_theta,
 )
+from symbolic import is_zero
 
 CONTROLLERS = ("ii", "ii_paper", "bs")
 
@@ -254,14 +255,14 @@ def core_cases(im: Any, controller: str, n: int, seed: int) -> list:
 
 def test_ii_estimator_is_the_general_update_law() -> None:
     m = sym()
-    assert sp.simplify(m.omega - m.omega_spec) == sp.zeros(3, 1)
+    assert is_zero(m.omega - m.omega_spec)
 
 
 def test_ii_law_rederived_from_zeta_decay() -> None:
     m = sym()
-    assert sp.simplify(m.u_ii_derived - m.u_ii_spec) == 0
+    assert is_zero(m.u_ii_derived - m.u_ii_spec)
     # and the law really gives zeta' = -delta*zeta with exact estimates
-    assert sp.simplify(m.zeta_dot(m.zeta.diff(m.x2), m.u_ii_spec) + m.delta * m.zeta) == 0
+    assert is_zero(m.zeta_dot(m.zeta.diff(m.x2), m.u_ii_spec) + m.delta * m.zeta)
 
 
 def test_control_ii_core_matches_sympy(im: Any) -> None:
@@ -283,18 +284,18 @@ def test_closed_loop_rhs_ii_core_matches_sympy(im: Any) -> None:
 
 def test_paper_law_is_the_paper_chain_rule() -> None:
     m = sym()
-    assert sp.simplify(m.u_paper_derived - m.u_paper_spec) == 0
+    assert is_zero(m.u_paper_derived - m.u_paper_spec)
 
 
 def test_ii_minus_paper_is_the_dropped_term() -> None:
     m = sym()
-    assert sp.simplify(m.u_ii_spec - m.u_paper_spec - m.dropped_u) == 0
+    assert is_zero(m.u_ii_spec - m.u_paper_spec - m.dropped_u)
 
 
 def test_paper_law_breaks_zeta_decay_by_the_residual() -> None:
     m = sym()
     residual = m.zeta_dot(m.zeta.diff(m.x2), m.u_paper_spec) + m.delta * m.zeta
-    assert sp.simplify(residual - 2 * m.h2 * m.x2 * m.f2h / m.D0) == 0
+    assert is_zero(residual - 2 * m.h2 * m.x2 * m.f2h / m.D0)
 
 
 def test_control_ii_paper_core_matches_sympy(im: Any) -> None:
@@ -324,9 +325,9 @@ def test_ii_z_dynamics_for_any_u() -> None:
     m = sym()
     rhs = m.ii_rhs(m.u)  # u stays a free symbol
     zdot = m.z_ii.jacobian(m.S) * rhs
-    assert sp.simplify(zdot[0] + 3 * m.k1 * m.x1**4 * m.z_ii[0]) == 0
-    assert sp.simplify(zdot[1] + 3 * m.k2 * m.x2**4 * m.z_ii[1]) == 0
-    assert sp.simplify(zdot[2]) == 0
+    assert is_zero(zdot[0] + 3 * m.k1 * m.x1**4 * m.z_ii[0])
+    assert is_zero(zdot[1] + 3 * m.k2 * m.x2**4 * m.z_ii[1])
+    assert is_zero(zdot[2])
     vdot = (m.z_ii.T * zdot)[0]
     target = -3 * m.k1 * m.x1**4 * m.z_ii[0] ** 2 - 3 * m.k2 * m.x2**4 * m.z_ii[1] ** 2
     assert sp.expand(vdot - target) == 0
@@ -340,7 +341,7 @@ def test_ii_z_dynamics_for_any_u() -> None:
 def test_bs_alphas_ignore_theta3_hat_and_v_has_no_loop() -> None:
     m = sym()
     assert m.alpha1.diff(m.h3) == 0
-    assert sp.simplify(m.alpha2.diff(m.h3)) == 0
+    assert is_zero(m.alpha2.diff(m.h3))
     # the u-dependent third components of w3 and tau3 never reach v
     assert not m.v_bs.has(m.u)
 
