@@ -4,12 +4,12 @@
 
 use ii_core::batch::{run_batch, BatchInputs, BatchOutput, BatchSpec, MethodSpec};
 use ii_core::controller::Singular;
-use ii_core::integrate::{Auto, Dopri5, Field, Integrator, NoObserver, OdeSystem, Rodas5p};
+use ii_core::integrate::{Auto, Dopri5, Field, Integrator, NoObserver, Rodas5p};
 use ii_core::real::Real;
 use ii_core::{ControllerSpec, Status};
 use nalgebra::SVector;
 
-use crate::problems::{default_box_row, stiff_ii_ext, VanDerPol, VDP_REF};
+use crate::problems::{default_box_row, ode_from_field, stiff_ii_ext, VanDerPol, VDP_REF};
 
 type V2 = SVector<f64, 2>;
 
@@ -74,19 +74,7 @@ impl Field<1> for Fading {
     }
 }
 
-impl OdeSystem<1> for Fading {
-    fn rhs(&self, t: f64, y: &SVector<f64, 1>) -> Result<SVector<f64, 1>, Singular> {
-        Ok(SVector::from(self.field(t, &[y[0]])?.0))
-    }
-    fn rhs_quad(
-        &self,
-        t: f64,
-        y: &SVector<f64, 1>,
-    ) -> Result<(SVector<f64, 1>, ii_core::integrate::Quad), Singular> {
-        let (f, g) = self.field(t, &[y[0]])?;
-        Ok((SVector::from(f), g.into()))
-    }
-}
+ode_from_field!(Fading, 1);
 
 #[test]
 fn a_stiffness_that_ends_switches_there_and_back_and_stays_accurate() {

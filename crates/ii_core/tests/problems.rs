@@ -1,11 +1,41 @@
 //! The test problems that several files share: the stiff "ii_ext" gains, the rows of the
-//! default box, and Van der Pol's equation with its independent reference.
+//! default box, Van der Pol's equation with its independent reference, and the
+//! [`OdeSystem`] of a problem written as a [`Field`].
 
 use ii_core::controller::Singular;
-use ii_core::integrate::{Field, OdeSystem, Quad};
+use ii_core::integrate::Field;
 use ii_core::real::Real;
 use ii_core::ControllerSpec;
-use nalgebra::SVector;
+
+/// `OdeSystem<N>` for a test problem written once as a [`Field`]: its right-hand side and
+/// quadrature integrands, evaluated on `f64`.
+macro_rules! ode_from_field {
+    ($problem:ty, $n:literal) => {
+        impl ii_core::integrate::OdeSystem<$n> for $problem {
+            fn rhs(
+                &self,
+                t: f64,
+                y: &nalgebra::SVector<f64, $n>,
+            ) -> Result<nalgebra::SVector<f64, $n>, ii_core::controller::Singular> {
+                let y: [f64; $n] = (*y).into();
+                Ok(ii_core::integrate::Field::field(self, t, &y)?.0.into())
+            }
+            fn rhs_quad(
+                &self,
+                t: f64,
+                y: &nalgebra::SVector<f64, $n>,
+            ) -> Result<
+                (nalgebra::SVector<f64, $n>, ii_core::integrate::Quad),
+                ii_core::controller::Singular,
+            > {
+                let y: [f64; $n] = (*y).into();
+                let (f, g) = ii_core::integrate::Field::field(self, t, &y)?;
+                Ok((f.into(), g.into()))
+            }
+        }
+    };
+}
+pub(crate) use ode_from_field;
 
 /// "ii_ext" with γ3 = 0.7, κ = 0.5, c4 = 2 (δ = k1 = k2 = 1, anti-windup on, no load
 /// estimate): rows of the default box turn stiff under it (near t = 0.4 s for θ̂(0) = 0).
@@ -25,8 +55,6 @@ pub fn default_box_row(i: usize) -> ([f64; 3], [f64; 3]) {
     (theta, [2.0 * f(0.236_067_977_5) - 1.0, 0.0, 0.0])
 }
 
-type V2 = SVector<f64, 2>;
-
 /// Van der Pol, y1' = y2, y2' = μ·(1 − y1²)·y2 − y1, with μ = 1000: stiff on its slow
 /// branches, with fast jumps between them; one quadrature, ∫y1².
 pub struct VanDerPol;
@@ -43,15 +71,7 @@ impl Field<2> for VanDerPol {
     }
 }
 
-impl OdeSystem<2> for VanDerPol {
-    fn rhs(&self, t: f64, y: &V2) -> Result<V2, Singular> {
-        Ok(V2::from(self.field(t, &[y[0], y[1]])?.0))
-    }
-    fn rhs_quad(&self, t: f64, y: &V2) -> Result<(V2, Quad), Singular> {
-        let (f, g) = self.field(t, &[y[0], y[1]])?;
-        Ok((V2::from(f), g.into()))
-    }
-}
+ode_from_field!(VanDerPol, 2);
 
 /// y(t) of Van der Pol from y(0) = (2, 0), computed with scipy 1.x's
 /// `solve_ivp(method="Radau", rtol=1e-12, atol=1e-14)` and the exact Jacobian (Radau IIA of

@@ -7,13 +7,13 @@ use ii_core::controller::Singular;
 use ii_core::integrate::rodas5p::dense;
 use ii_core::integrate::rodas5p::tableau::{A, C, D, GAMMA, M, M_HAT, NODES, S};
 use ii_core::integrate::{
-    hermite, linearize, Field, Flow, NoObserver, Observer, OdeSystem, Rodas5p, StepView,
+    hermite, linearize, Field, Flow, NoObserver, Observer, Rodas5p, StepView,
 };
 use ii_core::real::Real;
 use ii_core::Status;
 use nalgebra::{SMatrix, SVector};
 
-use crate::problems::{VanDerPol, VDP_REF};
+use crate::problems::{ode_from_field, VanDerPol, VDP_REF};
 
 type Mat = SMatrix<f64, S, S>;
 type Vs = SVector<f64, S>;
@@ -164,23 +164,16 @@ impl Field<2> for Smooth {
     }
 }
 
-impl OdeSystem<2> for Smooth {
-    fn rhs(&self, t: f64, y: &V2) -> Result<V2, Singular> {
-        Ok(V2::from(self.field(t, &[y[0], y[1]])?.0))
-    }
-    fn rhs_quad(&self, t: f64, y: &V2) -> Result<(V2, ii_core::integrate::Quad), Singular> {
-        let (f, g) = self.field(t, &[y[0], y[1]])?;
-        Ok((V2::from(f), g.into()))
-    }
-}
+ode_from_field!(Smooth, 2);
 
-/// Fixed steps of length `T/n`: the final state and the quadrature `∫y1²`.
-fn fixed(n: usize, t_end: f64) -> (V2, f64) {
+/// `Smooth` from `(t0, y0)` over `span` in `n` fixed steps: the final state and the
+/// quadrature `∫y1²`.
+fn fixed_from(t0: f64, y0: V2, span: f64, n: usize) -> (V2, f64) {
     let integ = Rodas5p::new(1.0, 1.0);
-    let h = t_end / n as f64;
-    let (mut y, mut q) = (V2::new(1.0, 0.0), 0.0);
+    let h = span / n as f64;
+    let (mut y, mut q) = (y0, 0.0);
     for i in 0..n {
-        let t = i as f64 * h;
+        let t = t0 + i as f64 * h;
         let lin = linearize(&Smooth, t, &y).unwrap();
         let a = integ.attempt(&Smooth, t, &y, &lin, h).unwrap();
         assert_eq!(a.n_rhs, 7);
@@ -188,6 +181,11 @@ fn fixed(n: usize, t_end: f64) -> (V2, f64) {
         q += a.dq[0];
     }
     (y, q)
+}
+
+/// Fixed steps of length `T/n` from (1, 0) at t = 0.
+fn fixed(n: usize, t_end: f64) -> (V2, f64) {
+    fixed_from(0.0, V2::new(1.0, 0.0), t_end, n)
 }
 
 /// Least-squares slope of log(err) against log(h).
@@ -221,19 +219,6 @@ fn fixed_steps_converge_with_order_five_in_the_state_and_the_quadrature() {
     );
 }
 
-/// `Smooth` from `(t, y)` to `t + span` in `n` fixed steps.
-fn smooth_from(t: f64, y: V2, span: f64, n: usize) -> V2 {
-    let integ = Rodas5p::new(1.0, 1.0);
-    let h = span / n as f64;
-    let mut y = y;
-    for i in 0..n {
-        let ti = t + i as f64 * h;
-        let lin = linearize(&Smooth, ti, &y).unwrap();
-        y = integ.attempt(&Smooth, ti, &y, &lin, h).unwrap().y1;
-    }
-    y
-}
-
 #[test]
 fn the_continuous_extension_is_of_order_four() {
     // One step of length h from (t0, y0), sampled at s = 0.2, 0.5, 0.8 against the solution
@@ -248,7 +233,7 @@ fn the_continuous_extension_is_of_order_four() {
         let a = integ.attempt(&Smooth, t0, &y0, &lin, h).unwrap();
         let worst = [0.2, 0.5, 0.8]
             .iter()
-            .map(|&s| (dense(&y0, &a.y1, &a.k, s) - smooth_from(t0, y0, s * h, 400)).norm())
+            .map(|&s| (dense(&y0, &a.y1, &a.k, s) - fixed_from(t0, y0, s * h, 400).0).norm())
             .fold(0.0, f64::max);
         err.push(worst);
     }
@@ -281,19 +266,7 @@ impl Field<3> for Slaved {
     }
 }
 
-impl OdeSystem<3> for Slaved {
-    fn rhs(&self, t: f64, y: &SVector<f64, 3>) -> Result<SVector<f64, 3>, Singular> {
-        Ok(SVector::from(self.field(t, &[y[0], y[1], y[2]])?.0))
-    }
-    fn rhs_quad(
-        &self,
-        t: f64,
-        y: &SVector<f64, 3>,
-    ) -> Result<(SVector<f64, 3>, ii_core::integrate::Quad), Singular> {
-        let (f, g) = self.field(t, &[y[0], y[1], y[2]])?;
-        Ok((SVector::from(f), g.into()))
-    }
-}
+ode_from_field!(Slaved, 3);
 
 fn slaved_exact(t: f64) -> SVector<f64, 3> {
     let (s, c) = (SLAVED_OMEGA * t).sin_cos();
