@@ -37,13 +37,31 @@ try:
 except ImportError:  # the peers then run the same law as plain Python
     njit = None
 
-__all__ = ["COMPILED", "METHODS", "STATE_DIM", "law", "rhs", "gains_vector", "solve", "PeerRows"]
+__all__ = [
+    "COMPILED",
+    "METHODS",
+    "STATE_DIM",
+    "law",
+    "rhs",
+    "rhs_equivalents",
+    "gains_vector",
+    "solve",
+    "PeerRows",
+]
 
 #: The SciPy methods of this peer.
 METHODS = ("LSODA", "Radau")
 STATE_DIM = 7
 #: Whether SciPy's nfev includes the evaluations of its finite-difference Jacobians.
-_JAC_IN_NFEV = {"LSODA": True, "Radau": False}
+_JAC_IN_NFEV = {"LSODA": True, "BDF": False, "Radau": False}
+
+
+def rhs_equivalents(method: str, sol, jac_rhs: int) -> int:
+    """RHS-equivalents of a ``solve_ivp`` result ``sol`` of ``method``: the evaluations outside
+    its Jacobians (LSODA's ``nfev`` holds STATE_DIM per Jacobian, BDF's and Radau's none) plus
+    ``jac_rhs`` per Jacobian."""
+    outside = sol.nfev - (STATE_DIM * sol.njev if _JAC_IN_NFEV[method] else 0)
+    return outside + jac_rhs * sol.njev
 
 
 def law(y, theta, gains, out):
@@ -194,7 +212,6 @@ def solve(
         ok[i] = sol.status == 0
         n_rhs[i] = calls
         njev[i] = sol.njev
-        outside = sol.nfev - (STATE_DIM * sol.njev if _JAC_IN_NFEV[method] else 0)
-        rhs_eq[i] = outside + jac_rhs * sol.njev
+        rhs_eq[i] = rhs_equivalents(method, sol, jac_rhs)
         state_final[i] = sol.y[:, -1]
     return PeerRows(ok, wall, n_rhs, njev, rhs_eq, state_final)

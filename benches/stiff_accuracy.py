@@ -47,18 +47,17 @@ import time
 
 import ii_manip as im
 import numpy as np
+from ii_manip.formatting import markdown_table
 from ii_manip.sweep.runner import DEFAULT_THETA, DEFAULT_X0
 from ii_manip.sweep.sampling import sample_inputs
+from peer_scipy_stiff import STATE_DIM, rhs_equivalents
 from scipy.integrate import solve_ivp
 from stiff_rodas5p import JAC_RHS, STIFF, T_FINAL, reference_models
 
 RTOL, ATOL = 1e-6, 1e-9
 REF_TOL = (1e-11, 1e-14)
 CHECK_TOL = (1e-12, 1e-15)
-STATE_DIM = 7
 STATE_NAMES = ("x1", "x2", "x3", "theta1_hat", "theta2_hat", "theta3_hat", "x4")
-#: Whether SciPy's nfev includes the 7 evaluations of each finite-difference Jacobian.
-JAC_IN_NFEV = {"LSODA": True, "BDF": False, "Radau": False}
 #: Times where every solver's own solution is compared (ii_manip's runs end there); they also
 #: bound the windows of the step table.
 CHECKPOINTS = (0.2, 0.3, 0.4, 0.5, 0.6, 0.8, 1.0, 2.0, 5.0, 10.0, 20.0)
@@ -109,8 +108,7 @@ def scipy_row(method, rm, theta, y0, grid, rtol, atol):
     if sol.status != 0:
         nan = np.full((grid.size, STATE_DIM), np.nan)
         return nan, nan[0], np.nan, np.nan, wall
-    outside = sol.nfev - (STATE_DIM * sol.njev if JAC_IN_NFEV[method] else 0)
-    eq = outside + JAC_RHS * sol.njev
+    eq = rhs_equivalents(method, sol, JAC_RHS)
     return sol.sol(grid).T, sol.y[:, -1], len(sol.t) - 1, eq, wall
 
 
@@ -129,10 +127,7 @@ def fd_jacobian(rm, theta, y):
 
 
 def table(head, rows):
-    print("| " + " | ".join(head) + " |")
-    print("|" + "---|" * len(head))
-    for r in rows:
-        print("| " + " | ".join(r) + " |")
+    print(markdown_table(head, rows))
 
 
 class Outcome:
@@ -299,24 +294,22 @@ def main() -> None:
         f"{', '.join(f'{t:g}' for t in CHECKPOINTS)} s (ii_manip's runs end there, SciPy's "
         "dense output), per row:\n"
     )
-    names = list(results)
-    rows = []
-    for j, i in enumerate(pick):
-        cells = [str(i)]
-        for n in names:
-            o = results[n]
-            cells.append("—" if np.isnan(o.grid[j]) else f"{o.grid[j]:.3g} / {o.ckpt[j]:.3g}")
-        rows.append(cells)
-    table(["row"] + [f"{n} error" for n in names], rows)
+
+    def per_row(what, first, cell):
+        """A table of one cell per row and solver ("—" where the solver did not run it)."""
+        rows = [
+            [str(i)] + ["—" if np.isnan(first(o)[j]) else cell(o, j) for o in results.values()]
+            for j, i in enumerate(pick)
+        ]
+        table(["row"] + [f"{n} {what}" for n in results], rows)
+
+    per_row("error", lambda o: o.grid, lambda o, j: f"{o.grid[j]:.3g} / {o.ckpt[j]:.3g}")
     print()
-    rows = []
-    for j, i in enumerate(pick):
-        cells = [str(i)]
-        for n in names:
-            o = results[n]
-            cells.append("—" if np.isnan(o.steps[j]) else f"{o.steps[j]:,.0f} / {o.eq[j]:,.0f}")
-        rows.append(cells)
-    table(["row"] + [f"{n} steps / RHS-eq." for n in names], rows)
+    per_row(
+        "steps / RHS-eq.",
+        lambda o: o.steps,
+        lambda o, j: f"{o.steps[j]:,.0f} / {o.eq[j]:,.0f}",
+    )
 
     print("\nSummary over the rows each solver ran (worst error: its state and time):\n")
     rows = []
